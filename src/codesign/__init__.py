@@ -1,0 +1,1 @@
+"""codesign: co-design of robot hand morphology and control."""

@@ -1,0 +1,39 @@
+"""The design space: theta in [0, 1]^185 and the hand it describes.
+
+Public API: ``DIM``, ``N_MORPHOLOGY``, ``N_CONTROL``, ``GRASP_TYPES``, ``LAYOUT``,
+``Design``, ``decode``, ``encode``, ``morphology_cost``, ``reference_theta``,
+``reference_design``, ``MIN_FINGER_SEPARATION_DEG``.
+"""
+
+from codesign.design.hand import (
+    MIN_FINGER_SEPARATION_DEG,
+    Design,
+    check_fingers,
+    check_theta,
+    decode,
+    encode,
+    morphology_cost,
+)
+from codesign.design.layout import DIM, GRASP_TYPES, LAYOUT, N_CONTROL, N_MORPHOLOGY
+from codesign.design.reference import reference_design, reference_theta
+from codesign.design.urdf import JOINT_RANGE, PALM_RADIUS, PALM_THICKNESS
+
+__all__ = [
+    "DIM",
+    "GRASP_TYPES",
+    "JOINT_RANGE",
+    "LAYOUT",
+    "MIN_FINGER_SEPARATION_DEG",
+    "N_CONTROL",
+    "N_MORPHOLOGY",
+    "PALM_RADIUS",
+    "PALM_THICKNESS",
+    "Design",
+    "check_fingers",
+    "check_theta",
+    "decode",
+    "encode",
+    "morphology_cost",
+    "reference_design",
+    "reference_theta",
+]

@@ -1,0 +1,41 @@
+"""The hand-made reference design: a hand that should grasp well.
+
+Three fingers at 0/120/240 degrees with two segments each, strong joints and
+high friction; every grasp type curls all fingers inward at full speed. Its
+theta is ``reference_theta()``; ``docs/design.md`` documents it, and the
+calibration report (``docs/calibration.md``) shows how it does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from codesign.design.hand import Design, encode
+from codesign.design.layout import GRASP_TYPES
+
+_CURL: tuple[float, float, float] = (1.0, 1.0, 1.0)  # palm, self, tip: full speed inward
+
+
+def reference_design() -> Design:
+    """The reference hand as a Design (see the module docstring)."""
+    n = 3
+    return Design(
+        segments=(2,) * n,
+        hand_height=0.0,
+        segment_mass=1.0,
+        segment_lengths=((1.5, 1.5),) * n,
+        segment_radii=((0.3, 0.3),) * n,
+        tip_radii=(0.35,) * n,
+        lateral_friction=5.0,
+        spinning_friction=1.0,
+        max_velocity=1.0,
+        damping=1.0,
+        max_effort=4000.0,
+        mount_angles=(0.0, 120.0, 240.0),
+        controls=tuple((_CURL,) * n for _ in GRASP_TYPES),
+    )
+
+
+def reference_theta() -> np.ndarray:
+    """theta (shape (185,)) of the reference design."""
+    return encode(reference_design())
