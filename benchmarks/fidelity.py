@@ -1,0 +1,88 @@
+"""Does the fast protocol decide trials as the paper protocol does?
+
+    .venv/bin/python benchmarks/fidelity.py --designs 100 --workers 2 --out docs/fidelity.md
+
+A fixed sample of designs (the reference, uniform random feasible designs, and
+near-threshold designs interpolated between the reference and random ones),
+each tried on one training task per grasp type of the ``quick`` set (rotating
+through the objects). Every trial runs three times: paper protocol with
+perturbation seeds 0 and 1, and fast protocol with seed 0. The table gives the
+share of trials whose success agrees between paper(0) and fast(0), next to the
+share that agrees between paper(0) and paper(1) -- the noise floor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
+from codesign.sim.calibrate import random_feasible_thetas
+from codesign.sim.evaluator import TrialJob, run_jobs
+from codesign.sim.protocol import get_protocol
+from codesign.sim.tasksets import load_taskset
+
+
+def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
+    """The reference, then alternately random and near-threshold designs."""
+    rng = np.random.default_rng(seed)
+    ref = reference_theta()
+    thetas, kinds = [ref], ["reference"]
+    randoms = random_feasible_thetas(n, seed)
+    for i in range(n - 1):
+        if i % 2 == 0:
+            thetas.append(randoms[i]); kinds.append("random")
+            continue
+        while True:
+            alpha = rng.uniform(0.05, 0.5)
+            theta = np.clip(ref + alpha * (rng.random(DIM) - ref), 0, 1)
+            if decode(theta).rejection is None:
+                break
+        thetas.append(theta); kinds.append("near-threshold")
+    return thetas, kinds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--designs", type=int, default=100)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out")
+    args = parser.parse_args()
+    tasks = load_taskset("quick").train
+    by_type = {g: [t for t in tasks if t.grasp_type == g] for g in GRASP_TYPES}
+    thetas, kinds = sample_designs(args.designs, args.seed)
+    pairs = [(theta, kind, by_type[g][i % len(by_type[g])])
+             for i, (theta, kind) in enumerate(zip(thetas, kinds, strict=True)) for g in GRASP_TYPES]
+    outcomes, seconds = {}, {}
+    executor = "process" if args.workers > 1 else "serial"
+    for label, proto, seed in (("paper0", "paper", 0), ("paper1", "paper", 1), ("fast0", "fast", 0)):
+        jobs = [TrialJob(theta, None, task, get_protocol(proto), seed) for theta, _, task in pairs]
+        start = time.perf_counter()
+        outcomes[label] = np.array([r.success for r in run_jobs(jobs, executor, args.workers)])
+        seconds[label] = time.perf_counter() - start
+    grasp = np.array([task.grasp_type for _, _, task in pairs])
+    kind = np.array([k for _, k, _ in pairs])
+    lines = ["| trials | n | success rate (paper 0) | paper 0 vs paper 1 (noise floor) | paper 0 vs fast 0 | gap (points) |",
+             "| --- | --- | --- | --- | --- | --- |"]
+    groups = [("all", np.ones(len(pairs), bool))] + [(g, grasp == g) for g in GRASP_TYPES] + [
+        (k, kind == k) for k in ("reference", "random", "near-threshold")]
+    for name, mask in groups:
+        p0, p1, f0 = (outcomes[k][mask] for k in ("paper0", "paper1", "fast0"))
+        floor, fast = (p0 == p1).mean(), (p0 == f0).mean()
+        lines.append(f"| {name} | {mask.sum()} | {p0.mean():.3f} | {floor:.3f} | {fast:.3f} | "
+                     f"{100 * (floor - fast):+.1f} |")
+    lines += ["", f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
+              f"fast {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.1f}x)."]
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write(f"# Fast protocol fidelity\n\nCommand: `python benchmarks/fidelity.py --designs "
+                    f"{args.designs} --workers {args.workers} --seed {args.seed}`\n\n{text}\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,161 @@
+"""Evaluator throughput: trials/s per core, designs/hour, overhead, parallel speed-up.
+
+    .venv/bin/python benchmarks/throughput.py [--designs 6] [--out docs/throughput.md]
+
+Prints (and writes as markdown with ``--out``):
+* trials per second on one core for 3x3 and 6x6 hands under both protocols
+  (random controls on the ``quick`` training tasks);
+* designs per hour on the ``quick`` and ``paper`` training task sets, from the
+  measured time per trial of uniform random feasible designs;
+* the evaluator's overhead against a bare PyBullet loop that steps the same
+  scene through the same schedule (same forces, release and lift) and
+  measures nothing;
+* the speed-up of the process executor with 2 workers over 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import numpy as np
+import pybullet as pb
+
+from codesign.design import DIM, LAYOUT, decode
+from codesign.sim import evaluate, get_protocol, load_taskset
+from codesign.sim.evaluator import HandFiles
+from codesign.sim.rewards import perturb_directions
+from codesign.sim.scene import CONSTRAINT_FORCE, build_scene
+from codesign.sim.trial import Simulator
+
+
+def hand_theta(rng: np.random.Generator, fingers: int, segments: int) -> np.ndarray:
+    """A random feasible theta with the given finger and segment counts."""
+    while True:
+        theta = rng.random(DIM)
+        theta[LAYOUT.slice("n_fingers")] = LAYOUT.block("n_fingers").to_unit(np.array([fingers]))
+        theta[LAYOUT.slice("n_segments")] = LAYOUT.block("n_segments").to_unit(np.full(6, segments))
+        theta[LAYOUT.slice("mount_angle")] = (np.arange(6) / 6 + rng.random() / 6) % 1.0
+        if decode(theta).rejection is None:
+            return theta
+
+
+def random_feasible(rng: np.random.Generator, n: int) -> list[np.ndarray]:
+    out = []
+    while len(out) < n:
+        theta = rng.random(DIM)
+        if decode(theta).rejection is None:
+            out.append(theta)
+    return out
+
+
+def time_trials(thetas: list[np.ndarray], tasks, protocol) -> tuple[float, int]:
+    """Seconds per trial (serial, one core) and the number of trials."""
+    start = time.perf_counter()
+    evals = evaluate(thetas, tasks, protocol, executor="serial")
+    elapsed = time.perf_counter() - start
+    n = sum(len(e.trials) for e in evals)
+    return elapsed / n, n
+
+
+def bare_loop_seconds(theta: np.ndarray, task, protocol) -> float:
+    """Step the trial's scene through the paper schedule with no measurement at all."""
+    design = decode(theta)
+    with Simulator() as sim:
+        c = sim.client
+        urdf = HandFiles().path(design.to_urdf())
+        start = time.perf_counter()
+        scene = build_scene(c, design, urdf, task, protocol)
+        magnitudes = np.random.default_rng(0).uniform(*protocol.force_range,
+                                                      size=protocol.perturb_directions)
+        directions = perturb_directions(protocol.perturb_directions)
+        for _ in range(protocol.close_steps):
+            pb.stepSimulation(physicsClientId=c)
+        if scene.hold_constraint is not None:
+            pb.removeConstraint(scene.hold_constraint, physicsClientId=c)
+        rise = protocol.lift_height / max(protocol.transfer_steps, 1)
+        for k in range(protocol.transfer_steps):
+            if scene.hand_constraint is not None:
+                pivot = (scene.hand_position + [0.0, 0.0, rise * (k + 1)]).tolist()
+                pb.changeConstraint(scene.hand_constraint, jointChildPivot=pivot,
+                                    maxForce=CONSTRAINT_FORCE, physicsClientId=c)
+            pb.stepSimulation(physicsClientId=c)
+        for d in range(protocol.perturb_directions):
+            force = (magnitudes[d] * directions[d]).tolist()
+            for _ in range(protocol.perturb_steps):
+                pos, _ = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)
+                pb.applyExternalForce(scene.obj, -1, force, pos, pb.WORLD_FRAME, physicsClientId=c)
+                pb.stepSimulation(physicsClientId=c)
+        return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--designs", type=int, default=6, help="designs per measurement")
+    parser.add_argument("--out", help="also write the tables as markdown here")
+    args = parser.parse_args()
+    rng = np.random.default_rng(0)
+    quick, paper_set = load_taskset("quick"), load_taskset("paper")
+    tasks = quick.train
+    lines = ["## Trials per second, one core (quick training tasks)", "",
+             "| hand | protocol | s / trial | trials / s | trials timed |", "| --- | --- | --- | --- | --- |"]
+    for fingers, segments in ((3, 3), (6, 6)):
+        thetas = [hand_theta(rng, fingers, segments) for _ in range(max(2, args.designs // 3))]
+        rates = {}
+        for name in ("paper", "fast"):
+            per_trial, n = time_trials(thetas, tasks, get_protocol(name))
+            rates[name] = 1 / per_trial
+            lines.append(f"| {fingers}x{segments} | {name} | {per_trial:.3f} | {1 / per_trial:.2f} | {n} |")
+        lines.append(f"| {fingers}x{segments} | fast / paper | | {rates['fast'] / rates['paper']:.1f}x | |")
+
+    lines += ["", "## Designs per hour, one core (uniform random feasible designs)", "",
+              "| protocol | s / trial | quick (train tasks) | paper (train tasks) |", "| --- | --- | --- | --- |"]
+    thetas = random_feasible(rng, args.designs)
+    for name in ("paper", "fast"):
+        per_trial, _ = time_trials(thetas, tasks, get_protocol(name))
+        lines.append(f"| {name} | {per_trial:.3f} | {3600 / (per_trial * len(quick.train)):.0f} "
+                     f"({len(quick.train)} tasks) | {3600 / (per_trial * len(paper_set.train)):.0f} "
+                     f"({len(paper_set.train)} tasks) |")
+
+    lines += ["", "## Overhead against a bare PyBullet loop (paper protocol, same scene and schedule)", "",
+              "| task | bare s | evaluator s | overhead |", "| --- | --- | --- | --- |"]
+    paper = get_protocol("paper")
+    theta = hand_theta(rng, 3, 3)
+    total_bare = total_eval = 0.0
+    for task in tasks[:: max(1, len(tasks) // 3)][:3]:
+        bare = min(bare_loop_seconds(theta, task, paper) for _ in range(2))
+        ev = min(_timed_trial(theta, task, paper) for _ in range(2))
+        total_bare, total_eval = total_bare + bare, total_eval + ev
+        lines.append(f"| {task.name} | {bare:.3f} | {ev:.3f} | {100 * (ev - bare) / bare:+.1f}% |")
+    lines.append(f"| all | {total_bare:.3f} | {total_eval:.3f} | "
+                 f"{100 * (total_eval - total_bare) / total_bare:+.1f}% |")
+
+    lines += ["", "## Parallel speed-up (process executor, fast protocol)", "",
+              "| workers | s | speed-up |", "| --- | --- | --- |"]
+    thetas = [hand_theta(rng, 3, 3) for _ in range(args.designs)]
+    fast = get_protocol("fast")
+    times = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        evaluate(thetas, tasks, fast, workers=workers, executor="process")
+        times[workers] = time.perf_counter() - start
+        lines.append(f"| {workers} | {times[workers]:.2f} | {times[1] / times[workers]:.2f}x |")
+    text = "\n".join(lines)
+    print(text)
+    if args.out:
+        with open(args.out, "w") as f:
+            f.write("# Evaluator throughput\n\nMeasured by `" + " ".join(
+                ["python benchmarks/throughput.py", f"--designs {args.designs}"]) + "`.\n\n" + text + "\n")
+
+
+def _timed_trial(theta: np.ndarray, task, protocol) -> float:
+    """Seconds of one evaluator trial, scene building included (as in the bare loop)."""
+    design = decode(theta)
+    with Simulator() as sim:
+        urdf = HandFiles().path(design.to_urdf())
+        start = time.perf_counter()
+        sim.run(design, urdf, task, protocol, 0)
+        return time.perf_counter() - start
+
+
+if __name__ == "__main__":
+    main()

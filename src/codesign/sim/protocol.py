@@ -1,0 +1,134 @@
+"""Trial protocols: how long and how finely a grasp trial is simulated, and the world it runs in.
+
+``paper`` follows the supplementary exactly: 1/240 s steps, 200 solver
+iterations, 2,000 grasp steps, then 8 perturbation directions x 100 steps with
+magnitudes uniform in [500, 1000] N at the object's centre of mass.
+
+``fast`` cuts what does not change outcomes (``docs/sim.md`` gives its
+validation against ``paper``): fewer solver iterations, a closing phase that
+ends once every finger joint has stalled, reward terms sampled every few
+steps (the skipped steps take the last sampled value), and a trial that stops
+once its outcome is decided (the object left the vicinity), the remaining
+steps counted as out of the vicinity.
+
+The world fields (object scale, mass, friction, standoffs) are shared by both
+protocols; they are what calibration tuned (``docs/calibration.md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from codesign.design import GRASP_TYPES
+from codesign.sim.rewards import worst_reward
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """How a grasp trial is run.
+
+    Attributes:
+        name: protocol name.
+        time_step: simulation step (s).
+        solver_iterations: PyBullet constraint-solver iterations per step.
+        close_steps: steps of the closing phase (fingers move, the object is placed).
+        transfer_steps: steps after closing: the pinch lift, the lateral release
+            and settling; ``close_steps + transfer_steps`` is the paper's 2,000.
+        perturb_directions: number of perturbation directions (the 8 cube corners).
+        perturb_steps: steps each direction is applied.
+        force_range: perturbation magnitude range (N), uniform.
+        stall_velocity: fast protocol: a joint slower than this (rad/s) has stalled;
+            0 disables the early end of the closing phase.
+        stall_steps: consecutive stalled steps that end the closing phase.
+        reward_stride: reward terms (contacts) are computed every this many steps.
+        stop_when_decided: end the trial as soon as the object leaves the vicinity.
+        object_scale: largest extent (m) of objects per grasp type.
+        object_mass: object mass (kg).
+        object_friction: object lateral friction.
+        object_spinning_friction: object spinning friction.
+        nominal_gap: palm-to-object gap (m) per grasp type before ``hand_height`` is added.
+        lift_height: how far the pinch hand rises during its transfer phase (m).
+        max_speed: object or link speed (m/s) beyond which the trial has blown up.
+    """
+
+    name: str
+    time_step: float = 1.0 / 240.0
+    solver_iterations: int = 200
+    close_steps: int = 1200
+    transfer_steps: int = 800
+    perturb_directions: int = 8
+    perturb_steps: int = 100
+    force_range: tuple[float, float] = (500.0, 1000.0)
+    stall_velocity: float = 0.0
+    stall_steps: int = 24
+    reward_stride: int = 1
+    stop_when_decided: bool = False
+    object_scale: dict[str, float] = field(
+        default_factory=lambda: {"power": 2.5, "pinch": 2.0, "lateral": 3.0})
+    object_mass: float = 1.0
+    object_friction: float = 0.25
+    object_spinning_friction: float = 0.1
+    nominal_gap: dict[str, float] = field(
+        default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 1.0})
+    lift_height: float = 1.0
+    max_speed: float = 200.0
+
+    def __post_init__(self) -> None:
+        for name in ("solver_iterations", "close_steps", "perturb_steps", "reward_stride",
+                     "stall_steps", "perturb_directions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"protocol.{name} must be >= 1, got {getattr(self, name)}")
+        if self.transfer_steps < 0:
+            raise ValueError(f"protocol.transfer_steps must be >= 0, got {self.transfer_steps}")
+        if not 0 < self.time_step <= 0.05:
+            raise ValueError(f"protocol.time_step must be in (0, 0.05] s, got {self.time_step}")
+        lo, hi = self.force_range
+        if not 0 <= lo <= hi:
+            raise ValueError(f"protocol.force_range must satisfy 0 <= low <= high, got {self.force_range}")
+        for name in ("object_scale", "nominal_gap"):
+            missing = set(GRASP_TYPES) - set(getattr(self, name))
+            if missing:
+                raise ValueError(f"protocol.{name} needs a value for {sorted(missing)}")
+        if self.object_mass <= 0:
+            raise ValueError(f"protocol.object_mass must be > 0 kg, got {self.object_mass}")
+
+    @property
+    def grasp_steps(self) -> int:
+        return self.close_steps + self.transfer_steps
+
+    @property
+    def perturb_total_steps(self) -> int:
+        return self.perturb_directions * self.perturb_steps
+
+    @property
+    def worst_reward(self) -> float:
+        """Reward charged to a trial that produced none (see ``rewards.worst_reward``)."""
+        return worst_reward(self.grasp_steps, self.perturb_total_steps)
+
+    @property
+    def total_steps(self) -> int:
+        """Steps of a full trial under the paper's schedule (2,800 for ``paper``)."""
+        return self.grasp_steps + self.perturb_total_steps
+
+
+PAPER = Protocol(name="paper")
+FAST = Protocol(
+    name="fast",
+    solver_iterations=50,
+    transfer_steps=400,
+    stall_velocity=0.02,
+    reward_stride=4,
+    stop_when_decided=True,
+)
+PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (PAPER, FAST)}
+
+
+def get_protocol(name: str | Protocol, **overrides: object) -> Protocol:
+    """A protocol by name (``fast`` or ``paper``), with optional field overrides."""
+    if isinstance(name, Protocol):
+        base = name
+    elif name in PROTOCOLS:
+        base = PROTOCOLS[name]
+    else:
+        raise ValueError(f"unknown protocol {name!r}; allowed: {sorted(PROTOCOLS)}")
+    return replace(base, **overrides) if overrides else base

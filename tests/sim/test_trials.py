@@ -1,0 +1,193 @@
+"""Grasp trials on scripted scenes with known outcomes, determinism, executors, failures."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+import pybullet as pb
+import pytest
+
+from codesign.design import DIM, decode, reference_design, reference_theta
+from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, render_hand
+import codesign.sim.evaluator as evaluate_module
+from codesign.sim.evaluator import HandFiles, TrialJob, run_jobs
+from codesign.sim.rewards import in_vicinity
+from codesign.sim.scene import build_scene
+from codesign.sim.trial import Simulator, _Rollout
+
+FAST = get_protocol("fast")
+
+
+@pytest.fixture(scope="module")
+def smoke():
+    return load_taskset("smoke")
+
+
+def _random_feasible(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    while True:
+        theta = rng.random(DIM)
+        if decode(theta).rejection is None:
+            return theta
+
+
+def test_reference_grasp_holds(smoke) -> None:
+    """The reference hand holds the smoke objects through every perturbation."""
+    [ev] = evaluate([reference_theta()], smoke.train, "fast")
+    assert [t.success for t in ev.trials] == [True] * len(smoke.train), ev.trials
+    assert ev.score is not None and ev.score > 0
+
+
+@pytest.mark.parametrize("grasp", ["power", "pinch", "lateral"])
+def test_object_without_hand_fails(smoke, grasp: str) -> None:
+    """Remove the hand: the object falls (or is never lifted) and leaves the vicinity."""
+    task = next(t for t in smoke.train if t.grasp_type == grasp)
+    design = reference_design()
+    with Simulator() as sim:
+        scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()), task, FAST)
+        pb.removeBody(scene.hand, physicsClientId=sim.client)
+        if scene.hold_constraint is not None:
+            pb.removeConstraint(scene.hold_constraint, physicsClientId=sim.client)
+        for _ in range(FAST.grasp_steps):
+            pb.stepSimulation(physicsClientId=sim.client)
+        pos, orn = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=sim.client)
+        euler = pb.getEulerFromQuaternion(orn)
+        assert not in_vicinity(grasp, scene.start_position, pos, scene.start_euler, euler)
+
+
+def test_contact_terms_on_built_state(smoke) -> None:
+    """Fingers mounted 12.5 degrees apart with thick segments touch: I_sc = 1;
+    an object moved onto a fingertip gives r_to = 1/n_fingers."""
+    task = next(t for t in smoke.train if t.grasp_type == "power")
+    ref = reference_design()
+    crowded = replace(ref, mount_angles=(0.0, 12.5, 180.0), segment_radii=((0.4, 0.4),) * 3)
+    with Simulator() as sim:
+        for design, collides in ((crowded, True), (ref, False)):
+            rollout = _Rollout(sim.client, design, "power", FAST, None, 0)
+            rollout.scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()),
+                                        task, FAST)
+            pb.stepSimulation(physicsClientId=sim.client)
+            assert rollout._contact_terms()[0] is collides
+        tip = min(rollout.scene.tips)
+        tip_pos = pb.getLinkState(rollout.scene.hand, tip, physicsClientId=sim.client)[0]
+        pb.resetBasePositionAndOrientation(rollout.scene.obj, tip_pos, (0, 0, 0, 1),
+                                           physicsClientId=sim.client)
+        pb.stepSimulation(physicsClientId=sim.client)
+        assert rollout._contact_terms()[1] == pytest.approx(1 / 3)
+
+
+def test_same_seed_same_outcome(smoke) -> None:
+    thetas = [reference_theta(), _random_feasible(1)]
+    a = evaluate(thetas, smoke.train, "fast", seed=3)
+    b = evaluate(thetas, smoke.train, "fast", seed=3)
+    assert [e.trials for e in a] == [e.trials for e in b]
+    assert [e.score for e in a] == [e.score for e in b]
+
+
+def test_executors_agree(smoke) -> None:
+    thetas = [reference_theta(), _random_feasible(2), _random_feasible(3)]
+    serial = evaluate(thetas, smoke.train, "fast", executor="serial")
+    process = evaluate(thetas, smoke.train, "fast", executor="process", workers=2)
+    assert [e.trials for e in serial] == [e.trials for e in process]
+
+
+def test_ray_executor_agrees(smoke) -> None:
+    ray = pytest.importorskip("ray")
+    thetas = [reference_theta(), _random_feasible(4)]
+    serial = evaluate(thetas, smoke.train, "fast")
+    try:
+        remote = evaluate(thetas, smoke.train, "fast", executor="ray", workers=2)
+    finally:
+        ray.shutdown()
+    assert [e.trials for e in serial] == [e.trials for e in remote]
+
+
+def test_rejected_design_is_not_simulated(smoke) -> None:
+    theta = reference_theta().copy()
+    from codesign.design import LAYOUT
+
+    mounts = LAYOUT.slice("mount_angle")
+    theta[mounts.start + 1] = theta[mounts.start]  # finger 2 on top of finger 1
+    [ev] = evaluate([theta], smoke.train, "fast")
+    assert ev.score is None and ev.trials == () and "deg apart" in ev.rejection
+    assert ev.successes.shape == (0,)
+
+
+def test_blow_up_is_a_failed_trial(smoke) -> None:
+    touchy = replace(FAST, max_speed=1e-9)
+    [ev] = evaluate([reference_theta()], smoke.train, touchy)
+    assert all(not t.success and t.failure.startswith("simulation blew up") for t in ev.trials)
+    assert ev.score == pytest.approx(touchy.worst_reward - 0.1 * ev.cost)
+
+
+def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
+    """SIGKILL a pool worker while it runs: the trial is re-run and nothing is lost."""
+    thetas = [reference_theta()] * 2
+    expected = evaluate(thetas, smoke.train, "paper")
+    results = {}
+
+    def run() -> None:
+        results["evals"] = evaluate(thetas, smoke.train, "paper", executor="process", workers=2,
+                                    start_method="fork")
+
+    thread = threading.Thread(target=run)
+    thread.start()
+    import multiprocessing
+
+    deadline = time.time() + 30
+    while not multiprocessing.active_children() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # let the workers get into their first trials
+    victim = multiprocessing.active_children()[0]
+    os.kill(victim.pid, signal.SIGKILL)
+    thread.join(timeout=120)
+    assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
+
+
+def _crash_on_lateral(self, job):  # runs inside a forked worker
+    if job.task.grasp_type == "lateral":
+        os._exit(3)
+    return _ORIGINAL_RUN(self, job)
+
+
+_ORIGINAL_RUN = evaluate_module._Worker.run
+
+
+def test_trial_that_always_kills_its_worker_is_recorded(smoke, monkeypatch) -> None:
+    monkeypatch.setattr(evaluate_module._Worker, "run", _crash_on_lateral)
+    jobs = [TrialJob(reference_theta(), None, task, FAST, 0) for task in smoke.train]
+    records = run_jobs(jobs, "process", workers=2, start_method="fork")
+    assert len(records) == len(jobs)
+    for job, rec in zip(jobs, records, strict=True):
+        if job.task.grasp_type == "lateral":
+            assert not rec.success and rec.failure.startswith("worker process died")
+            assert rec.reward == FAST.worst_reward
+        else:
+            assert rec.failure is None and rec.success
+
+
+def test_bad_arguments(smoke) -> None:
+    with pytest.raises(ValueError, match="unknown executor 'gpu'"):
+        evaluate([reference_theta()], smoke.train, executor="gpu")
+    with pytest.raises(ValueError, match="unknown protocol 'slow'"):
+        evaluate([reference_theta()], smoke.train, "slow")
+    with pytest.raises(ValueError, match=r"shape \(185,\)"):
+        evaluate([np.zeros(3)], smoke.train)
+    with pytest.raises(ValueError, match="fingers must be"):
+        evaluate([reference_theta()], smoke.train, fingers=9)
+    with pytest.raises(ValueError, match="protocol.close_steps must be >= 1"):
+        get_protocol("fast", close_steps=0)
+
+
+def test_pictures(smoke) -> None:
+    still = render_hand(reference_theta())
+    assert still.shape == (240, 320, 3) and still.dtype == np.uint8
+    assert still.std() > 5  # not a blank image
+    frames = record_grasp(reference_theta(), smoke.train[0], "fast", every=400)
+    assert len(frames) >= 3 and all(f.shape == (240, 320, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[-1])  # something moved
