@@ -1,0 +1,21 @@
+"""Shared fixtures of the object and task-set tests: one private cache, generated once."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from codesign.sim.objects import ObjectAsset, generate_objects
+
+
+@pytest.fixture(scope="session")
+def object_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A private object cache for the session (never the user's ``~/.cache``)."""
+    return tmp_path_factory.mktemp("object-cache")
+
+
+@pytest.fixture(scope="session")
+def paper_objects(object_cache: Path) -> tuple[ObjectAsset, ...]:
+    """All 64 objects of seed 0, generated once per session (about 6 s)."""
+    return generate_objects(0, cache_dir=object_cache)

@@ -1,0 +1,170 @@
+"""Task sets: sizes, splits, determinism, folders of a user's meshes, errors."""
+
+from __future__ import annotations
+
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+import pytest
+import trimesh
+
+from codesign.sim.objects import object_specs
+from codesign.sim.tasksets import Task, TaskSet, load_taskset, split_objects
+
+
+def _objects(tasks: tuple[Task, ...]) -> set[str]:
+    return {t.object_name for t in tasks}
+
+
+def _per_type(tasks: tuple[Task, ...]) -> dict[str, int]:
+    return dict(Counter(t.grasp_type for t in tasks))
+
+
+@pytest.fixture(scope="module")
+def paper(paper_objects, object_cache) -> TaskSet:
+    return load_taskset("paper", cache_dir=object_cache)
+
+
+@pytest.fixture(scope="module")
+def quick(paper_objects, object_cache) -> TaskSet:
+    return load_taskset("quick", cache_dir=object_cache)
+
+
+def test_paper_covers_every_object_split_75_25(paper):
+    assert _per_type(paper.train) == {"power": 36, "pinch": 36, "lateral": 12}
+    assert _per_type(paper.test) == {"power": 12, "pinch": 12, "lateral": 4}
+    assert not _objects(paper.train) & _objects(paper.test)
+    assert len(_objects(paper.train) | _objects(paper.test)) == 64
+    test_solids = [t for t in paper.test if t.grasp_type == "power"]
+    assert Counter(t.complexity for t in test_solids) == {"low": 4, "medium": 4, "high": 4}
+    assert all(t.extents[2] < 0.2 for t in paper.train + paper.test if t.grasp_type == "lateral")
+
+
+def test_quick_spans_the_classes_with_novel_test_objects(paper, quick):
+    assert (
+        _per_type(quick.train)
+        == _per_type(quick.test)
+        == {
+            "power": 4,
+            "pinch": 4,
+            "lateral": 4,
+        }
+    )
+    assert not _objects(quick.train) & _objects(quick.test)
+    assert _objects(quick.train) <= _objects(paper.train)
+    assert _objects(quick.test) <= _objects(paper.test)
+    for part in (quick.train, quick.test):
+        for grasp in ("power", "pinch"):
+            classes = {t.complexity for t in part if t.grasp_type == grasp}
+            assert classes == {"low", "medium", "high"}
+        power = {t.object_name for t in part if t.grasp_type == "power"}
+        pinch = {t.object_name for t in part if t.grasp_type == "pinch"}
+        assert not power & pinch
+        assert len({t.family for t in part if t.grasp_type == "lateral"}) == 4
+
+
+def test_smoke_is_one_simple_task_per_grasp_type(paper, object_cache):
+    smoke = load_taskset("smoke", cache_dir=object_cache)
+    assert [(t.grasp_type, t.family) for t in smoke.train] == [
+        ("power", "box"),
+        ("pinch", "cylinder"),
+        ("lateral", "plate_rect"),
+    ]
+    assert smoke.test == smoke.train
+    assert set(smoke.train) <= set(paper.train)
+
+
+def test_tasks_are_named_and_describe_their_object(paper):
+    task = paper.train[0]
+    assert task.name == f"{task.grasp_type}/{task.object_name}"
+    assert Path(task.urdf_path).is_file() and Path(task.sim_urdf_path).is_file()
+    assert len(task.extents) == 3 and len(task.inertia) == 3
+    assert task.complexity in ("low", "medium", "high")
+
+
+def test_same_seed_same_set_and_other_seed_other_split(paper, object_cache, tmp_path):
+    assert load_taskset("paper", seed=0, cache_dir=object_cache) == paper
+    solids = [s for s in object_specs(0) if not s.plate]
+    names, strata = [s.name for s in solids], [(s.complexity, s.convex) for s in solids]
+    assert split_objects(names, strata, 0) == split_objects(names, strata, 0)
+    assert split_objects(names, strata, 0) != split_objects(names, strata, 1)
+    other = load_taskset("smoke", seed=1, cache_dir=tmp_path)
+    assert other.seed == 1 and len(other.train) == 3
+
+
+def test_split_keeps_strata_and_small_sets_usable():
+    names = [f"o{i}" for i in range(8)]
+    train, test = split_objects(names, ["a"] * 4 + ["b"] * 4, seed=3)
+    assert len(test) == 2 and {n for n in test} & set(names[:4]) and set(test) & set(names[4:])
+    assert split_objects(["only"], ["a"], seed=0) == (("only",), ("only",))
+    train, test = split_objects(["x", "y"], ["a", "b"], seed=0)
+    assert len(train) == len(test) == 1
+    assert split_objects(names, ["a"] * 8, seed=5) == split_objects(names, ["a"] * 8, seed=5)
+
+
+def test_unknown_name_lists_the_task_sets():
+    with pytest.raises(ValueError, match="smoke, quick, paper, folder"):
+        load_taskset("no-such-set")
+    with pytest.raises(ValueError, match="folder="):
+        load_taskset("folder")
+    with pytest.raises(ValueError, match="non-negative"):
+        load_taskset("smoke", seed=-1)
+
+
+@pytest.fixture()
+def mesh_folder(tmp_path: Path) -> Path:
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box((0.3, 0.2, 0.1)).export(folder / "brick.stl")
+    trimesh.creation.torus(0.05, 0.015).export(folder / "ring.obj")
+    trimesh.creation.box((0.4, 0.3, 0.02)).export(folder / "tile.OBJ")
+    (folder / "broken.obj").write_bytes(np.random.default_rng(0).bytes(3000))
+    (folder / "notes.txt").write_text("not a mesh")
+    (folder / "post.urdf").write_text(
+        '<robot name="post"><link name="base"><inertial><mass value="2"/>'
+        '<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>'
+        '<collision><geometry><box size="0.1 0.1 0.5"/></geometry></collision>'
+        "</link></robot>"
+    )
+    return folder
+
+
+def test_folder_reports_the_broken_mesh_and_loads_the_rest(mesh_folder, tmp_path):
+    with pytest.warns(UserWarning, match="broken.obj"):
+        ts = load_taskset(str(mesh_folder), seed=0, cache_dir=tmp_path / "cache")
+    assert ts.name == f"folder:{mesh_folder.resolve()}"
+    assert [name for name, _ in ts.skipped] == ["broken.obj"]
+    assert "no triangles" in ts.skipped[0][1]
+    tasks = ts.train + ts.test
+    assert _objects(tasks) == {"brick", "ring", "tile", "post"}
+    assert not _objects(ts.train) & _objects(ts.test)
+    assert {t.object_name for t in tasks if t.grasp_type == "lateral"} == {"tile"}
+    assert all(Counter(t.object_name for t in tasks)[n] >= 2 for n in _objects(tasks))
+    ring = next(t for t in tasks if t.object_name == "ring")
+    assert not ring.convex and max(ring.extents) == pytest.approx(1.0, abs=1e-5)
+    post = next(t for t in tasks if t.object_name == "post")
+    assert post.extents == pytest.approx((0.1, 0.1, 0.5), abs=1e-3)  # URDFs keep their scale
+    client = pb.connect(pb.DIRECT)
+    try:
+        for task in tasks:
+            pb.loadURDF(task.urdf_path, physicsClientId=client)
+    finally:
+        pb.disconnect(client)
+    with pytest.warns(UserWarning, match="broken.obj"):
+        again = load_taskset("folder", folder=mesh_folder, cache_dir=tmp_path / "cache", workers=1)
+    assert again == ts
+
+
+def test_folder_without_usable_objects_is_an_error(tmp_path):
+    folder = tmp_path / "junk"
+    folder.mkdir()
+    (folder / "broken.obj").write_text("this is not a mesh\n")
+    with pytest.warns(UserWarning), pytest.raises(ValueError, match="broken.obj"):
+        load_taskset(str(folder), cache_dir=tmp_path / "cache")
+    shutil.rmtree(folder)
+    folder.mkdir()
+    with pytest.raises(ValueError, match="no usable"):
+        load_taskset(str(folder), cache_dir=tmp_path / "cache")
