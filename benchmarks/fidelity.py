@@ -4,8 +4,8 @@
 
 A fixed sample of designs (the reference, uniform random feasible designs, and
 near-threshold designs interpolated between the reference and random ones),
-each tried on one training task per grasp type of the ``quick`` set (rotating
-through the objects). Every trial runs three times: paper protocol with
+each tried on ``--tasks-per-design`` training tasks of the ``quick`` set
+(rotating through grasp types and objects). Every trial runs three times: paper protocol with
 perturbation seeds 0 and 1, and fast protocol with seed 0. The table gives the
 share of trials whose success agrees between paper(0) and fast(0), next to the
 share that agrees between paper(0) and paper(1) -- the noise floor.
@@ -44,22 +44,38 @@ def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
     return thetas, kinds
 
 
+def _override(item: str) -> tuple[str, object]:
+    """``field=value`` parsed with the type of the fast protocol's field."""
+    key, value = item.split("=", 1)
+    kind = type(getattr(get_protocol("fast"), key))
+    return key, value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--designs", type=int, default=100)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tasks-per-design", type=int, default=3, choices=(1, 2, 3),
+                        help="grasp types each design is tried on (rotating through them)")
+    parser.add_argument("--fast", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="overrides of the fast protocol to validate, e.g. solver_iterations=100")
     parser.add_argument("--out")
     args = parser.parse_args()
+    fast = get_protocol("fast", **dict(_override(item) for item in args.fast))
     tasks = load_taskset("quick").train
     by_type = {g: [t for t in tasks if t.grasp_type == g] for g in GRASP_TYPES}
     thetas, kinds = sample_designs(args.designs, args.seed)
-    pairs = [(theta, kind, by_type[g][i % len(by_type[g])])
-             for i, (theta, kind) in enumerate(zip(thetas, kinds, strict=True)) for g in GRASP_TYPES]
+    pairs = []
+    for i, (theta, kind) in enumerate(zip(thetas, kinds, strict=True)):
+        for j in range(args.tasks_per_design):
+            grasp = GRASP_TYPES[(i + j) % len(GRASP_TYPES)]
+            pairs.append((theta, kind, by_type[grasp][i % len(by_type[grasp])]))
     outcomes, seconds = {}, {}
     executor = "process" if args.workers > 1 else "serial"
-    for label, proto, seed in (("paper0", "paper", 0), ("paper1", "paper", 1), ("fast0", "fast", 0)):
-        jobs = [TrialJob(theta, None, task, get_protocol(proto), seed) for theta, _, task in pairs]
+    paper = get_protocol("paper")
+    for label, proto, seed in (("paper0", paper, 0), ("paper1", paper, 1), ("fast0", fast, 0)):
+        jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
         start = time.perf_counter()
         outcomes[label] = np.array([r.success for r in run_jobs(jobs, executor, args.workers)])
         seconds[label] = time.perf_counter() - start
@@ -71,9 +87,9 @@ def main() -> None:
         (k, kind == k) for k in ("reference", "random", "near-threshold")]
     for name, mask in groups:
         p0, p1, f0 = (outcomes[k][mask] for k in ("paper0", "paper1", "fast0"))
-        floor, fast = (p0 == p1).mean(), (p0 == f0).mean()
-        lines.append(f"| {name} | {mask.sum()} | {p0.mean():.3f} | {floor:.3f} | {fast:.3f} | "
-                     f"{100 * (floor - fast):+.1f} |")
+        floor, agree = (p0 == p1).mean(), (p0 == f0).mean()
+        lines.append(f"| {name} | {mask.sum()} | {p0.mean():.3f} | {floor:.3f} | {agree:.3f} | "
+                     f"{100 * (floor - agree):+.1f} |")
     lines += ["", f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
               f"fast {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.1f}x)."]
     text = "\n".join(lines)
@@ -81,7 +97,9 @@ def main() -> None:
     if args.out:
         with open(args.out, "w") as f:
             f.write(f"# Fast protocol fidelity\n\nCommand: `python benchmarks/fidelity.py --designs "
-                    f"{args.designs} --workers {args.workers} --seed {args.seed}`\n\n{text}\n")
+                    f"{args.designs} --tasks-per-design {args.tasks_per_design} --workers {args.workers} "
+                    f"--seed {args.seed}"
+                    f"{' --fast ' + ' '.join(args.fast) if args.fast else ''}`\n\n{text}\n")
 
 
 if __name__ == "__main__":
