@@ -34,7 +34,7 @@ def hand_theta(rng: np.random.Generator, fingers: int, segments: int) -> np.ndar
         theta = rng.random(DIM)
         theta[LAYOUT.slice("n_fingers")] = LAYOUT.block("n_fingers").to_unit(np.array([fingers]))
         theta[LAYOUT.slice("n_segments")] = LAYOUT.block("n_segments").to_unit(np.full(6, segments))
-        theta[LAYOUT.slice("mount_angle")] = (np.arange(6) / 6 + rng.random() / 6) % 1.0
+        theta[LAYOUT.slice("mount_offset")] = 0.5  # evenly spread
         if decode(theta).rejection is None:
             return theta
 

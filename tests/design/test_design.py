@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
@@ -78,7 +79,7 @@ def test_unused_dimensions_are_ignored() -> None:
     other = theta.copy()
     # finger 3..6 slots, segment slots 7-8 and the reserved control dims do not matter
     other[LAYOUT.slice("tip_radius")][2:] = 0.0
-    other[LAYOUT.slice("mount_angle")][2:] = 0.0
+    other[LAYOUT.slice("mount_offset")][2:] = 0.0
     lengths = other[LAYOUT.slice("segment_length")].reshape(6, 8)
     lengths[:, 6:] = 1.0
     lengths[2:, :] = 1.0
@@ -103,36 +104,55 @@ def test_finger_ablation(k: int) -> None:
         assert d.n_fingers == k and len(d.segments) == k and len(d.mount_angles) == k
 
 
-def _with_mounts(angles: list[float]) -> np.ndarray:
+def _with_offsets(offsets: list[float]) -> np.ndarray:
+    """A random theta with len(offsets) fingers at these sector offsets."""
     theta = np.random.default_rng(0).random(DIM)
-    theta[LAYOUT.slice("n_fingers")] = LAYOUT.block("n_fingers").to_unit(np.array([len(angles)]))
-    block = LAYOUT.block("mount_angle")
-    mounts = theta[LAYOUT.slice("mount_angle")]
-    mounts[: len(angles)] = block.to_unit(np.array(angles))
+    theta[LAYOUT.slice("n_fingers")] = LAYOUT.block("n_fingers").to_unit(np.array([len(offsets)]))
+    theta[LAYOUT.slice("mount_offset")][: len(offsets)] = offsets
     return theta
+
+
+def _with_mounts(angles: list[float]) -> np.ndarray:
+    n = len(angles)
+    return _with_offsets([a * n / 360 - i for i, a in enumerate(angles)])
 
 
 @pytest.mark.parametrize(
     ("angles", "rejected"),
     [
-        ([10.0, 21.9, 200.0], True),
-        ([10.0, 22.1, 200.0], False),
-        ([355.0, 6.9, 180.0], True),  # across 0 degrees: 11.9 apart
-        ([355.0, 7.1, 180.0], False),
+        ([110.0, 121.9, 250.0], True),
+        ([110.0, 122.1, 250.0], False),
+        ([6.9, 200.0, 355.0], True),  # across 0 degrees: 11.9 apart
+        ([7.1, 200.0, 355.0], False),
     ],
 )
 def test_twelve_degree_rule(angles: list[float], rejected: bool) -> None:
     d = decode(_with_mounts(angles))
+    np.testing.assert_allclose(d.mount_angles, angles)
     assert (d.rejection is not None) == rejected
     if rejected:
         assert "11.9 deg" in d.rejection and "12" in d.rejection
 
 
+def test_centre_of_the_cube_is_feasible() -> None:
+    """theta = 0.5 spreads the fingers evenly, whatever their number."""
+    for k in range(2, 7):
+        d = decode(np.full(DIM, 0.5), fingers=k)
+        assert d.rejection is None
+        np.testing.assert_allclose(np.diff(d.mount_angles), 360 / k)
+
+
 def test_unused_fingers_do_not_reject() -> None:
-    theta = _with_mounts([0.0, 120.0, 240.0])
-    theta[LAYOUT.slice("mount_angle")][3:] = 0.0  # fingers 4..6 sit on finger 1, unused
+    theta = _with_offsets([0.05, 0.5, 0.5, 0.97])  # finger 4 would sit 7.2 deg from finger 1
     assert decode(theta, fingers=3).rejection is None
-    assert decode(theta, fingers=4).rejection is not None
+    assert "7.2 deg" in decode(theta, fingers=4).rejection
+
+
+def test_encode_rejects_angle_outside_its_sector() -> None:
+    d = replace(reference_design(), mount_angles=(0.0, 12.5, 240.0))
+    with pytest.raises(ValueError, match=re.escape("finger 2 is mounted at 12.5 deg; with 3 fingers "
+                                                   "it must lie in its sector [120, 240] deg")):
+        encode(d)
 
 
 @pytest.mark.parametrize(

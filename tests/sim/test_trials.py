@@ -111,8 +111,8 @@ def test_rejected_design_is_not_simulated(smoke) -> None:
     theta = reference_theta().copy()
     from codesign.design import LAYOUT
 
-    mounts = LAYOUT.slice("mount_angle")
-    theta[mounts.start + 1] = theta[mounts.start]  # finger 2 on top of finger 1
+    mounts = LAYOUT.slice("mount_offset")
+    theta[mounts.start], theta[mounts.start + 1] = 1.0, 0.0  # finger 1 on top of finger 2
     [ev] = evaluate([theta], smoke.train, "fast")
     assert ev.score is None and ev.trials == () and "deg apart" in ev.rejection
     assert ev.successes.shape == (0,)

@@ -47,7 +47,8 @@ class Design:
         max_velocity: joint velocity limit (rad/s).
         damping: joint damping (N m s / rad).
         max_effort: joint torque limit (N m).
-        mount_angles: where each finger sits on the palm rim (deg, [0, 360)).
+        mount_angles: where each finger sits on the palm rim (deg); finger i lies in
+            its sector [360 i / n, 360 (i + 1) / n] (see ``layout``).
         controls: per grasp type (``GRASP_TYPES`` order), per finger, the target
             velocities of its (palm, self, tip) joints as fractions of ``max_velocity``.
     """
@@ -195,6 +196,30 @@ def finger_spacing_rejection(mount_angles: tuple[float, ...]) -> str | None:
     return None
 
 
+def mount_angles(offsets: np.ndarray) -> tuple[float, ...]:
+    """Mount angles (deg) of fingers whose sector offsets in [0, 1] are ``offsets`` (n,)."""
+    n = len(offsets)
+    return tuple(float(360.0 * (i + u) / n) for i, u in enumerate(offsets))
+
+
+def mount_offsets(angles: tuple[float, ...]) -> np.ndarray:
+    """Inverse of ``mount_angles``; each angle must lie in its finger's sector.
+
+    Raises:
+        ValueError: an angle outside ``[360 i / n, 360 (i + 1) / n]`` deg.
+    """
+    n = len(angles)
+    offsets = np.array([a * n / 360.0 - i for i, a in enumerate(angles)])
+    bad = np.flatnonzero((offsets < -1e-9) | (offsets > 1 + 1e-9))
+    if bad.size:
+        i = int(bad[0])
+        raise ValueError(
+            f"finger {i + 1} is mounted at {angles[i]:g} deg; with {n} fingers it must lie in "
+            f"its sector [{360 * i / n:g}, {360 * (i + 1) / n:g}] deg"
+        )
+    return np.clip(offsets, 0.0, 1.0)
+
+
 def check_theta(theta: np.ndarray) -> np.ndarray:
     """Validate theta and return it as a float array of shape (DIM,)."""
     arr = np.asarray(theta, dtype=float)
@@ -254,7 +279,7 @@ def decode(theta: np.ndarray, fingers: int | None = None) -> Design:
         max_velocity=scalar("max_velocity"),
         damping=scalar("damping"),
         max_effort=scalar("max_effort"),
-        mount_angles=tuple(float(x) for x in LAYOUT.values(theta, "mount_angle")[:n]),
+        mount_angles=mount_angles(LAYOUT.values(theta, "mount_offset")[:n]),
         controls=tuple(controls),
     )
 
@@ -263,6 +288,9 @@ def encode(design: Design) -> np.ndarray:
     """Map a Design back to theta (shape (185,)); unused dimensions get 0.5.
 
     ``decode(encode(d), fingers=d.n_fingers) == d`` for every valid design.
+
+    Raises:
+        ValueError: a mount angle outside its finger's sector (see ``mount_offsets``).
     """
     theta = np.full(DIM, 0.5)
 
@@ -282,7 +310,7 @@ def encode(design: Design) -> np.ndarray:
     put("tip_radius", design.tip_radii)
     for name in ("lateral_friction", "spinning_friction", "max_velocity", "damping", "max_effort"):
         put(name, getattr(design, name))
-    put("mount_angle", design.mount_angles)
+    put("mount_offset", mount_offsets(design.mount_angles))
     for grasp, control in zip(GRASP_TYPES, design.controls, strict=True):
         put(f"control_{grasp}", np.asarray(control).ravel())
     return theta

@@ -12,6 +12,11 @@ Parameter Specifics") does not add up:
   radius); slots 7 and 8 of every finger are never used, so 24 dimensions are
   inert. This keeps the paper's total of 185 and its premise that many
   dimensions do not matter.
+* Finger mounts (6 dims) are offsets within equal sectors of the palm rim,
+  one sector per used finger, so theta = 0.5 everywhere spreads the fingers
+  evenly. A raw angle in [0, 360) per finger would make every design near the
+  centre of the cube (where a VAE's decoder lands) put all fingers at 180 deg,
+  i.e. infeasible. The 12-degree rule still applies across sector borders.
 * Each grasp type has 21 control dimensions: we use 18 of them, one target
   velocity per finger for each of the three joint groups the paper names
   (palm-finger joint, finger-self joints, fingertip joint), and keep 3 inert
@@ -97,8 +102,8 @@ BLOCKS: tuple[Block, ...] = (
     Block("max_velocity", 1, 0.1, 2.0, False, "rad/s", "joint velocity limit"),
     Block("damping", 1, 1.0, 1.1, False, "N m s/rad", "joint damping"),
     Block("max_effort", 1, 500.0, 4000.0, False, "N m", "joint effort (torque) limit"),
-    Block("mount_angle", MAX_FINGERS, 0.0, 360.0, False, "deg",
-          "angle on the palm rim where finger i is mounted"),
+    Block("mount_offset", MAX_FINGERS, 0.0, 1.0, False, "sector",
+          "where finger i sits in its sector of the rim: angle = 360 (i - 1 + offset) / n_fingers deg"),
     *(_control_block(g) for g in GRASP_TYPES),
 )
 
