@@ -1,0 +1,28 @@
+# python -m codesign [group=option ...] [key=value ...]
+# The schema (codesign.app.config.Config) comes first: unknown keys and wrong types fail.
+defaults:
+  - codesign_schema
+  - method: labo
+  - taskset: quick
+  - protocol: fast
+  - executor: serial
+  - _self_
+  - experiment: null
+
+fingers: null   # null: the optimizer chooses 2..6; else fixed
+seed: 0
+budget: 60      # evaluations; the paper used 200 (budget=200); 60 keeps `make run` within 15 min on 2 cores
+batch: 2        # designs per iteration (the paper's 2)
+resume: null    # an MLflow run id: continue that run
+tracking:
+  uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
+  experiment: codesign
+
+hydra:
+  job:
+    name: codesign
+  run:
+    dir: ${repo_root:}/outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  sweep:
+    dir: ${repo_root:}/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}

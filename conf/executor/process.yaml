@@ -1,0 +1,3 @@
+name: process
+workers: 2
+address: null

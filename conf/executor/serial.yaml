@@ -1,0 +1,3 @@
+name: serial
+workers: 1
+address: null

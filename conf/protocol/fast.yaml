@@ -1,0 +1,2 @@
+name: fast
+overrides: {}   # e.g. protocol.overrides.solver_iterations=100

@@ -1,0 +1,2 @@
+name: paper
+overrides: {}   # e.g. protocol.overrides.solver_iterations=100

@@ -1,0 +1,3 @@
+name: paper
+path: null
+seed: 0

@@ -1,0 +1,3 @@
+name: quick
+path: null
+seed: 0

@@ -1,0 +1,3 @@
+name: smoke
+path: null
+seed: 0

@@ -1,0 +1,8 @@
+"""``python -m codesign [overrides]``: one optimization run, or a sweep with ``-m``."""
+
+import sys
+
+from codesign.app.main import cli
+
+if __name__ == "__main__":
+    sys.exit(cli())

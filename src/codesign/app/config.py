@@ -1,0 +1,221 @@
+"""The configuration schema of ``python -m codesign`` and its validation.
+
+The dataclasses below are stored in Hydra's ConfigStore and listed first in
+``conf/config.yaml``, so composition rejects unknown keys and wrong types.
+``validate`` adds what a schema cannot say (ranges, required paths, known
+names) and raises ``ConfigError``, which the command line prints as one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import MISSING, DictConfig, OmegaConf
+
+if TYPE_CHECKING:
+    from codesign.optim import Optimizer
+    from codesign.sim import Protocol
+
+REPO_ROOT = Path(__file__).resolve().parents[3]
+CONF_DIR = REPO_ROOT / "conf"
+SCHEMA_NAME = "codesign_schema"
+
+METHODS = ("labo", "bo", "cmaes", "uniform")
+TASKSETS = ("smoke", "quick", "paper", "folder")
+PROTOCOLS = ("fast", "paper")
+EXECUTORS = ("serial", "process", "ray")
+FINGER_RANGE = (2, 6)
+
+
+class ConfigError(ValueError):
+    """A configuration value that is not allowed.
+
+    Attributes:
+        key: the dotted config key at fault (``fingers``, ``method.options.lr``).
+    """
+
+    def __init__(self, key: str, message: str) -> None:
+        super().__init__(f"{key}: {message}")
+        self.key = key
+
+
+@dataclass
+class MethodConfig:
+    """The optimizer: a name known to ``codesign.optim.make_optimizer`` and its options
+    (null options are left to the method's defaults)."""
+
+    name: str = MISSING
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class TasksetConfig:
+    """The grasp tasks: a named set, or ``folder`` with ``path``; ``seed`` fixes the split."""
+
+    name: str = MISSING
+    path: str | None = None
+    seed: int = 0
+
+
+@dataclass
+class ProtocolConfig:
+    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides."""
+
+    name: str = MISSING
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class ExecutorConfig:
+    """Where evaluations run: ``serial``, ``process`` or ``ray`` (``address`` for a cluster)."""
+
+    name: str = MISSING
+    workers: int = 1
+    address: str | None = None
+
+
+@dataclass
+class TrackingConfig:
+    """MLflow: ``uri`` null means the SQLite store ``mlflow.db`` at the repository root."""
+
+    uri: str | None = None
+    experiment: str = "codesign"
+
+
+@dataclass
+class Config:
+    """One optimization run.
+
+    Attributes:
+        fingers: fix the finger count (2..6); null lets the optimizer choose.
+        seed: seed of the optimizer and of the simulation's perturbations.
+        budget: number of designs evaluated (the paper's 200).
+        batch: designs asked per iteration (the paper's 2).
+        resume: an MLflow run id to continue instead of starting a new run.
+    """
+
+    method: MethodConfig = MISSING
+    taskset: TasksetConfig = MISSING
+    protocol: ProtocolConfig = MISSING
+    executor: ExecutorConfig = MISSING
+    tracking: TrackingConfig = field(default_factory=TrackingConfig)
+    fingers: int | None = None
+    seed: int = 0
+    budget: int = 200
+    batch: int = 2
+    resume: str | None = None
+
+
+def register() -> None:
+    """Store the schema and register the ``repo_root`` resolver (idempotent)."""
+    ConfigStore.instance().store(name=SCHEMA_NAME, node=Config)
+    OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
+
+
+def _require(cond: bool, key: str, message: str) -> None:
+    if not cond:
+        raise ConfigError(key, message)
+
+
+def validate(cfg: DictConfig) -> None:
+    """Check what the schema cannot: ranges, names and the ``folder`` task set's path.
+
+    Args:
+        cfg: the composed configuration (a ``Config``).
+
+    Raises:
+        ConfigError: naming the first key at fault and what it allows.
+    """
+    lo, hi = FINGER_RANGE
+    fingers = cfg.fingers
+    _require(fingers is None or lo <= fingers <= hi, "fingers",
+             f"{fingers} is not allowed; use null (free) or an integer {lo}..{hi}")
+    _require(cfg.budget >= 1, "budget", f"{cfg.budget} is not allowed; use an integer >= 1")
+    _require(cfg.batch >= 1, "batch", f"{cfg.batch} is not allowed; use an integer >= 1")
+    _require(cfg.seed >= 0, "seed", f"{cfg.seed} is not allowed; use an integer >= 0")
+    _require(cfg.method.name in METHODS, "method.name",
+             f"{cfg.method.name!r} is not a method; use one of {', '.join(METHODS)}")
+    _require(cfg.taskset.name in TASKSETS, "taskset.name",
+             f"{cfg.taskset.name!r} is not a task set; use one of {', '.join(TASKSETS)}")
+    if cfg.taskset.name == "folder":
+        path = cfg.taskset.path
+        _require(path is not None, "taskset.path",
+                 "taskset=folder needs taskset.path=/path/to/folder")
+        _require(Path(path).expanduser().is_dir(), "taskset.path", f"{path} is not a folder")
+    _require(cfg.protocol.name in PROTOCOLS, "protocol.name",
+             f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(PROTOCOLS)}")
+    _require(cfg.executor.name in EXECUTORS, "executor.name",
+             f"{cfg.executor.name!r} is not an executor; use one of {', '.join(EXECUTORS)}")
+    _require(cfg.executor.workers >= 1, "executor.workers",
+             f"{cfg.executor.workers} is not allowed; use an integer >= 1")
+    _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
+
+
+def build_protocol(cfg: DictConfig) -> Protocol:
+    """The trial protocol ``cfg.protocol`` names, with its field overrides.
+
+    Raises:
+        ConfigError: an unknown field or a value the protocol refuses.
+    """
+    from codesign.sim import get_protocol  # imports PyBullet
+
+    try:
+        return get_protocol(cfg.protocol.name, **OmegaConf.to_container(cfg.protocol.overrides))
+    except (TypeError, ValueError) as err:
+        raise ConfigError("protocol.overrides", str(err)) from err
+
+
+def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer:
+    """The optimizer ``cfg.method`` describes, seeded with ``cfg.seed``.
+
+    Options set to null are left out: the method's default (or its preset's value) applies.
+
+    Raises:
+        ConfigError: an unknown option or a value the method refuses.
+    """
+    from codesign.optim import make_optimizer  # imports torch
+
+    options = {k: v for k, v in OmegaConf.to_container(cfg.method.options, resolve=True).items()
+               if v is not None}
+    try:
+        return make_optimizer(cfg.method.name, dim, cfg.seed, **options)
+    except (TypeError, ValueError) as err:
+        raise ConfigError("method.options", str(err)) from err
+
+
+LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch")
+
+
+def override_key(override: str) -> str:
+    """The key of a command-line override: ``+method.options.x=1`` -> ``method.options.x``."""
+    return override.lstrip("+~").split("=", 1)[0]
+
+
+def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]) -> DictConfig:
+    """The configuration of a resumed run: the recorded one, with this call's executor and tracking.
+
+    Args:
+        current: the configuration composed for this call.
+        recorded: the run's ``config.yaml`` artifact.
+        explicit: this call's command-line overrides.
+
+    Raises:
+        ConfigError: an explicit override changes what the run was made with.
+    """
+    recorded = OmegaConf.merge(OmegaConf.structured(Config), recorded)
+    for key in map(override_key, explicit):
+        if key.split(".")[0] not in LOCKED_KEYS:
+            continue
+        now, then = OmegaConf.select(current, key), OmegaConf.select(recorded, key)
+        plain = [OmegaConf.to_container(v) if isinstance(v, DictConfig) else v for v in (now, then)]
+        if plain[0] != plain[1]:
+            shown = then.get("name", then) if isinstance(then, DictConfig) else then
+            raise ConfigError(key, f"the run {current.resume} was made with {key}={shown}; "
+                                   "drop the override or start a new run")
+    merged = OmegaConf.merge(recorded, {"executor": current.executor, "tracking": current.tracking,
+                                        "resume": current.resume})
+    assert isinstance(merged, DictConfig)
+    return merged

@@ -1,0 +1,128 @@
+"""The ledger: every completed evaluation, one JSON file per batch, written atomically.
+
+Each batch file (``batch-000007.json``) is written to a temporary name, flushed
+to disk and renamed, then uploaded as a run artifact under ``ledger/``; an
+upload cut short by a kill leaves a file that does not parse, and ``load``
+keeps only the unbroken run of valid batches before it. Files are never
+rewritten, so a kill can cost at most the batch being written.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from codesign.design import GRASP_TYPES
+
+ARTIFACT_DIR = "ledger"
+_PATTERN = "batch-*.json"
+
+
+@dataclass(frozen=True)
+class Record:
+    """One evaluated design.
+
+    Attributes:
+        evaluation: its number, 1-based, in the order evaluated.
+        theta: the design vector.
+        score: the objective, None when the design was rejected unsimulated.
+        cost: the morphology cost.
+        rejection: why the design was rejected, or None.
+        successes: 0/1 per training task, in task order.
+        success: success rate per grasp type and ``overall``.
+    """
+
+    evaluation: int
+    theta: tuple[float, ...]
+    score: float | None
+    cost: float
+    rejection: str | None
+    successes: tuple[int, ...]
+    success: dict[str, float]
+
+    @classmethod
+    def from_json(cls, data: dict) -> Record:
+        return cls(evaluation=int(data["evaluation"]), theta=tuple(map(float, data["theta"])),
+                   score=None if data["score"] is None else float(data["score"]),
+                   cost=float(data["cost"]), rejection=data["rejection"],
+                   successes=tuple(map(int, data["successes"])),
+                   success={k: float(v) for k, v in data["success"].items()})
+
+
+def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:
+    """Success rate per grasp type (those present) and ``overall`` from 0/1 per task."""
+    successes = np.asarray(successes, dtype=float)
+    kinds = np.asarray(grasp_types)
+    out = {g: float(successes[kinds == g].mean()) for g in GRASP_TYPES if (kinds == g).any()}
+    out["overall"] = float(successes.mean()) if successes.size else 0.0
+    return out
+
+
+class Ledger:
+    """Batches of records, appended in order and mirrored to a local folder.
+
+    Args:
+        folder: where batch files are written (created if needed).
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self.batches: list[tuple[Record, ...]] = []
+
+    @property
+    def records(self) -> list[Record]:
+        return [r for batch in self.batches for r in batch]
+
+    def __len__(self) -> int:
+        return sum(len(b) for b in self.batches)
+
+    def __iter__(self) -> Iterator[Record]:
+        return iter(self.records)
+
+    def best(self) -> Record | None:
+        """The record of highest score (the earliest on ties), None if all were rejected."""
+        scored = [r for r in self if r.score is not None]
+        return max(scored, key=lambda r: (r.score, -r.evaluation)) if scored else None
+
+    def append(self, batch: Sequence[Record]) -> Path:
+        """Record a batch; return the batch file, durably on disk."""
+        expected = len(self) + 1
+        numbers = [r.evaluation for r in batch]
+        if not batch or numbers != list(range(expected, expected + len(batch))):
+            raise ValueError(f"a batch must continue the evaluations from {expected}")
+        index = len(self.batches) + 1
+        path = self.folder / f"batch-{index:06d}.json"
+        tmp = path.with_suffix(".tmp")
+        payload = {"batch": index, "records": [asdict(r) for r in batch]}
+        with open(tmp, "w") as f:
+            json.dump(payload, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+        self.batches.append(tuple(batch))
+        return path
+
+    @classmethod
+    def load(cls, folder: Path) -> Ledger:
+        """Read the batch files in ``folder``: the valid, contiguous ones from the first."""
+        ledger = cls(folder)
+        for path in sorted(folder.glob(_PATTERN)):
+            try:
+                payload = json.loads(path.read_text())
+                batch = tuple(Record.from_json(r) for r in payload["records"])
+            except (ValueError, KeyError, TypeError):
+                break
+            first = len(ledger) + 1
+            if payload["batch"] != len(ledger.batches) + 1 or not batch or \
+                    [r.evaluation for r in batch] != list(range(first, first + len(batch))):
+                break
+            ledger.batches.append(batch)
+        for stale in sorted(folder.glob(_PATTERN))[len(ledger.batches):]:
+            stale.unlink()
+        return ledger

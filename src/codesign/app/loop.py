@@ -1,0 +1,180 @@
+"""The optimization loop: ask, evaluate, record, tell; and rebuilding it on resume.
+
+Per batch, in this order: the evaluations are appended to the ledger (a local
+file, then a run artifact), their metrics are logged, the optimizer is told,
+and its state is saved as a run artifact. A kill anywhere loses at most the
+batch being evaluated: ``restore`` re-logs metrics the kill cut off, loads the
+last saved optimizer state and re-tells the batches recorded after it.
+"""
+
+from __future__ import annotations
+
+import logging
+import pickle
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, success_summary
+from codesign.app.progress import Progress
+from codesign.app.tracking import Run
+
+if TYPE_CHECKING:
+    from codesign.sim import Evaluation
+
+log = logging.getLogger(__name__)
+
+STATE_ARTIFACT = "optimizer/state.pkl"
+CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
+
+
+class Optimizer(Protocol):
+    """What the loop needs of a ``codesign.optim`` optimizer."""
+
+    def ask(self, n: int) -> np.ndarray: ...
+    def tell(self, X: np.ndarray, scores: Sequence[float | None],
+             labels: np.ndarray | None = None) -> None: ...
+    def state_dict(self) -> dict[str, Any]: ...
+    def load_state_dict(self, state: dict[str, Any]) -> None: ...
+
+
+Evaluator = Callable[[np.ndarray], "list[Evaluation]"]
+
+
+def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
+               task_types: Sequence[str]) -> list[Record]:
+    """Ledger records of a batch whose first evaluation is number ``first``.
+
+    Args:
+        X: the batch's designs.
+        evals: their evaluations on the training tasks.
+        first: the number of the batch's first evaluation.
+        task_types: the grasp type of each training task (a rejected design scores 0 on each).
+    """
+    records = []
+    for i, (theta, ev) in enumerate(zip(X, evals, strict=True)):
+        successes = ev.successes.astype(int) if ev.trials else np.zeros(len(task_types), int)
+        records.append(Record(evaluation=first + i, theta=tuple(float(v) for v in theta),
+                              score=ev.score, cost=float(ev.cost), rejection=ev.rejection,
+                              successes=tuple(int(s) for s in successes),
+                              success=success_summary(successes, task_types)))
+    return records
+
+
+def _tell(optimizer: Optimizer, batch: Sequence[Record]) -> None:
+    X = np.array([r.theta for r in batch])
+    optimizer.tell(X, [r.score for r in batch], np.array([r.successes for r in batch]))
+
+
+def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple[str, float, int]]:
+    """Per-evaluation metrics of ``batch``, ``before`` being the records that precede it.
+
+    Step is the evaluation number. ``train/best_score`` is the best score so far
+    (absent until a design is simulated), ``train/best_success`` the best-of-all
+    overall training success so far (the paper's convergence curve).
+    """
+    history = list(before)
+    rows: list[tuple[str, float, int]] = []
+    for r in batch:
+        history.append(r)
+        step = r.evaluation
+        rows += [("train/cost", r.cost, step),
+                 ("train/rejected", float(r.rejection is not None), step)]
+        rows += [(f"train/success_{k}" if k != "overall" else "train/success", v, step)
+                 for k, v in r.success.items()]
+        if r.score is not None:
+            rows.append(("train/score", r.score, step))
+        scores = [h.score for h in history if h.score is not None]
+        if scores:
+            rows.append(("train/best_score", max(scores), step))
+        rows.append(("train/best_success", max(h.success["overall"] for h in history), step))
+    return rows
+
+
+def _loss_rows(optimizer: Optimizer, step: int) -> list[tuple[str, float, int]]:
+    """The optimizer's last training losses (LABO's ``last_losses``), if it has any."""
+    losses = getattr(optimizer, "last_losses", None) or {}
+    return [(f"labo/{k}", float(v), step) for k, v in losses.items() if np.isfinite(v)]
+
+
+def _save_state(run: Run, optimizer: Optimizer, evaluations: int, staging: Path) -> None:
+    path = staging / Path(STATE_ARTIFACT).name
+    tmp = path.with_suffix(".tmp")
+    tmp.write_bytes(pickle.dumps({"evaluations": evaluations, "state": optimizer.state_dict()}))
+    tmp.replace(path)
+    run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
+
+
+def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
+    """Bring a resumed run's ledger, metrics and optimizer back to its last recorded batch.
+
+    Args:
+        run: the reopened MLflow run.
+        optimizer: a fresh optimizer built from the run's configuration.
+        staging: local folder for the downloaded ledger and state.
+
+    Returns:
+        The ledger of the evaluations recorded so far.
+    """
+    run.download(ARTIFACT_DIR, staging)
+    ledger = Ledger.load(staging / ARTIFACT_DIR)
+    logged = run.metric_steps(CHECK_METRIC)
+    for i, batch in enumerate(ledger.batches):
+        if any(r.evaluation not in logged for r in batch):
+            before = [r for b in ledger.batches[:i] for r in b]
+            run.log_metrics(metric_rows(batch, before))
+    told = 0
+    state_file = run.download(STATE_ARTIFACT, staging)
+    if state_file is not None:
+        try:
+            saved = pickle.loads(state_file.read_bytes())
+            optimizer.load_state_dict(saved["state"])
+            told = int(saved["evaluations"])
+        except (pickle.UnpicklingError, EOFError, KeyError, TypeError, ValueError) as err:
+            # a state upload cut short by the kill, or a state this optimizer refuses
+            log.warning("optimizer state unreadable (%s); replaying all evaluations", err)
+    done = 0
+    for batch in ledger.batches:
+        if done >= told:
+            asked = optimizer.ask(len(batch))  # keeps a seeded optimizer's stream in step
+            if not np.allclose(asked, np.array([r.theta for r in batch])):
+                log.info("replayed designs differ from the recorded ones; telling the recorded")
+            _tell(optimizer, batch)
+        done += len(batch)
+    log.info("resumed with %d recorded evaluations (%d restored from optimizer state)",
+             len(ledger), min(told, done))
+    return ledger
+
+
+def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Run, budget: int,
+             batch: int, task_types: Sequence[str], progress: Progress) -> Ledger:
+    """Ask, evaluate, record and tell until the ledger holds ``budget`` evaluations.
+
+    Args:
+        optimizer: a ``codesign.optim`` optimizer (already restored on resume).
+        evaluator: designs (n, DIM) -> one ``Evaluation`` each, on the training tasks.
+        ledger: the evaluations so far (empty for a new run).
+        run: the MLflow run receiving metrics and artifacts.
+        budget: total evaluations.
+        batch: designs per iteration (the last one may be smaller).
+        task_types: grasp type of each training task, in task order.
+        progress: the progress display.
+
+    Returns:
+        The ledger, now of ``budget`` evaluations.
+    """
+    while len(ledger) < budget:
+        X = np.asarray(optimizer.ask(min(batch, budget - len(ledger))), dtype=float)
+        evals = evaluator(X)
+        before = ledger.records
+        records = to_records(X, evals, len(before) + 1, task_types)
+        run.log_artifact(ledger.append(records), ARTIFACT_DIR)
+        run.log_metrics(metric_rows(records, before))
+        _tell(optimizer, records)
+        run.log_metrics(_loss_rows(optimizer, len(ledger)))
+        _save_state(run, optimizer, len(ledger), ledger.folder.parent)
+        best = ledger.best()
+        progress.update(len(records), None if best is None else best.score, records[-1].score)
+    return ledger

@@ -1,0 +1,70 @@
+"""The Hydra entry point ``python -m codesign`` and its one-line error reporting."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+from hydra.errors import HydraException, MissingConfigException
+from hydra.types import RunMode
+from omegaconf import DictConfig
+from omegaconf.errors import OmegaConfBaseException
+
+from codesign.app.config import CONF_DIR, ConfigError, register, validate
+from codesign.app.preflight import preflight
+
+register()
+
+
+@hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
+def main(cfg: DictConfig) -> float:
+    """One optimization run (one job of a sweep); returns its best score for sweepers."""
+    validate(cfg)
+    from codesign.app.job import run_job  # the simulator and torch: only once a job is valid
+
+    hc = HydraConfig.get()
+    tags = {}
+    if hc.mode == RunMode.MULTIRUN:
+        tags = {"sweep": str(Path(hc.sweep.dir).resolve()), "sweep_job": str(hc.job.num)}
+    return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
+                   extra_tags=tags)
+
+
+def error_line(err: BaseException) -> str | None:
+    """One line saying which key is wrong and what it allows; None for a non-config error."""
+    if isinstance(err, ConfigError):
+        return str(err)
+    if isinstance(err, MissingConfigException) and err.missing_cfg_file and err.options:
+        group, _, option = err.missing_cfg_file.rpartition("/")
+        return f"{group}={option}: no such option; use one of {', '.join(sorted(err.options))}"
+    cause = err.__cause__
+    if isinstance(cause, OmegaConfBaseException) and getattr(cause, "full_key", None):
+        return f"{cause.full_key}: {str(cause.msg).splitlines()[0]}"
+    if isinstance(err, HydraException | OmegaConfBaseException):
+        lines = [line.strip() for line in str(err).splitlines() if line.strip()]
+        return "; ".join(lines[:2]) if lines else type(err).__name__
+    return None
+
+
+def cli() -> int:
+    """Run the app; print configuration errors as one line and return 2 for them."""
+    previous = os.environ.get("HYDRA_FULL_ERROR")
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's report
+    try:
+        preflight(sys.argv[1:])
+        main()
+    except Exception as err:
+        line = error_line(err)
+        if line is None:
+            raise
+        print(f"codesign: error: {line}", file=sys.stderr)
+        return 2
+    finally:
+        if previous is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = previous
+    return 0

@@ -1,0 +1,209 @@
+"""CMA-ES (pycma) on ``[0, 1]^dim``, buffered so that ``ask(n)`` may differ from the popsize.
+
+Buffering: pycma samples whole populations. ``ask(n)`` hands out candidates from a queue
+and samples a further population from the *current* distribution whenever the queue runs
+dry (pycma allows several ``ask`` per iteration). Told designs are buffered in told order;
+as soon as ``popsize`` of them are buffered, the first ``popsize`` go to pycma's ``tell``
+(one CMA update) and the candidates still queued, sampled from the old distribution, are
+discarded. Told designs beyond that count towards the next population.
+
+Rejected designs (score ``None``): CMA-ES must rank a full population. A rejected design
+is ranked below every simulated design of its population: its fitness is the worst
+simulated fitness of that population plus one. CMA-ES uses only the ranking of the
+fitness values (pycma: "beside for termination decisions, only the ranking ... is
+used"; termination is never consulted here), so the offset is immaterial; rejected
+designs tie among themselves and keep their told order. A population made only of
+rejected designs gets equal fitness (zero), i.e. no selection pressure.
+
+State without pickle: pycma's object is not plain data, so the state dict records the
+populations told to pycma (with their fitness) and how many populations were sampled
+between updates. Loading replays that log into a fresh pycma object seeded alike, which
+reproduces it exactly (its random numbers come from our own numpy Generator), then
+checks that the replayed mean equals the saved one.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import cma
+import numpy as np
+import torch
+
+from codesign.optim.base import (
+    Config,
+    Optimizer,
+    check_tell,
+    require_positive,
+    rng_state,
+    set_rng_state,
+)
+
+__all__ = ["CMAESConfig", "CMAESOptimizer", "population_fitness"]
+
+
+@dataclass(frozen=True)
+class CMAESConfig(Config):
+    """Settings of CMA-ES.
+
+    Attributes:
+        popsize: Population size; None takes pycma's default ``4 + floor(3 ln dim)``
+            (19 for 185 dimensions).
+        sigma0: Initial step size, relative to the unit cube's side.
+        x0: Initial mean, the same for every coordinate (the cube's centre by default).
+    """
+
+    popsize: int | None = None
+    sigma0: float = 0.25
+    x0: float = 0.5
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_positive(self, "sigma0")
+        if self.popsize is not None and self.popsize < 2:
+            raise ValueError("CMAESConfig.popsize must be >= 2 or None")
+        if not 0.0 <= self.x0 <= 1.0:
+            raise ValueError("CMAESConfig.x0 must lie in [0, 1]")
+
+
+def population_fitness(scores: np.ndarray) -> np.ndarray:
+    """pycma's fitness (minimized) of one population's scores, rejected designs last.
+
+    Args:
+        scores: Scores, shape (popsize,); NaN marks rejected designs.
+
+    Returns:
+        ``-scores`` with each rejected design at the worst simulated fitness plus one
+        (zero for all if none was simulated), shape (popsize,).
+    """
+    fitness = -scores
+    rejected = np.isnan(scores)
+    fitness[rejected] = fitness[~rejected].max() + 1.0 if (~rejected).any() else 0.0
+    return fitness
+
+
+class CMAESOptimizer(Optimizer):
+    """Covariance matrix adaptation with pycma's bound handling on [0, 1] (maximizing).
+
+    Args:
+        dim: Dimension of the design space (>= 2 for pycma).
+        seed: Seed of the normal samples pycma draws.
+        config: CMA-ES settings.
+    """
+
+    name = "cmaes"
+    config_class = CMAESConfig
+
+    def __init__(self, dim: int, seed: int, config: CMAESConfig | None = None) -> None:
+        super().__init__(dim, seed, config or CMAESConfig())
+        if self.dim < 2:
+            raise ValueError("cmaes needs dim >= 2")
+        self._rng = np.random.default_rng(self.seed)
+        self._es = self._new_es()
+        self.popsize: int = self._es.popsize
+        self._queue = np.zeros((0, self.dim))  # sampled, not yet asked
+        self._told_X = np.zeros((0, self.dim))  # told, not yet passed to pycma
+        self._told_scores = np.zeros(0)  # NaN marks rejected
+        self._log: list[dict[str, Any]] = []  # told populations, for the replay
+        self._asks = 0  # populations sampled since the last pycma update
+
+    def _new_es(self) -> cma.CMAEvolutionStrategy:
+        """A pycma object whose normal samples come from ``self._rng``."""
+        config: CMAESConfig = self.config  # type: ignore[assignment]
+        options = {
+            "bounds": [0.0, 1.0],
+            "randn": lambda *shape: self._rng.standard_normal(shape),
+            "seed": math.nan,  # pycma must not reseed numpy's global generator
+            "verbose": -9,
+            "verb_log": 0,
+            "verb_disp": 0,
+        }
+        if config.popsize is not None:
+            options["popsize"] = config.popsize
+        return cma.CMAEvolutionStrategy(np.full(self.dim, config.x0), config.sigma0, options)
+
+    def _sample(self) -> None:
+        """Sample one population from the current distribution into the queue."""
+        self._queue = np.concatenate([self._queue, np.asarray(self._es.ask())])
+        self._asks += 1
+
+    def _update(self, X: np.ndarray, fitness: np.ndarray) -> None:
+        """One pycma update with a full population (fitness is minimized)."""
+        if self._asks == 0:  # pycma refuses a tell before any ask in an iteration
+            self._sample()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # pycma's notes on repaired points
+            self._es.tell(list(X), list(fitness))
+        self._log.append(
+            {
+                "asks": self._asks,
+                "X": torch.from_numpy(X.copy()),
+                "fitness": torch.from_numpy(fitness.copy()),
+            }
+        )
+        self._asks = 0
+        self._queue = np.zeros((0, self.dim))
+
+    def ask(self, n: int) -> np.ndarray:
+        """Hand out ``n`` queued candidates, sampling populations as needed.
+
+        Returns:
+            Designs, shape (n, dim), in [0, 1].
+        """
+        n = self._check_n(n)
+        while len(self._queue) < n:
+            self._sample()
+        out, self._queue = self._queue[:n], self._queue[n:]
+        return np.clip(out, 0.0, 1.0)
+
+    def tell(
+        self,
+        X: np.ndarray,
+        scores: Sequence[float | None] | np.ndarray,
+        labels: np.ndarray | None = None,
+    ) -> None:
+        """Buffer the told designs; update CMA for every full population (labels unused)."""
+        told = check_tell(self.dim, X, scores, labels)
+        self._told_X = np.concatenate([self._told_X, told.X])
+        self._told_scores = np.concatenate([self._told_scores, told.scores])
+        while len(self._told_X) >= self.popsize:
+            k = self.popsize
+            self._update(self._told_X[:k], population_fitness(self._told_scores[:k]))
+            self._told_X, self._told_scores = self._told_X[k:], self._told_scores[k:]
+
+    @property
+    def mean(self) -> np.ndarray:
+        """The current mean of the search distribution, shape (dim,), clipped to [0, 1]."""
+        return np.clip(self._es.mean, 0.0, 1.0)
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {
+            "log": [dict(entry) for entry in self._log],
+            "asks": self._asks,
+            "queue": torch.from_numpy(self._queue.copy()),
+            "told_X": torch.from_numpy(self._told_X.copy()),
+            "told_scores": torch.from_numpy(self._told_scores.copy()),
+            "rng": rng_state(self._rng),
+            "es_mean": torch.from_numpy(np.asarray(self._es.mean, dtype=np.float64).copy()),
+        }
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._es = self._new_es()
+        self._log, self._asks = [], 0
+        for entry in state["log"]:
+            for _ in range(entry["asks"]):
+                self._sample()
+            self._update(entry["X"].numpy(), entry["fitness"].numpy())
+        for _ in range(state["asks"]):
+            self._sample()
+        if not np.array_equal(np.asarray(self._es.mean), state["es_mean"].numpy()):
+            raise ValueError("the CMA-ES log does not replay to the saved mean (pycma changed?)")
+        self._queue = state["queue"].numpy().copy()
+        self._told_X = state["told_X"].numpy().copy()
+        self._told_scores = state["told_scores"].numpy().copy()
+        set_rng_state(self._rng, state["rng"])

@@ -1,0 +1,308 @@
+"""LABO: Bayesian optimization in a learned latent space (Pan et al. 2021, Algorithm 1).
+
+A VAE with a success predictor (``codesign.optim.vae``) maps designs ``theta`` in
+``[0, 1]^dim`` to latents ``f = sigmoid(z)`` in ``[0, 1]^latent_dim``; the GP and q-UCB
+of ``bo`` run on ``f`` and a proposal is ``decoder(f)``.
+
+Schedule:
+
+1. The first ``n_init`` designs are uniform random in the design space (as for ``bo``);
+   no network is needed for them.
+2. At the first GP proposal the networks are pretrained for ``pretrain_steps`` on
+   ``pretrain_samples`` uniform designs with L_pre, or loaded from the on-disk cache
+   (keyed by every setting that shapes the pretrained weights, seed included).
+3. Before each GP fit, if designs were told since the last training: ``train_steps``
+   Adam steps that alternate one mini-batch of the told designs with L_rep and one of the
+   pretraining data with L_pre (paper: 2,000 steps, 1,000 of each; Algorithm 1 sums the
+   two gradients, the supplement counts them as separate steps; alternating does the
+   latter). Told designs without labels, and rejected ones, count in the reconstruction
+   and KL terms only. The predictor is created when the first labels have been told.
+4. Re-encode *every* told design with the current encoder (``f = sigmoid(mu)``, no
+   sampling) so that the GP's inputs agree with the latent space it proposes in, fit the
+   GP (Matern by default) and maximize q-UCB over ``[0, 1]^latent_dim``; decode.
+
+Rejected designs follow ``rejected`` as in ``bo``. The pretraining data are drawn from the
+seed, so the state dict stores the seed rather than the array.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from pytorch_lightning.loggers import Logger
+
+from codesign.optim.base import require_positive
+from codesign.optim.bo import BOConfig, BOOptimizer
+from codesign.optim.gp import seeded_torch
+from codesign.optim.vae import HIDDEN, RepresentationModel, Source, train
+
+__all__ = ["LABOConfig", "LABOOptimizer", "LABO_PRESETS", "default_cache_dir"]
+
+#: Named sets of options; explicit options override them. ``paper`` is the defaults.
+#: ``fast`` shortens every schedule (and raises the learning rate so that the short
+#: schedule still trains) for tests and quick runs.
+LABO_PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "fast": {
+        "pretrain_samples": 2_000,
+        "pretrain_steps": 2_000,
+        "train_steps": 200,
+        "lr": 1e-3,
+        "num_restarts": 4,
+        "raw_samples": 256,
+    },
+}
+#: Bumped whenever the networks, the loss or the pretraining recipe change.
+_CACHE_VERSION = 1
+_STREAMS = {"init": 0, "pretrain_data": 1, "pretrain": 2, "predictor": 3}
+
+
+def default_cache_dir() -> Path:
+    """``$CODESIGN_CACHE/labo`` if that variable is set, else ``~/.cache/codesign/labo``."""
+    root = os.environ.get("CODESIGN_CACHE")
+    return Path(root) / "labo" if root else Path.home() / ".cache" / "codesign" / "labo"
+
+
+@dataclass(frozen=True)
+class LABOConfig(BOConfig):
+    """Settings of LABO: those of ``bo`` (for the latent GP) plus the networks'.
+
+    Attributes:
+        latent_dim: Dimension of the latent space (paper: 32).
+        pretrain_samples: Uniform designs in the pretraining set (N_pre; the paper does not
+            give it).
+        pretrain_steps: Adam steps of pretraining (paper: 100,000).
+        train_steps: Adam steps per BO iteration, alternating labeled and pretraining
+            mini-batches (paper: 2,000).
+        batch_size: Rows per mini-batch (paper: 32).
+        lr: Adam's learning rate (paper: 1e-4).
+        kl_weight: Weight of the KL term; 1 is the paper's loss.
+        cache: Whether to read and write the pretrained networks in ``cache_dir``.
+        cache_dir: Folder of the cache; None for ``default_cache_dir()``.
+        log_every: Steps between two loss records sent to a logger.
+    """
+
+    latent_dim: int = 32
+    pretrain_samples: int = 10_000
+    pretrain_steps: int = 100_000
+    train_steps: int = 2_000
+    batch_size: int = 32
+    lr: float = 1e-4
+    kl_weight: float = 1.0
+    cache: bool = True
+    cache_dir: str | None = None
+    log_every: int = 50
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_positive(self, "latent_dim", "pretrain_samples", "batch_size", "lr", "log_every")
+        if self.pretrain_steps < 0 or self.train_steps < 0:
+            raise ValueError("LABOConfig.pretrain_steps and train_steps must be >= 0")
+        if self.kl_weight < 0:
+            raise ValueError("LABOConfig.kl_weight must be >= 0")
+
+
+class LABOOptimizer(BOOptimizer):
+    """GP-UCB in the latent space of a VAE trained alongside (see the module docstring).
+
+    Args:
+        dim: Dimension of the design space.
+        seed: Seed of the networks' initialization, the pretraining data and every
+            training phase, fit and acquisition.
+        config: Settings.
+        logger: Optional Lightning logger (e.g. ``MLFlowLogger``) that receives the losses.
+
+    Attributes:
+        model: The representation module.
+        last_losses: Mean loss terms of the last training phase, keyed ``source/term``
+            (``pre/...`` on pretraining data, ``rep/...`` on told designs).
+        pretrained_from_cache: Whether pretraining was read from the cache (None before).
+    """
+
+    name = "labo"
+    config_class = LABOConfig
+    runtime_fields = ("cache", "cache_dir", "log_every")
+
+    def __init__(
+        self, dim: int, seed: int, config: LABOConfig | None = None, logger: Logger | None = None
+    ) -> None:
+        super().__init__(dim, seed, config or LABOConfig())
+        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        self.logger = logger
+        with seeded_torch(self._stream("init")):
+            self.model = RepresentationModel(
+                dim, cfg.latent_dim, cfg.lr, cfg.kl_weight, cfg.log_every
+            )
+        self.model.eval()
+        self.last_losses: dict[str, float] = {}
+        self.pretrained_from_cache: bool | None = None
+        self._pretrained = False
+        self._trained_on = 0
+        self._pretrain_theta: torch.Tensor | None = None
+
+    @classmethod
+    def from_options(cls, dim: int, seed: int, options: dict[str, Any]) -> LABOOptimizer:
+        """Make LABO from options: config fields, plus ``preset`` (a name in
+        ``LABO_PRESETS``, overridden by explicit fields) and ``logger``.
+
+        Raises:
+            ValueError: For an unknown preset or option, or an invalid value.
+        """
+        options = dict(options)
+        preset = options.pop("preset", "paper")
+        logger = options.pop("logger", None)
+        if preset not in LABO_PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; known: {', '.join(LABO_PRESETS)}")
+        config = LABOConfig.from_options({**LABO_PRESETS[preset], **options})
+        return cls(dim, seed, config, logger)  # type: ignore[arg-type]
+
+    def _stream(self, name: str) -> int:
+        """A seed for one purpose, independent of the others and of the ask sequence."""
+        return int(np.random.SeedSequence([self.seed, _STREAMS[name]]).generate_state(1)[0])
+
+    @property
+    def cache_path(self) -> Path:
+        """The cache file of this optimizer's pretrained networks."""
+        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        key = {
+            "version": _CACHE_VERSION,
+            "torch": torch.__version__,
+            "dim": self.dim,
+            "hidden": HIDDEN,
+            "seed": self.seed,
+            "latent_dim": cfg.latent_dim,
+            "pretrain_samples": cfg.pretrain_samples,
+            "pretrain_steps": cfg.pretrain_steps,
+            "batch_size": cfg.batch_size,
+            "lr": cfg.lr,
+            "kl_weight": cfg.kl_weight,
+        }
+        digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
+        folder = Path(cfg.cache_dir) if cfg.cache_dir is not None else default_cache_dir()
+        return folder / f"vae-{digest}.pt"
+
+    @property
+    def pretrain_theta(self) -> torch.Tensor:
+        """The pretraining designs, shape (pretrain_samples, dim), float32, from the seed."""
+        if self._pretrain_theta is None:
+            cfg: LABOConfig = self.config  # type: ignore[assignment]
+            rng = np.random.default_rng(self._stream("pretrain_data"))
+            self._pretrain_theta = torch.from_numpy(
+                rng.random((cfg.pretrain_samples, self.dim), dtype=np.float32)
+            )
+        return self._pretrain_theta
+
+    def pretrain(self) -> None:
+        """Pretrain the encoder and decoder with L_pre, or load them from the cache."""
+        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        path = self.cache_path
+        if cfg.cache and path.exists():
+            cached = torch.load(path, weights_only=True)
+            self.model.encoder.load_state_dict(cached["encoder"])
+            self.model.decoder.load_state_dict(cached["decoder"])
+            self.model.adam.load_state_dict(cached["adam"])
+            self.model.total_steps = cached["total_steps"]
+            self.last_losses = cached["losses"]
+            self.pretrained_from_cache = True
+        else:
+            if cfg.pretrain_steps:
+                self.last_losses = train(
+                    self.model,
+                    [Source("pre", self.pretrain_theta)],
+                    cfg.pretrain_steps,
+                    cfg.batch_size,
+                    self._stream("pretrain"),
+                    self.logger,
+                )
+            self.pretrained_from_cache = False
+            if cfg.cache:
+                self._write_cache(path)
+        self._pretrained = True
+
+    def _write_cache(self, path: Path) -> None:
+        """Save the pretrained networks atomically (concurrent runs may race)."""
+        path.parent.mkdir(parents=True, exist_ok=True)
+        payload = {
+            "encoder": self.model.encoder.state_dict(),
+            "decoder": self.model.decoder.state_dict(),
+            "adam": self.model.adam.state_dict(),
+            "total_steps": self.model.total_steps,
+            "losses": self.last_losses,
+        }
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+
+    def _told_source(self) -> Source:
+        """The told designs as training data; labels count for simulated, labeled rows."""
+        theta = torch.as_tensor(self.history.X, dtype=torch.float32)
+        if self.history.labels is None:
+            return Source("rep", theta)
+        labels = self.history.labels
+        mask = ~np.isnan(self.history.scores) & ~np.isnan(labels).any(axis=1)
+        return Source(
+            "rep",
+            theta,
+            torch.as_tensor(np.nan_to_num(labels), dtype=torch.float32),
+            torch.as_tensor(mask, dtype=torch.float32),
+        )
+
+    def _prepare(self, seed: int) -> None:
+        """Pretrain once; then train on the told designs if any arrived since last time."""
+        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        if not self._pretrained:
+            self.pretrain()
+        if self.history.n_tasks is not None and self.model.predictor is None:
+            with seeded_torch(self._stream("predictor")):
+                self.model.add_predictor(self.history.n_tasks)
+        if len(self.history) > self._trained_on and cfg.train_steps:
+            sources = [self._told_source(), Source("pre", self.pretrain_theta)]
+            self.last_losses = train(
+                self.model, sources, cfg.train_steps, cfg.batch_size, seed, self.logger
+            )
+        self._trained_on = len(self.history)
+
+    @torch.no_grad()
+    def _to_gp(self, X: np.ndarray) -> np.ndarray:
+        """Latents ``sigmoid(mu(theta))``, shape (m, latent_dim), of designs (m, dim)."""
+        return self.model.latents(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
+
+    @torch.no_grad()
+    def _from_gp(self, Z: np.ndarray) -> np.ndarray:
+        """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim)."""
+        theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32))
+        return theta.double().clamp(0.0, 1.0).numpy()
+
+    def _extra_state(self) -> dict[str, Any]:
+        state = super()._extra_state()
+        predictor = self.model.predictor
+        state.update(
+            model={k: v.clone() for k, v in self.model.state_dict().items()},
+            adam=copy.deepcopy(self.model.adam.state_dict()),
+            n_tasks=None if predictor is None else predictor[0][-1].out_features,
+            total_steps=self.model.total_steps,
+            pretrained=self._pretrained,
+            trained_on=self._trained_on,
+            last_losses=dict(self.last_losses),
+        )
+        return state
+
+    def _load_extra_state(self, state: dict[str, Any]) -> None:
+        super()._load_extra_state(state)
+        if state["n_tasks"] is not None and self.model.predictor is None:
+            with seeded_torch(self._stream("predictor")):  # weights are overwritten below
+                self.model.add_predictor(state["n_tasks"])
+        self.model.load_state_dict(state["model"])
+        self.model.adam.load_state_dict(state["adam"])
+        self.model.total_steps = state["total_steps"]
+        self._pretrained = state["pretrained"]
+        self._trained_on = state["trained_on"]
+        self.last_losses = dict(state["last_losses"])

@@ -1,0 +1,52 @@
+"""``make_optimizer``: build any optimizer of this package by name."""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from codesign.optim.base import Optimizer
+
+__all__ = ["OPTIMIZERS", "make_optimizer", "optimizer_class"]
+
+#: Method name -> module and class, imported on first use (LABO's loads Lightning,
+#: which takes seconds).
+_CLASSES = {
+    "uniform": ("codesign.optim.uniform", "UniformOptimizer"),
+    "cmaes": ("codesign.optim.cmaes", "CMAESOptimizer"),
+    "bo": ("codesign.optim.bo", "BOOptimizer"),
+    "labo": ("codesign.optim.labo", "LABOOptimizer"),
+}
+#: The methods, in the paper's order of baselines then LABO.
+OPTIMIZERS: tuple[str, ...] = tuple(_CLASSES)
+
+
+def optimizer_class(name: str) -> type[Optimizer]:
+    """The optimizer class of a method.
+
+    Raises:
+        ValueError: For an unknown method, naming the known ones.
+    """
+    if name not in _CLASSES:
+        raise ValueError(f"unknown optimizer {name!r}; known: {', '.join(OPTIMIZERS)}")
+    module, cls = _CLASSES[name]
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_optimizer(name: str, dim: int, seed: int, **options: Any) -> Optimizer:
+    """Make an optimizer on ``[0, 1]^dim``.
+
+    Args:
+        name: One of ``OPTIMIZERS``.
+        dim: Dimension of the design space.
+        seed: Seed of all its random choices.
+        **options: Fields of the method's config (``UniformConfig``, ``CMAESConfig``,
+            ``BOConfig``, ``LABOConfig``); LABO also takes ``preset`` and ``logger``.
+
+    Returns:
+        The optimizer.
+
+    Raises:
+        ValueError: For an unknown method or option, or an invalid value.
+    """
+    return optimizer_class(name).from_options(dim, seed, options)

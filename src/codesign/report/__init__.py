@@ -1,0 +1,1 @@
+"""The paper's tables and convergence plots from MLflow runs (``python -m codesign.report``)."""

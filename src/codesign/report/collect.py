@@ -1,0 +1,133 @@
+"""Finished optimization runs, from an MLflow experiment or from a sweep folder."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mlflow.entities import Run as MlflowRun
+from mlflow.tracking import MlflowClient
+
+from codesign.app.tracking import ROLE_TAG
+from codesign.design import GRASP_TYPES
+
+CURVE_METRIC = "train/best_success"
+SUCCESS_KEYS = (*GRASP_TYPES, "overall")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What the report needs of one finished run.
+
+    Attributes:
+        run_id: the MLflow run.
+        experiment_id: its experiment.
+        method, fingers, seed, taskset, protocol, budget: its setup (fingers None: free).
+        test: the best design's success on novel objects, per grasp type and ``overall``.
+        cost: the best design's morphology cost.
+        curve: best-of-all training success after each evaluation (index 0: evaluation 1).
+    """
+
+    run_id: str
+    experiment_id: str
+    method: str
+    fingers: int | None
+    seed: int
+    taskset: str
+    protocol: str
+    budget: int
+    test: dict[str, float]
+    cost: float
+    curve: np.ndarray = field(repr=False)
+
+
+def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
+    """The run's result, None when it is unfinished or tested nothing."""
+    tags, metrics = run.data.tags, run.data.metrics
+    if run.info.status != "FINISHED":
+        return None
+    if "test/success" not in metrics:  # every design was rejected: nothing was tested
+        return None
+    history = sorted(client.get_metric_history(run.info.run_id, CURVE_METRIC), key=lambda m: m.step)
+    curve = np.full(int(tags["budget"]), np.nan)
+    for m in history:
+        if 1 <= m.step <= curve.size:
+            curve[m.step - 1] = m.value
+    return RunResult(
+        run_id=run.info.run_id, experiment_id=run.info.experiment_id, method=tags["method"],
+        fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
+        taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
+        test={k: metrics.get("test/success" if k == "overall" else f"test/success_{k}", np.nan)
+              for k in SUCCESS_KEYS},
+        cost=metrics["best/cost"], curve=curve)
+
+
+@dataclass(frozen=True)
+class Collection:
+    """Runs gathered for a report.
+
+    Attributes:
+        results: the usable (finished, tested) runs.
+        skipped: ids of runs left out (unfinished, failed, or nothing tested).
+        uri: the tracking URI they came from.
+    """
+
+    results: tuple[RunResult, ...]
+    skipped: tuple[str, ...]
+    uri: str
+
+
+def _gather(client: MlflowClient, runs: Iterable[MlflowRun], uri: str) -> Collection:
+    results, skipped = [], []
+    for run in runs:
+        if run.data.tags.get(ROLE_TAG) != "optimization":
+            continue  # a report run, or a run made by something else
+        result = _result(client, run)
+        if result is None:
+            skipped.append(run.info.run_id)
+        else:
+            results.append(result)
+    return Collection(tuple(results), tuple(skipped), uri)
+
+
+def from_experiments(names: Sequence[str], uri: str, filter_string: str = "") -> Collection:
+    """The runs of MLflow experiments (by name), optionally narrowed by an MLflow filter.
+
+    Raises:
+        LookupError: an experiment does not exist.
+    """
+    client = MlflowClient(tracking_uri=uri)
+    ids = []
+    for name in names:
+        experiment = client.get_experiment_by_name(name)
+        if experiment is None:
+            raise LookupError(f"no MLflow experiment {name!r} in {uri}")
+        ids.append(experiment.experiment_id)
+    runs, token = [], None
+    while True:
+        page = client.search_runs(ids, filter_string, max_results=1000, page_token=token)
+        runs += list(page)
+        token = page.token
+        if not token:
+            break
+    return _gather(client, runs, uri)
+
+
+def from_sweep(folder: Path) -> Collection:
+    """The runs of a sweep folder (``multirun/<date>/<time>``): each job's ``run.json``.
+
+    Raises:
+        LookupError: no job of the folder recorded a run, or they used several stores.
+    """
+    records = [json.loads(p.read_text()) for p in sorted(folder.rglob("run.json"))]
+    uris = {r["tracking_uri"] for r in records}
+    if not records:
+        raise LookupError(f"no run.json under {folder}: not a sweep folder of python -m codesign")
+    if len(uris) > 1:
+        raise LookupError(f"the jobs under {folder} used several tracking stores: {sorted(uris)}")
+    uri = uris.pop()
+    client = MlflowClient(tracking_uri=uri)
+    return _gather(client, [client.get_run(r["run_id"]) for r in records], uri)

@@ -1,0 +1,171 @@
+"""The paper's Table 1 (methods) and Table 2 (finger counts), ours beside theirs.
+
+Values are mean ± standard deviation over seeds (sample std, ddof=1; shown
+without ± for a single seed), of the best design's success on novel objects
+and its morphology cost.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from codesign.design import GRASP_TYPES
+from codesign.report.collect import RunResult
+
+COLUMNS = (*GRASP_TYPES, "overall", "cost")
+HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": "Overall",
+           "cost": "Cost"}
+METHODS = {"uniform": "Uniform", "cmaes": "CMA-ES", "bo": "BO", "labo": "LABO"}
+
+Stat = tuple[float, float]  # mean, std
+
+# Pan et al. 2021, Table 1 (success on novel objects) and the costs quoted in its text.
+PAPER_TABLE1: dict[str, dict[str, Stat]] = {
+    "uniform": {"power": (0.13, 0.08), "pinch": (0.03, 0.05), "lateral": (0.08, 0.05),
+                "overall": (0.07, 0.05), "cost": (2.81, 1.12)},
+    "cmaes": {"power": (0.19, 0.20), "pinch": (0.14, 0.09), "lateral": (0.45, 0.40),
+              "overall": (0.26, 0.03), "cost": (2.88, 0.19)},
+    "bo": {"power": (0.24, 0.12), "pinch": (0.15, 0.14), "lateral": (0.72, 0.31),
+           "overall": (0.37, 0.19), "cost": (2.63, 0.14)},
+    "labo": {"power": (0.37, 0.19), "pinch": (0.21, 0.15), "lateral": (0.92, 0.10),
+             "overall": (0.50, 0.12), "cost": (1.83, 0.67)},
+}
+# Table 2: LABO with the finger count fixed (no costs given).
+PAPER_TABLE2: dict[int, dict[str, Stat]] = {
+    2: {"power": (0.07, 0.04), "pinch": (0.01, 0.01), "lateral": (0.53, 0.02),
+        "overall": (0.20, 0.01)},
+    3: {"power": (0.37, 0.07), "pinch": (0.24, 0.02), "lateral": (0.97, 0.06),
+        "overall": (0.52, 0.04)},
+    4: {"power": (0.38, 0.24), "pinch": (0.22, 0.18), "lateral": (0.71, 0.27),
+        "overall": (0.44, 0.09)},
+    5: {"power": (0.33, 0.19), "pinch": (0.20, 0.14), "lateral": (0.79, 0.35),
+        "overall": (0.44, 0.17)},
+    6: {"power": (0.31, 0.24), "pinch": (0.25, 0.15), "lateral": (0.95, 0.07),
+        "overall": (0.50, 0.13)},
+}
+
+
+@dataclass(frozen=True)
+class Row:
+    """One method (or finger count): our statistics over seeds, and the paper's.
+
+    Attributes:
+        key: the method name or the finger count.
+        label: how the row is shown.
+        seeds: the seeds of its runs.
+        ours: mean and std per column (std NaN for a single seed).
+        paper: the paper's mean and std per column, where it gives them.
+        results: the runs behind the row.
+    """
+
+    key: str | int
+    label: str
+    seeds: tuple[int, ...]
+    ours: dict[str, Stat]
+    paper: dict[str, Stat]
+    results: tuple[RunResult, ...]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A titled table of rows keyed by ``key_header`` (``Method`` or ``# Fingers``)."""
+
+    name: str
+    title: str
+    key_header: str
+    rows: tuple[Row, ...]
+
+
+def _stats(results: Sequence[RunResult]) -> dict[str, Stat]:
+    out = {}
+    for column in COLUMNS:
+        values = np.array([r.cost if column == "cost" else r.test[column] for r in results])
+        std = float(np.std(values, ddof=1)) if len(values) > 1 else float("nan")
+        out[column] = (float(np.mean(values)), std)
+    return out
+
+
+def _row(key: str | int, label: str, results: Sequence[RunResult], paper: dict[str, Stat]) -> Row:
+    return Row(key, label, tuple(sorted(r.seed for r in results)), _stats(results), paper,
+               tuple(results))
+
+
+def table1(results: Sequence[RunResult]) -> Table | None:
+    """Methods compared with a free finger count; None without such runs."""
+    free = [r for r in results if r.fingers is None]
+    methods = sorted({r.method for r in free}, key=lambda m: (list(METHODS).index(m)
+                                                             if m in METHODS else len(METHODS), m))
+    rows = tuple(_row(m, METHODS.get(m, m), [r for r in free if r.method == m],
+                      PAPER_TABLE1.get(m, {})) for m in methods)
+    return Table("table1", "Table 1: success rate of optimized hands on novel objects",
+                 "Method", rows) if rows else None
+
+
+def table2(results: Sequence[RunResult]) -> Table | None:
+    """LABO with the finger count fixed, per count; None without such runs."""
+    fixed = [r for r in results if r.method == "labo" and r.fingers is not None]
+    rows = tuple(_row(n, str(n), [r for r in fixed if r.fingers == n], PAPER_TABLE2.get(n, {}))
+                 for n in sorted({r.fingers for r in fixed}))
+    return Table("table2", "Table 2: ablation over the number of fingers (LABO, success rate)",
+                 "# Fingers", rows) if rows else None
+
+
+def setup_line(results: Sequence[RunResult]) -> str:
+    """Protocol, budget, seeds and task set of the runs (every distinct value)."""
+
+    def values(attr: str) -> str:
+        return ", ".join(str(v) for v in sorted({getattr(r, attr) for r in results}))
+
+    return (f"protocol {values('protocol')}; budget {values('budget')} evaluations; "
+            f"seeds {values('seed')}; task set {values('taskset')}; {len(results)} runs")
+
+
+def _cell(stat: Stat | None) -> str:
+    if stat is None:
+        return "-"
+    mean, std = stat
+    return f"{mean:.2f}" if np.isnan(std) else f"{mean:.2f} ± {std:.2f}"
+
+
+def _grid(table: Table) -> tuple[list[str], list[list[str]]]:
+    header = [table.key_header, "", *(HEADERS[c] for c in COLUMNS), "Seeds"]
+    lines = []
+    for row in table.rows:
+        lines.append([row.label, "ours", *(_cell(row.ours[c]) for c in COLUMNS),
+                      str(len(row.seeds))])
+        if row.paper:
+            lines.append(["", "paper", *(_cell(row.paper.get(c)) for c in COLUMNS), ""])
+    return header, lines
+
+
+def to_text(table: Table) -> str:
+    """The table in fixed-width columns, for the terminal."""
+    header, lines = _grid(table)
+    widths = [max(len(r[i]) for r in (header, *lines)) for i in range(len(header))]
+    fmt = "  ".join(f"{{:<{w}}}" for w in widths)
+    out = [table.title, fmt.format(*header), fmt.format(*("-" * w for w in widths))]
+    return "\n".join([*out, *(fmt.format(*line) for line in lines)])
+
+
+def to_markdown(table: Table) -> str:
+    """The table as GitHub-flavoured markdown, under a level-3 heading."""
+    header, lines = _grid(table)
+    out = [f"### {table.title}", "", "| " + " | ".join(header) + " |",
+           "|" + "|".join(" --- " for _ in header) + "|"]
+    return "\n".join([*out, *("| " + " | ".join(line) + " |" for line in lines)])
+
+
+def to_csv(table: Table) -> str:
+    """Our rows in CSV: key, mean and std per column, seeds."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["key", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std")), "seeds"])
+    for row in table.rows:
+        writer.writerow([row.key, *(v for c in COLUMNS for v in row.ours[c]),
+                         " ".join(map(str, row.seeds))])
+    return buffer.getvalue()

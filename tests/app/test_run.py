@@ -1,0 +1,90 @@
+"""An end-to-end run, and configuration errors, through ``python -m codesign``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from codesign.app.config import REPO_ROOT
+from codesign.design import GRASP_TYPES
+
+from .conftest import Store
+
+ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
+             "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.pkl",
+             "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
+
+
+def _artifacts(store: Store, run_id: str, path: str | None = None) -> set[str]:
+    out = set()
+    for info in store.client.list_artifacts(run_id, path):
+        out |= _artifacts(store, run_id, info.path) if info.is_dir else {info.path}
+    return out
+
+
+@pytest.mark.slow
+def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
+                                                   tmp_path: Path) -> None:
+    client = store.client
+    run = client.get_run(labo_run)
+    assert run.info.status == "FINISHED"
+    tags, params, metrics = run.data.tags, run.data.params, run.data.metrics
+    assert {k: tags[k] for k in ("method", "fingers", "seed", "taskset", "protocol")} == {
+        "method": "labo", "fingers": "3", "seed": "0", "taskset": "smoke", "protocol": "fast"}
+    assert tags["git_commit"]
+    assert params["method.name"] == "labo" and params["budget"] == "4"
+    assert params["method.options.n_init"] == "2" and params["executor.name"] == "serial"
+
+    for key in ("train/cost", "train/success", "train/best_success", "train/rejected",
+                *(f"train/success_{g}" for g in GRASP_TYPES)):
+        assert sorted(m.step for m in client.get_metric_history(labo_run, key)) == [1, 2, 3, 4], key
+    best = [m.value for m in client.get_metric_history(labo_run, "train/best_success")]
+    assert best == sorted(best)
+    assert any(k.startswith("labo/") for k in metrics), "LABO's losses are logged"
+    for key in ("test/success", *(f"test/success_{g}" for g in GRASP_TYPES)):
+        assert 0.0 <= metrics[key] <= 1.0
+    assert metrics["best/fingers"] == 3 and metrics["best/cost"] > 0
+    assert metrics["best/score"] == max(m.value for m in
+                                        client.get_metric_history(labo_run, "train/score"))
+
+    assert ARTIFACTS <= _artifacts(store, labo_run)
+    local = Path(client.download_artifacts(labo_run, "", str(tmp_path)))
+    theta = json.loads((local / "best/theta.json").read_text())
+    assert len(theta["theta"]) == 185 and theta["fingers"] == 3
+    assert "<robot" in (local / "best/hand.urdf").read_text()
+    assert Image.open(local / "best/hand.png").size[0] > 0
+    gif = Image.open(local / "best/grasps.gif")
+    assert gif.n_frames > 1
+    summary = (local / "summary.txt").read_text()
+    assert summary == (store.root / "labo" / "summary.txt").read_text()
+    for text in ("best score", "novel objects", "cost", labo_run, "make ui",
+                 "workflowType=machine_learning"):
+        assert text in summary
+    rows = list(csv.DictReader((local / "evaluations.csv").open()))
+    assert [r["evaluation"] for r in rows] == ["1", "2", "3", "4"]
+    assert {"theta_000", "theta_184", "score", "cost"} <= set(rows[0])
+
+
+@pytest.mark.parametrize(("override", "key"), [("fingers=7", "fingers"), ("method=foo", "method"),
+                                               ("budget=-1", "budget")])
+def test_bad_values_fail_with_one_line(store: Store, capsys: pytest.CaptureFixture, override: str,
+                                       key: str) -> None:
+    fresh = Store(store.root / f"bad-{key}")
+    assert fresh.app(override) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"codesign: error: {key}")
+    assert not (fresh.root / "mlflow.db").exists(), "failed before any work"
+
+
+def test_bad_value_as_typed_on_the_command_line() -> None:
+    done = subprocess.run([sys.executable, "-m", "codesign", "fingers=7"], cwd=REPO_ROOT,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert done.stderr.strip() == ("codesign: error: fingers: 7 is not allowed; "
+                                   "use null (free) or an integer 2..6")

@@ -1,0 +1,56 @@
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from codesign.optim import make_optimizer
+from codesign.optim.cmaes import population_fitness
+from codesign.optim.synthetic import make_problem, run
+
+
+def test_asks_of_any_size_are_buffered_into_populations() -> None:
+    opt = make_optimizer("cmaes", 6, 0, popsize=5)
+    X = np.vstack([opt.ask(3), opt.ask(4)])  # 7 > popsize: a second population is sampled
+    assert opt._es.countiter == 0
+    opt.tell(X[:3], [1.0, 2.0, 3.0])
+    assert opt._es.countiter == 0
+    opt.tell(X[3:], [4.0, 5.0, 6.0, 7.0])  # the first 5 told form one population
+    assert opt._es.countiter == 1
+    mean_after_one = opt.mean.copy()
+    opt.tell(opt.ask(3), [0.0, 0.0, 0.0])  # 2 left over + 3 = the next population
+    assert opt._es.countiter == 2
+    assert not np.array_equal(opt.mean, mean_after_one)
+
+
+def test_rejected_designs_rank_below_every_simulated_one() -> None:
+    fitness = population_fitness(np.array([1.0, np.nan, 3.0, np.nan]))
+    assert fitness.tolist() == [-1.0, 0.0, -3.0, 0.0]
+    assert np.argsort(fitness, kind="stable").tolist() == [2, 0, 1, 3]
+    np.testing.assert_array_equal(population_fitness(np.full(3, np.nan)), np.zeros(3))
+
+
+def test_rejection_pushes_the_mean_away() -> None:
+    # Designs whose first coordinate exceeds 0.5 are rejected; the rest score 0: CMA-ES
+    # must move towards small first coordinates.
+    opt = make_optimizer("cmaes", 10, 0, popsize=8)
+    for _ in range(15):
+        X = opt.ask(8)
+        opt.tell(X, [None if x[0] > 0.5 else 0.0 for x in X])
+    assert opt.mean[0] < 0.3
+
+
+def test_state_is_plain_data() -> None:
+    opt = make_optimizer("cmaes", 6, 0, popsize=4)
+    run(opt, make_problem("hartmann6", dim=6), budget=10, batch=3)
+    state = opt.state_dict()
+    plain = json.loads(json.dumps(state, default=lambda t: t.tolist()))
+    assert plain["method"] == "cmaes" and len(plain["log"]) == 2
+
+
+def test_cmaes_beats_uniform_at_a_larger_budget() -> None:
+    problem = make_problem("hartmann6")
+    seeds = range(3)
+    uniform = [run(make_optimizer("uniform", 185, s), problem, 400, 19).max() for s in seeds]
+    cmaes = [run(make_optimizer("cmaes", 185, s), problem, 400, 19).max() for s in seeds]
+    assert np.median(cmaes) > np.median(uniform) + 0.1

@@ -1,0 +1,53 @@
+from __future__ import annotations
+
+import numpy as np
+import torch
+from gpytorch.kernels import MaternKernel, RBFKernel, ScaleKernel
+
+from codesign.optim.gp import fit_gp, gp_targets, propose_ucb, seeded_torch
+
+
+def test_rejected_designs_get_the_worst_score_or_are_excluded() -> None:
+    Z = np.arange(8.0).reshape(4, 2)
+    scores = np.array([3.0, np.nan, 1.0, np.nan])
+    Zw, yw = gp_targets(Z, scores, "worst")
+    np.testing.assert_array_equal(Zw, Z)
+    assert yw.tolist() == [3.0, 1.0, 1.0, 1.0]
+    Ze, ye = gp_targets(Z, scores, "exclude")
+    np.testing.assert_array_equal(Ze, Z[[0, 2]])
+    assert ye.tolist() == [3.0, 1.0]
+
+
+def test_kernels_are_the_papers_matern_or_botorchs_default_in_float64() -> None:
+    rng = np.random.default_rng(0)
+    Z, y = rng.random((12, 3)), rng.random(12)
+    matern = fit_gp(Z, y, "matern", seed=0)
+    assert isinstance(matern.covar_module, ScaleKernel)
+    base = matern.covar_module.base_kernel
+    assert isinstance(base, MaternKernel) and base.nu == 2.5
+    assert base.lengthscale.shape == (1, 3)  # ARD
+    default = fit_gp(Z, y, "default", seed=0)
+    assert isinstance(default.covar_module, RBFKernel)
+    assert default.covar_module.lengthscale.shape == (1, 3)
+    for model in (matern, default):
+        assert model.train_inputs[0].dtype == torch.float64
+        # Standardize: the model's training targets have zero mean and unit variance
+        assert abs(float(model.train_targets.mean())) < 1e-9
+        assert abs(float(model.train_targets.std()) - 1.0) < 1e-9
+
+
+def test_ucb_proposals_follow_the_model_and_spare_the_caller_rng() -> None:
+    Z = np.linspace(0, 1, 9)[:, None]
+    model = fit_gp(Z, -((Z[:, 0] - 0.7) ** 2), "matern", seed=0)
+    torch.manual_seed(123)
+    before = torch.rand(1)
+    torch.manual_seed(123)
+    first = propose_ucb(model, 2, beta=0.1, num_restarts=2, raw_samples=64, seed=5)
+    assert torch.rand(1) == before  # the global generator is untouched
+    again = propose_ucb(model, 2, beta=0.1, num_restarts=2, raw_samples=64, seed=5)
+    np.testing.assert_array_equal(first, again)
+    assert first.shape == (2, 1) and np.abs(first - 0.7).min() < 0.05  # one exploits
+    with seeded_torch(1):
+        a = torch.rand(2)
+    with seeded_torch(1):
+        assert torch.equal(a, torch.rand(2))
