@@ -60,7 +60,7 @@ class Evaluation:
 
     @property
     def successes(self) -> np.ndarray:
-        """0/1 success per task, shape (n_tasks,); all 0 when rejected."""
+        """0/1 success per task, shape (n_tasks,); empty, shape (0,), when rejected."""
         return np.array([float(t.success) for t in self.trials])
 
     def success_rate(self, grasp_type: str | None = None) -> float:

@@ -49,7 +49,8 @@ def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast
     frames: list[np.ndarray] = []
 
     def observe(client: int, scene: Scene) -> None:
-        frames.append(_snapshot(client, tuple(scene.start_position), GRASP_VIEW_DISTANCE))
+        middle = (scene.start_position + scene.hand_position) / 2  # hand and object in view
+        frames.append(_snapshot(client, tuple(middle), GRASP_VIEW_DISTANCE))
 
     with Simulator() as sim:
         sim.run(design, HandFiles().path(design.to_urdf()), task, proto, seed, observe, every,
