@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import multiprocessing as mp
-import os
 import tempfile
 from collections.abc import Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -270,7 +269,3 @@ def evaluate(
                               design.rejection, trials))
     return out
 
-
-def default_workers() -> int:
-    """Usable CPU cores."""
-    return max(1, len(os.sched_getaffinity(0)))
