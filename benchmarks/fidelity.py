@@ -2,6 +2,10 @@
 
     .venv/bin/python benchmarks/fidelity.py --designs 100 --workers 2 --out docs/fidelity.md
 
+``--paper-cache FILE`` keeps the two paper runs (the expensive part) in a JSON
+file and reuses them when the sample is the same, to compare fast variants
+(``--fast field=value ...``) against one set of paper outcomes.
+
 A fixed sample of designs (the reference, uniform random feasible designs, and
 near-threshold designs interpolated between the reference and random ones),
 each tried on ``--tasks-per-design`` training tasks of the ``quick`` set
@@ -14,6 +18,8 @@ share that agrees between paper(0) and paper(1) -- the noise floor.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import time
 
 import numpy as np
@@ -60,6 +66,8 @@ def main() -> None:
                         help="grasp types each design is tried on (rotating through them)")
     parser.add_argument("--fast", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="overrides of the fast protocol to validate, e.g. solver_iterations=100")
+    parser.add_argument("--paper-cache", metavar="FILE",
+                        help="JSON file to keep the paper runs in and reuse them from")
     parser.add_argument("--out")
     args = parser.parse_args()
     fast = get_protocol("fast", **dict(_override(item) for item in args.fast))
@@ -71,14 +79,31 @@ def main() -> None:
         for j in range(args.tasks_per_design):
             grasp = GRASP_TYPES[(i + j) % len(GRASP_TYPES)]
             pairs.append((theta, kind, by_type[grasp][i % len(by_type[grasp])]))
-    outcomes, seconds = {}, {}
+    outcomes, seconds, steps = {}, {}, {}
     executor = "process" if args.workers > 1 else "serial"
     paper = get_protocol("paper")
+    sample = {"designs": args.designs, "seed": args.seed, "tasks_per_design": args.tasks_per_design}
+    cached = {}
+    if args.paper_cache and os.path.exists(args.paper_cache):
+        with open(args.paper_cache) as f:
+            cached = json.load(f)
+        if cached.get("sample") != sample:
+            cached = {}
     for label, proto, seed in (("paper0", paper, 0), ("paper1", paper, 1), ("fast0", fast, 0)):
-        jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
-        start = time.perf_counter()
-        outcomes[label] = np.array([r.success for r in run_jobs(jobs, executor, args.workers)])
-        seconds[label] = time.perf_counter() - start
+        if label in cached:
+            run = cached[label]
+        else:
+            jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
+            start = time.perf_counter()
+            records = run_jobs(jobs, executor, args.workers)
+            run = {"success": [r.success for r in records], "steps": [r.steps for r in records],
+                   "seconds": time.perf_counter() - start}
+        outcomes[label], steps[label] = np.array(run["success"]), np.array(run["steps"])
+        seconds[label] = run["seconds"]
+        if label.startswith("paper") and args.paper_cache:
+            cached.update({"sample": sample, label: run})
+            with open(args.paper_cache, "w") as f:
+                json.dump(cached, f)
     grasp = np.array([task.grasp_type for _, _, task in pairs])
     kind = np.array([k for _, k, _ in pairs])
     lines = ["| trials | n | success rate (paper 0) | paper 0 vs paper 1 (noise floor) | paper 0 vs fast 0 | gap (points) |",
@@ -90,8 +115,10 @@ def main() -> None:
         floor, agree = (p0 == p1).mean(), (p0 == f0).mean()
         lines.append(f"| {name} | {mask.sum()} | {p0.mean():.3f} | {floor:.3f} | {agree:.3f} | "
                      f"{100 * (floor - agree):+.1f} |")
-    lines += ["", f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
-              f"fast {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.1f}x)."]
+    lines += ["", f"Simulated steps per trial: paper {steps['paper0'].mean():.0f}, fast "
+              f"{steps['fast0'].mean():.0f} ({steps['paper0'].sum() / steps['fast0'].sum():.2f}x fewer). "
+              f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
+              f"fast {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.2f}x)."]
     text = "\n".join(lines)
     print(text)
     if args.out:

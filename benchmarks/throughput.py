@@ -17,12 +17,13 @@ from __future__ import annotations
 
 import argparse
 import time
+
 import numpy as np
 import pybullet as pb
 
 from codesign.design import DIM, LAYOUT, decode
 from codesign.sim import evaluate, get_protocol, load_taskset
-from codesign.sim.evaluator import HandFiles
+from codesign.sim.evaluator import HandFiles, WorkerPool
 from codesign.sim.rewards import perturb_directions
 from codesign.sim.scene import CONSTRAINT_FORCE, build_scene
 from codesign.sim.trial import Simulator
@@ -129,15 +130,17 @@ def main() -> None:
     lines.append(f"| all | {total_bare:.3f} | {total_eval:.3f} | "
                  f"{100 * (total_eval - total_bare) / total_bare:+.1f}% |")
 
-    lines += ["", "## Parallel speed-up (process executor, fast protocol)", "",
+    lines += ["", "## Parallel speed-up (process executor, fast protocol, workers started)", "",
               "| workers | s | speed-up |", "| --- | --- | --- |"]
     thetas = [hand_theta(rng, 3, 3) for _ in range(args.designs)]
     fast = get_protocol("fast")
     times = {}
     for workers in (1, 2):
-        start = time.perf_counter()
-        evaluate(thetas, tasks, fast, workers=workers, executor="process")
-        times[workers] = time.perf_counter() - start
+        with WorkerPool(workers) as pool:  # as in a run: the workers outlive each batch
+            evaluate(thetas[:1], tasks[:workers], fast, executor="process", pool=pool)
+            start = time.perf_counter()
+            evaluate(thetas, tasks, fast, executor="process", pool=pool)
+            times[workers] = time.perf_counter() - start
         lines.append(f"| {workers} | {times[workers]:.2f} | {times[1] / times[workers]:.2f}x |")
     text = "\n".join(lines)
     print(text)

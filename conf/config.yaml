@@ -5,7 +5,7 @@ defaults:
   - method: labo
   - taskset: quick
   - protocol: fast
-  - executor: serial
+  - executor: process   # 2 workers; executor=serial for one core (e.g. sweeps run side by side)
   - _self_
   - experiment: null
 

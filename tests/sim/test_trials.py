@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import threading
@@ -12,15 +13,16 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from codesign.design import DIM, decode, reference_design, reference_theta
-from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, render_hand
 import codesign.sim.evaluator as evaluate_module
-from codesign.sim.evaluator import HandFiles, TrialJob, run_jobs
-from codesign.sim.rewards import in_vicinity
+from codesign.design import DIM, GRASP_TYPES, Design, decode, reference_design, reference_theta
+from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, render_hand
+from codesign.sim.evaluator import HandFiles, TrialJob, WorkerPool, run_jobs
+from codesign.sim.rewards import OUT_OF_VICINITY_PENALTY, in_vicinity
 from codesign.sim.scene import build_scene
 from codesign.sim.trial import Simulator, _Rollout
 
 FAST = get_protocol("fast")
+PAPER = get_protocol("paper")
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +81,60 @@ def test_contact_terms_on_built_state(smoke) -> None:
                                            physicsClientId=sim.client)
         pb.stepSimulation(physicsClientId=sim.client)
         assert rollout._contact_terms()[1] == pytest.approx(1 / 3)
+
+
+def test_fast_decides_as_paper(smoke) -> None:
+    """The fast protocol keeps the paper's physics: the same outcomes, in fewer steps."""
+    jobs = [TrialJob(theta, None, task, proto, 0) for proto in (PAPER, FAST)
+            for theta in (reference_theta(), _random_feasible(1)) for task in smoke.train]
+    records = run_jobs(jobs, "serial")
+    paper, fast = records[:len(jobs) // 2], records[len(jobs) // 2:]
+    assert [r.success for r in fast] == [r.success for r in paper]
+    assert all(f.steps <= p.steps == PAPER.total_steps for f, p in zip(fast, paper, strict=True))
+    assert sum(f.steps for f in fast) < sum(p.steps for p in paper)
+
+
+def _still(design: Design) -> Design:
+    """The design with every joint's target velocity zero, for every grasp type."""
+    return replace(design, controls=tuple(((0.0, 0.0, 0.0),) * design.n_fingers
+                                          for _ in GRASP_TYPES))
+
+
+def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:
+    """A hand that never moves, over an object on the ground: everything rests, so the
+    closing phase ends early; the hand rises without the object, so the trial has
+    failed before the perturbations. The paper protocol agrees."""
+    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    design = _still(reference_design())
+    urdf = HandFiles().path(design.to_urdf())
+    with Simulator() as sim:
+        fast = sim.run(design, urdf, task, FAST, 0)
+        paper = sim.run(design, urdf, task, PAPER, 0)
+    assert not paper.success and not fast.success
+    assert fast.steps < FAST.close_steps and "grasp phase" in fast.failure
+    # no contact ever; the steps not run count as out of the vicinity (the paper's
+    # run may see the blasted object fly through the vicinity after failing)
+    assert fast.reward == pytest.approx(-OUT_OF_VICINITY_PENALTY * FAST.perturb_total_steps)
+    assert paper.reward == pytest.approx(fast.reward, rel=0.05)
+
+
+def test_certain_failure_needs_object_out_of_reach(smoke) -> None:
+    """Failure is certain only for an untouched object that cannot rise back to the
+    hand or into the vicinity: its energy bounds how high it can still go."""
+    task = next(t for t in smoke.train if t.grasp_type == "power")
+    design = reference_design()
+    with Simulator() as sim:
+        rollout = _Rollout(sim.client, design, "power", FAST, None, 0)
+        s = rollout.scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()),
+                                        task, FAST)
+        assert rollout._certain_failure(False, 0.0, 0.0, False, False) is None  # on the palm
+        drop = s.hand_reach + s.object_radius + 5.0
+        pb.resetBasePositionAndOrientation(s.obj, s.start_position - [0, 0, drop], (0, 0, 0, 1),
+                                           physicsClientId=sim.client)
+        assert "grasp phase" in rollout._certain_failure(False, 0.0, 0.0, False, False)
+        assert rollout._certain_failure(True, 0.0, 0.0, False, False) is None  # touching
+        throw = math.sqrt(2 * 9.81 * drop)  # fast enough to come back up to the palm
+        assert rollout._certain_failure(False, throw, 0.0, False, False) is None
 
 
 def test_same_seed_same_outcome(smoke) -> None:
@@ -191,3 +247,17 @@ def test_pictures(smoke) -> None:
     frames = record_grasp(reference_theta(), smoke.train[0], "fast", every=400)
     assert len(frames) >= 3 and all(f.shape == (240, 320, 3) for f in frames)
     assert not np.array_equal(frames[0], frames[-1])  # something moved
+
+
+def test_worker_pool_is_kept_across_calls(smoke) -> None:
+    """A WorkerPool's processes run every call; the results match the serial executor."""
+    import multiprocessing
+
+    thetas = [reference_theta(), _random_feasible(5)]
+    serial = evaluate(thetas, smoke.train, "fast")
+    with WorkerPool(2) as pool:
+        first = evaluate(thetas[:1], smoke.train, "fast", executor="process", pool=pool)
+        workers = {p.pid for p in multiprocessing.active_children()}
+        second = evaluate(thetas[1:], smoke.train, "fast", executor="process", pool=pool)
+        assert workers and workers <= {p.pid for p in multiprocessing.active_children()}
+    assert [e.trials for e in first + second] == [e.trials for e in serial]

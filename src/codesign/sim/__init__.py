@@ -2,10 +2,10 @@
 
 Public API: ``load_taskset``, ``Task``, ``TaskSet``, ``get_protocol``, ``Protocol``,
 ``evaluate``, ``Evaluation``, ``TrialRecord``, ``Simulator``, ``render_hand``,
-``record_grasp``, ``EXECUTORS``.
+``record_grasp``, ``WorkerPool``, ``EXECUTORS``.
 """
 
-from codesign.sim.evaluator import EXECUTORS, Evaluation, evaluate
+from codesign.sim.evaluator import EXECUTORS, Evaluation, WorkerPool, evaluate
 from codesign.sim.protocol import PROTOCOLS, Protocol, get_protocol
 from codesign.sim.render import record_grasp, render_hand
 from codesign.sim.tasksets import Task, TaskSet, load_taskset
@@ -20,6 +20,7 @@ __all__ = [
     "Task",
     "TaskSet",
     "TrialRecord",
+    "WorkerPool",
     "evaluate",
     "get_protocol",
     "load_taskset",

@@ -11,6 +11,9 @@ Each trial's perturbations come from ``(seed, task name)`` alone, so every
 executor gives the same results. A worker that dies mid-trial breaks the
 pool: the pool is rebuilt and each affected trial is re-run alone; one that
 kills its worker again is recorded as a failed trial with the reason.
+A ``WorkerPool`` keeps the process executor's workers alive across calls
+(an optimization loop evaluates a batch at a time); without one, each call
+starts and stops its own.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ import hashlib
 import multiprocessing as mp
 import tempfile
 from collections.abc import Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -149,21 +152,56 @@ def _run_serial(jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         worker.sim.close()
 
 
-def _run_process(jobs: Sequence[TrialJob], workers: int, start_method: str) -> list[TrialRecord]:
-    context = mp.get_context(start_method)
+class WorkerPool:
+    """Trial worker processes kept alive across ``evaluate`` calls.
+
+    ``with WorkerPool(2) as pool: evaluate(..., executor="process", pool=pool)``.
+    The workers start on first use; a pool that a dying worker broke is
+    replaced on the next call.
+    """
+
+    def __init__(self, workers: int, start_method: str = "forkserver") -> None:
+        if workers < 1:
+            raise ValueError(f"workers must be >= 1, got {workers}")
+        self.workers = workers
+        self.start_method = start_method
+        self._executor: ProcessPoolExecutor | None = None
+
+    def submit(self, job: TrialJob) -> Future[TrialRecord]:
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(
+                self.workers, mp_context=mp.get_context(self.start_method),
+                initializer=_init_pool_worker)
+        return self._executor.submit(_run_in_pool, job)
+
+    def close(self) -> None:
+        """Stop the workers (a later call starts new ones)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+
+    def __enter__(self) -> WorkerPool:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _run_process(jobs: Sequence[TrialJob], pool: WorkerPool) -> list[TrialRecord]:
     results: list[TrialRecord | None] = [None] * len(jobs)
     crashed: list[int] = []
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_pool_worker) as pool:
-        futures = [pool.submit(_run_in_pool, job) for job in jobs]
-        for i, future in enumerate(futures):
-            try:
-                results[i] = future.result()
-            except BrokenProcessPool:
-                crashed.append(i)
+    futures = [pool.submit(job) for job in jobs]
+    for i, future in enumerate(futures):
+        try:
+            results[i] = future.result()
+        except BrokenProcessPool:
+            crashed.append(i)
+    if crashed:
+        pool.close()
     for i in crashed:  # re-run alone, so an innocent trial is not blamed for another's crash
-        with ProcessPoolExecutor(1, mp_context=context, initializer=_init_pool_worker) as pool:
+        with WorkerPool(1, pool.start_method) as alone:
             try:
-                results[i] = pool.submit(_run_in_pool, jobs[i]).result()
+                results[i] = alone.submit(jobs[i]).result()
             except BrokenProcessPool as err:
                 results[i] = _crash_record(jobs[i], str(err) or "BrokenProcessPool")
     return [r for r in results if r is not None]
@@ -196,8 +234,12 @@ def _run_in_ray_worker(job: TrialJob) -> TrialRecord:
 
 
 def run_jobs(jobs: Sequence[TrialJob], executor: str = "serial", workers: int = 1,
-             start_method: str = "forkserver", address: str | None = None) -> list[TrialRecord]:
-    """Run trial jobs on an executor; records come back in job order."""
+             start_method: str = "forkserver", address: str | None = None,
+             pool: WorkerPool | None = None) -> list[TrialRecord]:
+    """Run trial jobs on an executor; records come back in job order.
+
+    ``pool`` (process executor) runs them on kept workers instead of new ones.
+    """
     if executor not in EXECUTORS:
         raise ValueError(f"unknown executor {executor!r}; allowed: {list(EXECUTORS)}")
     if workers < 1:
@@ -207,7 +249,10 @@ def run_jobs(jobs: Sequence[TrialJob], executor: str = "serial", workers: int = 
     if executor == "serial":
         return _run_serial(jobs)
     if executor == "process":
-        return _run_process(jobs, workers, start_method)
+        if pool is not None:
+            return _run_process(jobs, pool)
+        with WorkerPool(workers, start_method) as own:
+            return _run_process(jobs, own)
     return _run_ray(jobs, workers, address)
 
 
@@ -227,6 +272,7 @@ def evaluate(
     cost_weight: float = COST_WEIGHT,
     start_method: str = "forkserver",
     address: str | None = None,
+    pool: WorkerPool | None = None,
 ) -> list[Evaluation]:
     """Evaluate designs on tasks.
 
@@ -242,6 +288,7 @@ def evaluate(
         cost_weight: weight of the cost in the score.
         start_method: multiprocessing start method of the ``process`` executor.
         address: Ray cluster address (None starts a local one).
+        pool: kept worker processes for the ``process`` executor (``WorkerPool``).
 
     Returns:
         One Evaluation per design, in input order.
@@ -256,7 +303,7 @@ def evaluate(
     jobs = [TrialJob(t, fingers, task, proto, seed)
             for t, d in zip(checked, designs, strict=True) if d.rejection is None
             for task in task_list]
-    records = iter(run_jobs(jobs, executor, workers, start_method, address))
+    records = iter(run_jobs(jobs, executor, workers, start_method, address, pool))
     out = []
     for theta, design in zip(checked, designs, strict=True):
         cost = morphology_cost(design, cost_form)

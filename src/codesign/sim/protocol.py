@@ -4,12 +4,14 @@
 iterations, 2,000 grasp steps, then 8 perturbation directions x 100 steps with
 magnitudes uniform in [500, 1000] N at the object's centre of mass.
 
-``fast`` cuts what does not change outcomes (``docs/sim.md`` gives its
-validation against ``paper``): fewer solver iterations, a closing phase that
-ends once every finger joint has stalled, reward terms sampled every few
-steps (the skipped steps take the last sampled value), and a trial that stops
-once its outcome is decided (the object left the vicinity), the remaining
-steps counted as out of the vicinity.
+``fast`` keeps the paper's physics and cuts only steps whose outcome is
+already known (``docs/sim.md``; validated against ``paper`` in
+``docs/fidelity.md``): a phase in which nothing is scheduled to change ends
+once the hand and the object have come to rest; a trial stops once its failure is
+certain (the object left the vicinity under perturbation, or it is out of the
+hand's reach and can no longer be in the vicinity when the perturbations
+start); reward terms are sampled every few steps. Skipped steps take the last
+sampled reward; steps skipped after a failure count as out of the vicinity.
 
 The world fields (object scale, mass, friction, standoffs) are shared by both
 protocols; they are what calibration tuned (``docs/calibration.md``).
@@ -37,11 +39,14 @@ class Protocol:
         perturb_directions: number of perturbation directions (the 8 cube corners).
         perturb_steps: steps each direction is applied.
         force_range: perturbation magnitude range (N), uniform.
-        stall_velocity: fast protocol: a joint slower than this (rad/s) has stalled;
-            0 disables the early end of the closing phase.
-        stall_steps: consecutive stalled steps that end the closing phase.
+        rest_speed: a phase with nothing scheduled (closing; the power and lateral
+            transfer) ends early once every finger joint and the object have moved
+            slower than this (rad/s and m/s) for ``rest_steps`` steps; 0 never ends early.
+        rest_steps: consecutive steps at rest that end such a phase.
+        rest_when_held: whether an object the hand touches counts as at rest (False:
+            only a phase in which the hand does not touch the object ends early).
         reward_stride: reward terms (contacts) are computed every this many steps.
-        stop_when_decided: end the trial as soon as the object leaves the vicinity.
+        stop_when_decided: end the trial once its failure is certain.
         object_scale: largest extent (m) of objects per grasp type.
         object_mass: object mass (kg).
         object_friction: object lateral friction.
@@ -59,8 +64,9 @@ class Protocol:
     perturb_directions: int = 8
     perturb_steps: int = 100
     force_range: tuple[float, float] = (500.0, 1000.0)
-    stall_velocity: float = 0.0
-    stall_steps: int = 24
+    rest_speed: float = 0.0
+    rest_steps: int = 48
+    rest_when_held: bool = True
     reward_stride: int = 1
     stop_when_decided: bool = False
     object_scale: dict[str, float] = field(
@@ -75,7 +81,7 @@ class Protocol:
 
     def __post_init__(self) -> None:
         for name in ("solver_iterations", "close_steps", "perturb_steps", "reward_stride",
-                     "stall_steps", "perturb_directions"):
+                     "rest_steps", "perturb_directions"):
             if getattr(self, name) < 1:
                 raise ValueError(f"protocol.{name} must be >= 1, got {getattr(self, name)}")
         if self.transfer_steps < 0:
@@ -89,6 +95,8 @@ class Protocol:
             missing = set(GRASP_TYPES) - set(getattr(self, name))
             if missing:
                 raise ValueError(f"protocol.{name} needs a value for {sorted(missing)}")
+        if self.rest_speed < 0:
+            raise ValueError(f"protocol.rest_speed must be >= 0, got {self.rest_speed}")
         if self.object_mass <= 0:
             raise ValueError(f"protocol.object_mass must be > 0 kg, got {self.object_mass}")
 
@@ -114,9 +122,7 @@ class Protocol:
 PAPER = Protocol(name="paper")
 FAST = Protocol(
     name="fast",
-    solver_iterations=50,
-    transfer_steps=400,
-    stall_velocity=0.02,
+    rest_speed=0.005,
     reward_stride=4,
     stop_when_decided=True,
 )

@@ -66,6 +66,14 @@ def in_vicinity(grasp_type: str, start: Sequence[float], position: Sequence[floa
     raise ValueError(f"unknown grasp type {grasp_type!r}")
 
 
+def vicinity_floor(grasp_type: str) -> float:
+    """The lowest height change (m) from the start that is still in the vicinity."""
+    floors = {"power": -POWER_Z, "pinch": PINCH_MIN_LIFT, "lateral": -LATERAL_Z}
+    if grasp_type not in floors:
+        raise ValueError(f"unknown grasp type {grasp_type!r}")
+    return floors[grasp_type]
+
+
 def perturb_directions(n: int) -> np.ndarray:
     """The n perturbation directions, unit vectors, shape (n, 3).
 

@@ -22,7 +22,7 @@ import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
-from codesign.design import Design
+from codesign.design import PALM_RADIUS, PALM_THICKNESS, Design
 from codesign.sim.protocol import Protocol
 from codesign.sim.tasksets import Task
 
@@ -51,6 +51,11 @@ class Scene:
         hold_constraint: the lateral plate's holding constraint, or None.
         hand_position: initial base position of the hand (m).
         start_position, start_euler: the object's initial pose.
+        object_radius: radius (m) of a sphere about the object's centre of mass
+            that contains it.
+        object_max_inertia: the object's largest principal moment of inertia (kg m^2).
+        hand_reach: no point of the hand is farther than this (m) below its base
+            position, whatever its joint angles.
     """
 
     hand: int
@@ -63,6 +68,9 @@ class Scene:
     hand_position: np.ndarray
     start_position: np.ndarray
     start_euler: np.ndarray
+    object_radius: float
+    object_max_inertia: float
+    hand_reach: float
 
 
 def _plate_orientation(extents: np.ndarray) -> tuple[float, ...]:
@@ -98,8 +106,8 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
     scale = protocol.object_scale[grasp_type]
     obj = pb.loadURDF(task.urdf_path if visual else task.sim_urdf_path, globalScaling=scale,
                       physicsClientId=client)
-    pb.changeDynamics(obj, -1, mass=protocol.object_mass,
-                      localInertiaDiagonal=[i * protocol.object_mass * scale**2 for i in task.inertia],
+    inertia = [i * protocol.object_mass * scale**2 for i in task.inertia]
+    pb.changeDynamics(obj, -1, mass=protocol.object_mass, localInertiaDiagonal=inertia,
                       lateralFriction=protocol.object_friction,
                       spinningFriction=protocol.object_spinning_friction, physicsClientId=client)
 
@@ -160,4 +168,7 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
         hand_constraint=hand_constraint, hold_constraint=hold_constraint,
         hand_position=hand_pos, start_position=np.asarray(start_pos),
         start_euler=np.asarray(pb.getEulerFromQuaternion(start_orn)),
+        object_radius=float(np.linalg.norm(half) + np.linalg.norm(centre_offset)),
+        object_max_inertia=max(inertia),
+        hand_reach=PALM_RADIUS + PALM_THICKNESS + _finger_reach(design),
     )

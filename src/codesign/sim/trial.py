@@ -99,6 +99,11 @@ class Simulator:
         return record(reward, success, failure)
 
 
+GRAVITY = 9.81  # m/s^2
+DECISION_MARGIN = 0.02  # m, slack on the bounds that declare a failure certain
+HAND_SAG = 0.25  # m, how far the pinch hand may sink on its constraint (0.1 m seen as fingers fall)
+
+
 class _Rollout:
     """The stepping loop of one trial. Reward terms are sampled every ``reward_stride`` steps."""
 
@@ -114,13 +119,14 @@ class _Rollout:
         self.steps = 0
 
     # --- measurements ---------------------------------------------------
-    def _contact_terms(self) -> tuple[bool, float]:
-        """(I_sc, r_to): any contact between two finger links; share of tips on the object."""
+    def _contact_terms(self) -> tuple[bool, float, bool]:
+        """(I_sc, r_to, touching): any contact between two finger links; share of tips
+        on the object; whether any part of the hand touches the object."""
         s, c = self.scene, self.client
         self_hits = pb.getContactPoints(bodyA=s.hand, bodyB=s.hand, physicsClientId=c)
         self_collision = any(h[3] >= 0 and h[4] >= 0 for h in self_hits)
         touching = {h[3] for h in pb.getContactPoints(bodyA=s.hand, bodyB=s.obj, physicsClientId=c)}
-        return self_collision, len(touching & s.tips) / len(s.tips)
+        return self_collision, len(touching & s.tips) / len(s.tips), bool(touching)
 
     def _object_pose(self) -> tuple[np.ndarray, np.ndarray]:
         pos, orn = pb.getBasePositionAndOrientation(self.scene.obj, physicsClientId=self.client)
@@ -128,20 +134,75 @@ class _Rollout:
             raise _Blowup(f"object position {pos}")
         return np.asarray(pos), np.asarray(pb.getEulerFromQuaternion(orn))
 
-    def _check_speed(self) -> None:
-        lin, _ = pb.getBaseVelocity(self.scene.obj, physicsClientId=self.client)
+    def _object_velocity(self) -> tuple[float, float]:
+        """(linear speed m/s, angular speed rad/s) of the object; raises ``_Blowup``."""
+        lin, ang = pb.getBaseVelocity(self.scene.obj, physicsClientId=self.client)
         speed = math.sqrt(sum(v * v for v in lin))
         if not speed <= self.p.max_speed:
             raise _Blowup(f"object speed {speed:.3g} m/s exceeds {self.p.max_speed:g} m/s")
+        return speed, math.sqrt(sum(w * w for w in ang))
 
-    def _stalled(self) -> bool:
+    def _joints_at_rest(self) -> bool:
         states = pb.getJointStates(self.scene.hand, self.scene.joints, physicsClientId=self.client)
-        return all(abs(st[1]) < self.p.stall_velocity for st in states)
+        return all(abs(st[1]) < self.p.rest_speed for st in states)
 
-    def _in_vicinity(self) -> bool:
-        pos, euler = self._object_pose()
-        s = self.scene
-        return rewards.in_vicinity(self.grasp_type, s.start_position, pos, s.start_euler, euler)
+    def _out_of_reach(self, top: float, footprint: tuple[np.ndarray, np.ndarray] | None,
+                      hand_rigid: bool) -> bool:
+        """Whether the hand can no longer touch an object that stays below height ``top`` (m).
+
+        The hand's base never descends (fixed, or lifted) by more than
+        ``HAND_SAG``. A hand whose joints
+        have rested and which does not touch the object stays as it is, so it can
+        only meet what lies above one of its links; with the object's xy
+        ``footprint`` (low and high corners; the object stays put) a link outside
+        it cannot either. A hand still moving may reach its base height less its reach.
+        """
+        s, c = self.scene, self.client
+        if not hand_rigid:
+            base_z = pb.getBasePositionAndOrientation(s.hand, physicsClientId=c)[0][2]
+            return top < base_z - s.hand_reach - HAND_SAG
+        for link in range(-1, pb.getNumJoints(s.hand, physicsClientId=c)):
+            lo, hi = pb.getAABB(s.hand, link, physicsClientId=c)
+            if lo[2] - HAND_SAG > top:
+                continue
+            if footprint is None:
+                return False
+            low, high = footprint
+            if all(lo[i] < high[i] + DECISION_MARGIN and hi[i] > low[i] - DECISION_MARGIN
+                   for i in (0, 1)):
+                return False
+        return True
+
+    def _certain_failure(self, touching: bool, speed: float, spin: float, hand_rigid: bool,
+                         object_resting: bool) -> str | None:
+        """Why the object cannot be in the vicinity when the perturbations start, or None.
+
+        Out of the hand's touch the object moves under gravity (and the pinch
+        ground) alone, so its centre of mass never rises more than its kinetic
+        energy over m g. If that ceiling is below the vicinity's floor and the
+        hand can no longer reach the object (``_out_of_reach``), the trial has
+        failed: only the first perturbation step could lift it, by less than
+        ``DECISION_MARGIN``.
+        """
+        if touching:
+            return None
+        s, p, c = self.scene, self.p, self.client
+        pos, _ = self._object_pose()
+        energy = 0.5 * speed**2 + 0.5 * s.object_max_inertia * spin**2 / p.object_mass
+        rise = energy / GRAVITY
+        floor = s.start_position[2] + rewards.vicinity_floor(self.grasp_type)
+        if pos[2] + rise >= floor - DECISION_MARGIN:
+            return None
+        if object_resting:  # it stays as it lies
+            lo, hi = (np.asarray(v) for v in pb.getAABB(s.obj, -1, physicsClientId=c))
+            top, footprint = hi[2] + rise + DECISION_MARGIN, (lo[:2], hi[:2])
+        else:
+            top, footprint = pos[2] + rise + s.object_radius + DECISION_MARGIN, None
+        if not self._out_of_reach(top, footprint, hand_rigid):
+            return None
+        drift = np.round(pos - s.start_position, 2).tolist()
+        return (f"object fell out of the hand's reach and the vicinity in the grasp phase "
+                f"(moved {drift} m)")
 
     def _step(self) -> None:
         pb.stepSimulation(physicsClientId=self.client)
@@ -150,26 +211,46 @@ class _Rollout:
             self.observer(self.client, self.scene)
 
     # --- phases ----------------------------------------------------------
-    def _grasp_phase(self, n_steps: int, on_step: Callable[[int], None] | None,
-                     may_stop_early: bool) -> float:
-        """Step the grasp-phase schedule; return its reward (skipped steps extrapolated)."""
-        stride, reward, stalled, done = self.p.reward_stride, 0.0, 0, 0
-        rate = 0.0
+    def _grasp_phase(self, n_steps: int, drive: Callable[[int], None] | None,
+                     steps_after: int) -> tuple[float, str | None]:
+        """Step one part of the grasp schedule; return (reward, failure if it became certain).
+
+        ``drive(k)`` runs before step k (the pinch lift); without one nothing is
+        scheduled, and with ``rest_speed`` the phase ends once the hand's joints
+        and the object have rested for ``rest_steps`` (with ``rest_when_held``
+        false, only an object the hand does not touch counts as at rest: a held
+        one may creep and slip long after it seems still). Steps not run (to the end of the phase,
+        and the ``steps_after`` grasp steps that follow it when the trial has
+        failed) repeat the last sampled reward.
+        """
+        p = self.p
+        stride, reward, done = p.reward_stride, 0.0, 0
+        joints_rested = object_rested = 0  # consecutive steps at rest
         while done < n_steps:
             chunk = min(stride, n_steps - done)
             for k in range(chunk):
-                if on_step is not None:
-                    on_step(done + k)
+                if drive is not None:
+                    drive(done + k)
                 self._step()
             done += chunk
-            rate = rewards.grasp_reward(*self._contact_terms())
+            self_collision, tip_ratio, touching = self._contact_terms()
+            rate = rewards.grasp_reward(self_collision, tip_ratio)
             reward += rate * chunk
-            self._check_speed()
-            if may_stop_early and self.p.stall_velocity > 0:
-                stalled = stalled + chunk if self._stalled() else 0
-                if stalled >= self.p.stall_steps:
-                    return reward + rate * (n_steps - done)
-        return reward
+            speed, spin = self._object_velocity()
+            if p.rest_speed > 0:
+                joints_rested = joints_rested + chunk if self._joints_at_rest() else 0
+                still = (speed < p.rest_speed and spin < p.rest_speed
+                         and (p.rest_when_held or not touching))
+                object_rested = object_rested + chunk if still else 0
+            if p.stop_when_decided:
+                failure = self._certain_failure(touching, speed, spin,
+                                                hand_rigid=joints_rested >= p.rest_steps,
+                                                object_resting=object_rested >= p.rest_steps)
+                if failure is not None:
+                    return reward + rate * (n_steps - done + steps_after), failure
+            if drive is None and min(joints_rested, object_rested) >= p.rest_steps:
+                return reward + rate * (n_steps - done), None
+        return reward, None
 
     def _transfer(self) -> Callable[[int], None] | None:
         """What the transfer phase does each step: lift the pinch hand, release the plate."""
@@ -197,15 +278,13 @@ class _Rollout:
         magnitudes = rng.uniform(*p.force_range, size=p.perturb_directions)
         directions = rewards.perturb_directions(p.perturb_directions)
 
-        reward = self._grasp_phase(p.close_steps, None, may_stop_early=True)
-        reward += self._grasp_phase(p.transfer_steps, self._transfer(), may_stop_early=False)
-        if p.stop_when_decided and not self._in_vicinity():
-            pos, _ = self._object_pose()
-            drift = np.round(pos - s.start_position, 2).tolist()
-            return (reward - rewards.OUT_OF_VICINITY_PENALTY * n_perturb, False,
-                    f"object left the vicinity during the grasp phase (moved {drift} m)")
+        reward, failure = self._grasp_phase(p.close_steps, None, steps_after=p.transfer_steps)
+        if failure is None:
+            transfer_reward, failure = self._grasp_phase(p.transfer_steps, self._transfer(), 0)
+            reward += transfer_reward
+        if failure is not None:
+            return reward - rewards.OUT_OF_VICINITY_PENALTY * n_perturb, False, failure
 
-        failure: str | None = None
         tip_ratio = 0.0
         obj, client, grasp = s.obj, self.client, self.grasp_type
         start, start_euler = tuple(s.start_position), tuple(s.start_euler)
@@ -218,7 +297,7 @@ class _Rollout:
                 self._step()
                 if k % p.reward_stride == 0:
                     tip_ratio = self._contact_terms()[1]
-                    self._check_speed()
+                    self._object_velocity()
                 pos, orn = pb.getBasePositionAndOrientation(obj, physicsClientId=client)
                 euler = pb.getEulerFromQuaternion(orn) if grasp == "lateral" else start_euler
                 inside = rewards.in_vicinity(grasp, start, pos, start_euler, euler)
