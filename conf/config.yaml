@@ -11,7 +11,7 @@ defaults:
 
 fingers: null   # null: the optimizer chooses 2..6; else fixed
 seed: 0
-budget: 60      # evaluations; the paper used 200 (budget=200); 60 keeps `make run` within 15 min on 2 cores
+budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores
 batch: 2        # designs per iteration (the paper's 2)
 resume: null    # an MLflow run id: continue that run
 tracking:

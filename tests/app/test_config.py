@@ -54,7 +54,7 @@ def test_every_combination_composes(hydra_ctx, tmp_path: Path, method: str, task
 def test_defaults_and_hydra_settings(hydra_ctx) -> None:
     cfg = _compose(["method=labo", "fingers=3"], hydra=True)
     assert (cfg.taskset.name, cfg.protocol.name, cfg.executor.name) == ("quick", "fast", "process")
-    assert cfg.fingers == 3 and cfg.budget == 60 and cfg.batch == 2 and cfg.resume is None
+    assert cfg.fingers == 3 and cfg.budget == 40 and cfg.batch == 2 and cfg.resume is None
     assert cfg.hydra.job.name == "codesign"
     assert cfg.hydra.sweep.dir.startswith(str(REPO_ROOT / "multirun") + "/")
     assert cfg.hydra.run.dir.startswith(str(REPO_ROOT / "outputs") + "/")

@@ -69,3 +69,11 @@ def test_perturb_directions_cover_octants() -> None:
 def test_unknown_grasp_type() -> None:
     with pytest.raises(ValueError, match="unknown grasp type"):
         rewards.in_vicinity("hook", ZERO, ZERO, ZERO, ZERO)
+
+
+@pytest.mark.parametrize("grasp", ["power", "pinch", "lateral"])
+def test_vicinity_floor_is_the_lowest_height_in_the_vicinity(grasp: str) -> None:
+    floor = rewards.vicinity_floor(grasp)
+    start, euler = (0.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+    assert rewards.in_vicinity(grasp, start, (0.0, 0.0, 1.0 + floor + 1e-6), euler, euler)
+    assert not rewards.in_vicinity(grasp, start, (0.0, 0.0, 1.0 + floor - 1e-6), euler, euler)

@@ -150,12 +150,12 @@ class _Rollout:
                       hand_rigid: bool) -> bool:
         """Whether the hand can no longer touch an object that stays below height ``top`` (m).
 
-        The hand's base never descends (fixed, or lifted) by more than
-        ``HAND_SAG``. A hand whose joints
-        have rested and which does not touch the object stays as it is, so it can
-        only meet what lies above one of its links; with the object's xy
-        ``footprint`` (low and high corners; the object stays put) a link outside
-        it cannot either. A hand still moving may reach its base height less its reach.
+        The hand's base never descends (fixed, or lifted) by more than ``HAND_SAG``.
+        A hand whose joints have rested and which does not touch the object stays
+        as it is, so it can only meet what lies above one of its links; with the
+        object's xy ``footprint`` (low and high corners; the object stays put) a
+        link outside it cannot either. A hand still moving may reach its base
+        height less its reach.
         """
         s, c = self.scene, self.client
         if not hand_rigid:
@@ -181,8 +181,8 @@ class _Rollout:
         ground) alone, so its centre of mass never rises more than its kinetic
         energy over m g. If that ceiling is below the vicinity's floor and the
         hand can no longer reach the object (``_out_of_reach``), the trial has
-        failed: only the first perturbation step could lift it, by less than
-        ``DECISION_MARGIN``.
+        failed: the first perturbation step can lift it by at most F_max / m dt^2
+        (``kick``), and the bound keeps ``DECISION_MARGIN`` besides.
         """
         if touching:
             return None
@@ -190,8 +190,9 @@ class _Rollout:
         pos, _ = self._object_pose()
         energy = 0.5 * speed**2 + 0.5 * s.object_max_inertia * spin**2 / p.object_mass
         rise = energy / GRAVITY
+        kick = p.force_range[1] / p.object_mass * p.time_step**2
         floor = s.start_position[2] + rewards.vicinity_floor(self.grasp_type)
-        if pos[2] + rise >= floor - DECISION_MARGIN:
+        if pos[2] + rise >= floor - DECISION_MARGIN - kick:
             return None
         if object_resting:  # it stays as it lies
             lo, hi = (np.asarray(v) for v in pb.getAABB(s.obj, -1, physicsClientId=c))
