@@ -128,11 +128,12 @@ class _Rollout:
         touching = {h[3] for h in pb.getContactPoints(bodyA=s.hand, bodyB=s.obj, physicsClientId=c)}
         return self_collision, len(touching & s.tips) / len(s.tips), bool(touching)
 
-    def _object_pose(self) -> tuple[np.ndarray, np.ndarray]:
-        pos, orn = pb.getBasePositionAndOrientation(self.scene.obj, physicsClientId=self.client)
+    def _object_position(self) -> np.ndarray:
+        """The object's centre of mass (m), shape (3,); raises ``_Blowup`` when not finite."""
+        pos, _ = pb.getBasePositionAndOrientation(self.scene.obj, physicsClientId=self.client)
         if not all(math.isfinite(v) for v in pos):
             raise _Blowup(f"object position {pos}")
-        return np.asarray(pos), np.asarray(pb.getEulerFromQuaternion(orn))
+        return np.asarray(pos)
 
     def _object_velocity(self) -> tuple[float, float]:
         """(linear speed m/s, angular speed rad/s) of the object; raises ``_Blowup``."""
@@ -187,7 +188,7 @@ class _Rollout:
         if touching:
             return None
         s, p, c = self.scene, self.p, self.client
-        pos, _ = self._object_pose()
+        pos = self._object_position()
         energy = 0.5 * speed**2 + 0.5 * s.object_max_inertia * spin**2 / p.object_mass
         rise = energy / GRAVITY
         kick = p.force_range[1] / p.object_mass * p.time_step**2
