@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from codesign.report.cli import NOTES_MARKER
 from codesign.report.cli import main as report
 
 from .conftest import Store
@@ -34,6 +35,17 @@ def test_report_of_an_experiment(store: Store, sweep: Path, tmp_path: Path,
     assert len(reports) == 1
     logged = {f.path for f in store.client.list_artifacts(reports[0].info.run_id)}
     assert {"results.md", "results-table1.png", "table1.csv", "table2.csv"} <= logged
+
+
+@pytest.mark.slow
+def test_report_keeps_the_notes_below_the_marker(store: Store, sweep: Path, tmp_path: Path) -> None:
+    out = tmp_path / "results.md"
+    notes = f"{NOTES_MARKER}\n\n## What the numbers say\n\nUniform wins here.\n"
+    out.write_text("# stale tables\n\n" + notes)
+    assert report(["paper", "--tracking-uri", store.uri, "--out", str(out), "--no-mlflow"]) == 0
+    text = out.read_text()
+    assert "stale tables" not in text and "| Uniform | ours |" in text
+    assert text.endswith("\n" + notes) and text.count(NOTES_MARKER) == 1
 
 
 @pytest.mark.slow

@@ -3,7 +3,9 @@
 SOURCE is an MLflow experiment name (``table1``) or a sweep folder
 (``multirun/2024-05-01/12-00-00``). The tables are printed, written as
 markdown with a convergence PNG per table beside it, and logged to MLflow as
-a report run in the runs' experiment.
+a report run in the runs' experiment. Text below a ``NOTES_MARKER`` line in an
+existing markdown file (the reader's discussion of the numbers) is kept when
+the file is written again.
 """
 
 from __future__ import annotations
@@ -26,6 +28,8 @@ from codesign.report.tables import Table, setup_line, table1, table2, to_csv, to
 NOTE = ("Ours: the best design of each run (highest training score) tried on the task set's "
         "novel (test) objects; mean ± std over seeds; cost is its morphology cost. "
         "Paper: Pan et al., ICRA 2021 (Table 1, costs from its text; Table 2).")
+NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
+                "when it writes the file again -->")
 
 
 def collect(sources: list[str], uri: str, filter_string: str) -> Collection:
@@ -48,6 +52,15 @@ def default_out(sources: list[str]) -> Path:
         return Path(sources[0]) / "report" / "results.md"
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", "+".join(sources))
     return REPO_ROOT / "outputs" / "reports" / name / "results.md"
+
+
+def kept_notes(out: Path) -> str:
+    """``NOTES_MARKER`` and the text after it in an existing ``out``, else ""."""
+    if not out.is_file():
+        return ""
+    text = out.read_text()
+    at = text.find(NOTES_MARKER)
+    return "" if at < 0 else text[at:]
 
 
 def markdown(tables: list[Table], collection: Collection, images: dict[str, Path],
@@ -108,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     images = {t.name: write_convergence(t, out.with_name(f"{out.stem}-{t.name}.png"))
               for t in tables}
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
-    out.write_text(markdown(tables, collection, images, command))
+    out.write_text(markdown(tables, collection, images, command) + kept_notes(out))
     print(f"Setup: {setup_line(collection.results)}\n")
     for table in tables:
         print(to_text(table), end="\n\n")

@@ -101,7 +101,7 @@ class Simulator:
 
 GRAVITY = 9.81  # m/s^2
 DECISION_MARGIN = 0.02  # m, slack on the bounds that declare a failure certain
-HAND_SAG = 0.25  # m, how far the pinch hand may sink on its constraint (0.1 m seen as fingers fall)
+HAND_SAG = 0.25  # m, margin for the pinch hand's constraint yielding (the reference: < 1 mm)
 
 
 class _Rollout:
