@@ -7,7 +7,11 @@
 # CODE=<checkout> runs another checkout's code, e.g. a `git worktree add` of the commit the
 # other seeds ran with, while tracking into this repository's MLflow store and multirun/.
 set -euo pipefail
-seed=$1 part=$2 only=${3:-both}
+usage="usage: benchmarks/results_seeds.sh SEED A|B [table1|fingers]"
+seed=${1:-} part=${2:-} only=${3:-both}
+[[ $seed =~ ^[0-9]+$ ]] || { echo "SEED must be a non-negative integer, got '$seed'; $usage" >&2; exit 2; }
+[[ $part == A || $part == B ]] || { echo "the part must be A or B, got '$part'; $usage" >&2; exit 2; }
+[[ $only =~ ^(both|table1|fingers)$ ]] || { echo "the sweep must be table1 or fingers, got '$only'; $usage" >&2; exit 2; }
 repo=$(cd "$(dirname "$0")/.." && pwd)
 code=${CODE:-$repo}
 stamp=$(date +%Y-%m-%d)/seed$seed-$part
