@@ -2,9 +2,11 @@
 
     .venv/bin/python benchmarks/fidelity.py --designs 100 --workers 2 --out docs/fidelity.md
 
-``--paper-cache FILE`` keeps the two paper runs (the expensive part) in a JSON
-file and reuses them when the sample is the same, to compare fast variants
-(``--fast field=value ...``) against one set of paper outcomes.
+``--protocol rapid`` validates the ``rapid`` protocol instead of ``fast``;
+``--override field=value ...`` changes fields of the protocol under test.
+``--paper-cache FILE`` keeps the paper runs (the expensive part) in a JSON
+file and reuses them when the sample is the same, to compare variants against
+one set of paper outcomes.
 
 A fixed sample of designs (the reference, uniform random feasible designs, and
 near-threshold designs interpolated between the reference and random ones),
@@ -15,6 +17,12 @@ share of trials whose success agrees between paper(0) and fast(0), next to the
 share that agrees between paper(0) and paper(1) -- the noise floor -- and where
 the fast protocol's simulated steps go (per grasp type and outcome), with the
 speed-up its successful trials alone allow.
+
+``--physics-floor FIELD=VALUE ...`` adds a fourth run: the paper protocol, seed 0,
+with an imperceptible change of its physics (e.g. ``solver_iterations=201``). Its
+agreement with paper(0) is the physics floor: how often an outcome flips when the
+simulation changes by as little as it can, the bar for a fast variant that changes
+the physics (fewer iterations, a longer time step) rather than skipping steps.
 """
 
 from __future__ import annotations
@@ -55,21 +63,34 @@ def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
 
 
 def _override(item: str) -> tuple[str, object]:
-    """``field=value`` parsed with the type of the fast protocol's field."""
-    key, value = item.split("=", 1)
-    kind = type(getattr(get_protocol("fast"), key))
-    return key, value.lower() in ("1", "true", "yes") if kind is bool else kind(value)
+    """``field=value`` parsed with the type of the protocols' field; ValueError if not one."""
+    key, _, value = item.partition("=")
+    paper = get_protocol("paper")
+    if not hasattr(paper, key) or not value:
+        raise ValueError(f"{item!r} is not FIELD=VALUE with a field of codesign.sim.Protocol")
+    kind = type(getattr(paper, key))
+    if kind is bool:
+        return key, value.lower() in ("1", "true", "yes")
+    if kind not in (int, float, str):
+        raise ValueError(f"{key} is not a number or a flag; set it in Python instead")
+    try:
+        return key, kind(value)
+    except ValueError:
+        what = {int: "an integer", float: "a number", str: "a string"}[kind]
+        raise ValueError(f"{item!r}: {key} takes {what}") from None
 
 
 def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
-                fast_steps: np.ndarray) -> list[str]:
-    """Markdown lines: mean fast steps per grasp type and outcome, and the successes' ceiling.
+                fast_steps: np.ndarray, name: str = "fast") -> list[str]:
+    """Markdown lines: mean steps per grasp type and outcome of the protocol under test
+    (``name``), and the successes' ceiling.
 
     Args:
-        grasp: grasp type per trial, shape (n,); success: the fast outcome, shape (n,).
+        grasp: grasp type per trial, shape (n,); success: its outcome, shape (n,).
         paper_steps, fast_steps: simulated steps per trial under each protocol, shape (n,).
     """
-    lines = ["| trials (fast outcome) | n | fast steps per trial | share of all fast steps |",
+    lines = [f"| trials ({name} outcome) | n | {name} steps per trial "
+             f"| share of all {name} steps |",
              "| --- | --- | --- | --- |"]
     for g in GRASP_TYPES:
         for outcome, label in ((True, "success"), (False, "failure")):
@@ -80,7 +101,7 @@ def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
     held = fast_steps[success].sum()
     if held:
         lines += ["", "Were every failing trial free, the successful trials alone would cap the "
-                      f"fast protocol at {paper_steps.sum() / held:.2f}x fewer steps than the "
+                      f"{name} protocol at {paper_steps.sum() / held:.2f}x fewer steps than the "
                       "paper's."]
     return lines
 
@@ -92,14 +113,23 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tasks-per-design", type=int, default=3, choices=(1, 2, 3),
                         help="grasp types each design is tried on (rotating through them)")
-    parser.add_argument("--fast", nargs="*", default=[], metavar="FIELD=VALUE",
-                        help="overrides of the fast protocol to validate, "
-                             "e.g. solver_iterations=100")
+    parser.add_argument("--protocol", default="fast", choices=("fast", "rapid"),
+                        help="the protocol to validate against the paper protocol")
+    parser.add_argument("--override", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="overrides of the protocol under test, e.g. solver_iterations=100")
+    parser.add_argument("--physics-floor", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="overrides of the paper protocol for a physics-floor run, "
+                             "e.g. solver_iterations=201")
     parser.add_argument("--paper-cache", metavar="FILE",
                         help="JSON file to keep the paper runs in and reuse them from")
     parser.add_argument("--out")
     args = parser.parse_args()
-    fast = get_protocol("fast", **dict(_override(item) for item in args.fast))
+    try:
+        candidate = get_protocol(args.protocol, **dict(map(_override, args.override)))
+        floor_protocol = get_protocol("paper", **dict(map(_override, args.physics_floor)))
+    except (TypeError, ValueError) as err:
+        parser.error(str(err))
+    tested = candidate.name
     tasks = load_taskset("quick").train
     by_type = {g: [t for t in tasks if t.grasp_type == g] for g in GRASP_TYPES}
     thetas, kinds = sample_designs(args.designs, args.seed)
@@ -118,7 +148,12 @@ def main() -> None:
             cached = json.load(f)
         if cached.get("sample") != sample:
             cached = {}
-    for label, proto, seed in (("paper0", paper, 0), ("paper1", paper, 1), ("fast0", fast, 0)):
+    runs = [("paper0", paper, 0), ("paper1", paper, 1), ("fast0", candidate, 0)]
+    floor_label = None
+    if args.physics_floor:
+        floor_label = "paper0 " + " ".join(sorted(args.physics_floor))
+        runs.append((floor_label, floor_protocol, 0))
+    for label, proto, seed in runs:
         if label in cached:
             run = cached[label]
         else:
@@ -135,23 +170,36 @@ def main() -> None:
                 json.dump(cached, f)
     grasp = np.array([task.grasp_type for _, _, task in pairs])
     kind = np.array([k for _, k, _ in pairs])
-    lines = ["| trials | n | success rate (paper 0) | paper 0 vs paper 1 (noise floor) "
-             "| paper 0 vs fast 0 | gap (points) |",
-             "| --- | --- | --- | --- | --- | --- |"]
+    columns = ["trials", "n", "success rate (paper 0)", f"success rate ({tested} 0)",
+               "paper 0 vs paper 1 (noise floor)", f"paper 0 vs {tested} 0", "gap (points)"]
+    if floor_label:
+        columns.append("paper 0 vs paper' 0 (physics floor)")
+    lines = ["| " + " | ".join(columns) + " |", "| --- " * len(columns) + "|"]
     groups = [("all", np.ones(len(pairs), bool))] + [(g, grasp == g) for g in GRASP_TYPES] + [
         (k, kind == k) for k in ("reference", "random", "near-threshold")]
     for name, mask in groups:
         p0, p1, f0 = (outcomes[k][mask] for k in ("paper0", "paper1", "fast0"))
         floor, agree = (p0 == p1).mean(), (p0 == f0).mean()
-        lines.append(f"| {name} | {mask.sum()} | {p0.mean():.3f} | {floor:.3f} | {agree:.3f} | "
-                     f"{100 * (floor - agree):+.1f} |")
-    lines += ["", *steps_table(grasp, outcomes["fast0"], steps["paper0"], steps["fast0"])]
+        line = (f"| {name} | {mask.sum()} | {p0.mean():.3f} | {f0.mean():.3f} | {floor:.3f} | "
+                f"{agree:.3f} | {100 * (floor - agree):+.1f} |")
+        if floor_label:
+            line += f" {(p0 == outcomes[floor_label][mask]).mean():.3f} |"
+        lines.append(line)
+    p0, f0 = outcomes["paper0"], outcomes["fast0"]
+    lines += ["", f"Disagreements: {int((p0 & ~f0).sum())} trials succeed under paper 0 only, "
+                  f"{int((~p0 & f0).sum())} under {tested} 0 only."]
+    if floor_label:
+        lines.append(f"Physics floor run: the paper protocol with {floor_label[7:]}, seed 0.")
+    lines += ["", *steps_table(grasp, outcomes["fast0"], steps["paper0"], steps["fast0"], tested)]
     fewer = steps["paper0"].sum() / steps["fast0"].sum()
-    lines += ["", f"Simulated steps per trial: paper {steps['paper0'].mean():.0f}, fast "
+    lines += ["", f"Simulated steps per trial: paper {steps['paper0'].mean():.0f}, {tested} "
               f"{steps['fast0'].mean():.0f} ({fewer:.2f}x fewer). "
               f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
-              f"fast {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.2f}x)."]
+              f"{tested} {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.2f}x)."]
     text = "\n".join(lines)
+    flags = "".join(f" --{name} {' '.join(items)}" for name, items in
+                    (("protocol", [args.protocol] if args.protocol != "fast" else []),
+                     ("override", args.override), ("physics-floor", args.physics_floor)) if items)
     print(text)
     if args.out:
         with open(args.out, "w") as f:
@@ -159,7 +207,7 @@ def main() -> None:
                     f"--designs {args.designs} --tasks-per-design {args.tasks_per_design} "
                     f"--workers {args.workers} "
                     f"--seed {args.seed}"
-                    f"{' --fast ' + ' '.join(args.fast) if args.fast else ''}`\n\n{text}\n")
+                    f"{flags}`\n\n{text}\n")
 
 
 if __name__ == "__main__":

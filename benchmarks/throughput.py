@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/throughput.py [--designs 6] [--out docs/throughput.md]
 
 Prints (and writes as markdown with ``--out``):
-* trials per second on one core for 3x3 and 6x6 hands under both protocols
-  (random controls on the ``quick`` training tasks);
+* trials per second on one core for 3x3 and 6x6 hands under each protocol
+  (``paper``, ``fast``, ``rapid``; random controls on the ``quick`` training tasks);
 * designs per hour on the ``quick`` and ``paper`` training task sets, from the
   measured time per trial of uniform random feasible designs;
 * the evaluator's overhead against a bare PyBullet loop that steps the same
@@ -28,6 +28,8 @@ from codesign.sim.rewards import perturb_directions
 from codesign.sim.scene import CONSTRAINT_FORCE, build_scene
 from codesign.sim.trial import Simulator
 
+PROTOCOLS = ("paper", "fast", "rapid")  # the first is the baseline of the ratios
+
 
 def hand_theta(rng: np.random.Generator, fingers: int, segments: int) -> np.ndarray:
     """A random feasible theta with the given finger and segment counts."""
@@ -49,13 +51,20 @@ def random_feasible(rng: np.random.Generator, n: int) -> list[np.ndarray]:
     return out
 
 
-def time_trials(thetas: list[np.ndarray], tasks, protocol) -> tuple[float, int]:
-    """Seconds per trial (serial, one core) and the number of trials."""
-    start = time.perf_counter()
-    evals = evaluate(thetas, tasks, protocol, executor="serial")
-    elapsed = time.perf_counter() - start
-    n = sum(len(e.trials) for e in evals)
-    return elapsed / n, n
+def time_trials(thetas: list[np.ndarray], tasks) -> dict[str, tuple[float, int]]:
+    """Per protocol of ``PROTOCOLS``: seconds per trial (serial, one core), trials timed.
+
+    The protocols take turns design by design, so that a slow spell of the machine
+    falls on all of them rather than on one.
+    """
+    seconds, trials = dict.fromkeys(PROTOCOLS, 0.0), dict.fromkeys(PROTOCOLS, 0)
+    for theta in thetas:
+        for name in PROTOCOLS:
+            start = time.perf_counter()
+            [ev] = evaluate([theta], tasks, get_protocol(name), executor="serial")
+            seconds[name] += time.perf_counter() - start
+            trials[name] += len(ev.trials)
+    return {name: (seconds[name] / trials[name], trials[name]) for name in PROTOCOLS}
 
 
 def bare_loop_seconds(theta: np.ndarray, task, protocol) -> float:
@@ -98,26 +107,30 @@ def main() -> None:
     quick, paper_set = load_taskset("quick"), load_taskset("paper")
     tasks = quick.train
     lines = ["## Trials per second, one core (quick training tasks)", "",
-             "| hand | protocol | s / trial | trials / s | trials timed |", "| --- | --- | --- | --- | --- |"]
+             "| hand | protocol | s / trial | trials / s | trials timed |",
+             "| --- | --- | --- | --- | --- |"]
     for fingers, segments in ((3, 3), (6, 6)):
         thetas = [hand_theta(rng, fingers, segments) for _ in range(max(2, args.designs // 3))]
         rates = {}
-        for name in ("paper", "fast"):
-            per_trial, n = time_trials(thetas, tasks, get_protocol(name))
+        for name, (per_trial, n) in time_trials(thetas, tasks).items():
             rates[name] = 1 / per_trial
-            lines.append(f"| {fingers}x{segments} | {name} | {per_trial:.3f} | {1 / per_trial:.2f} | {n} |")
-        lines.append(f"| {fingers}x{segments} | fast / paper | | {rates['fast'] / rates['paper']:.1f}x | |")
+            lines.append(f"| {fingers}x{segments} | {name} | {per_trial:.3f} | {1 / per_trial:.2f} "
+                         f"| {n} |")
+        for name in PROTOCOLS[1:]:
+            lines.append(f"| {fingers}x{segments} | {name} / paper | | "
+                         f"{rates[name] / rates['paper']:.2f}x | |")
 
     lines += ["", "## Designs per hour, one core (uniform random feasible designs)", "",
-              "| protocol | s / trial | quick (train tasks) | paper (train tasks) |", "| --- | --- | --- | --- |"]
+              "| protocol | s / trial | quick (train tasks) | paper (train tasks) |",
+              "| --- | --- | --- | --- |"]
     thetas = random_feasible(rng, args.designs)
-    for name in ("paper", "fast"):
-        per_trial, _ = time_trials(thetas, tasks, get_protocol(name))
-        lines.append(f"| {name} | {per_trial:.3f} | {3600 / (per_trial * len(quick.train)):.0f} "
-                     f"({len(quick.train)} tasks) | {3600 / (per_trial * len(paper_set.train)):.0f} "
-                     f"({len(paper_set.train)} tasks) |")
+    for name, (per_trial, _) in time_trials(thetas, tasks).items():
+        cells = [f"{3600 / (per_trial * len(ts.train)):.0f} ({len(ts.train)} tasks)"
+                 for ts in (quick, paper_set)]
+        lines.append(f"| {name} | {per_trial:.3f} | {' | '.join(cells)} |")
 
-    lines += ["", "## Overhead against a bare PyBullet loop (paper protocol, same scene and schedule)", "",
+    lines += ["", "## Overhead against a bare PyBullet loop (paper protocol, same scene and "
+              "schedule)", "",
               "| task | bare s | evaluator s | overhead |", "| --- | --- | --- | --- |"]
     paper = get_protocol("paper")
     theta = hand_theta(rng, 3, 3)
@@ -146,8 +159,8 @@ def main() -> None:
     print(text)
     if args.out:
         with open(args.out, "w") as f:
-            f.write("# Evaluator throughput\n\nMeasured by `" + " ".join(
-                ["python benchmarks/throughput.py", f"--designs {args.designs}"]) + "`.\n\n" + text + "\n")
+            f.write("# Evaluator throughput\n\nMeasured by `python benchmarks/throughput.py "
+                    f"--designs {args.designs}`.\n\n{text}\n")
 
 
 def _timed_trial(theta: np.ndarray, task, protocol) -> float:

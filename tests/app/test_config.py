@@ -13,9 +13,11 @@ from codesign.app.config import (
     CONF_DIR,
     EXECUTORS,
     METHODS,
+    PROTOCOLS,
     REPO_ROOT,
     TASKSETS,
     ConfigError,
+    build_protocol,
     merge_resumed,
     register,
     validate,
@@ -72,6 +74,17 @@ def test_experiment_presets_sweep(hydra_ctx, preset: str, swept: set[str]) -> No
         assert set(params.method.split(",")) == set(METHODS) and cfg.fingers is None
     else:
         assert params.fingers.split(",") == ["2", "3", "4", "5", "6"] and cfg.method.name == "labo"
+
+
+@pytest.mark.parametrize("protocol", PROTOCOLS)
+def test_every_protocol_builds_with_its_overrides(hydra_ctx, protocol: str) -> None:
+    from codesign.sim import get_protocol
+
+    cfg = _compose([f"protocol={protocol}", "+protocol.overrides.solver_iterations=7"])
+    validate(cfg)
+    assert build_protocol(cfg) == get_protocol(protocol, solver_iterations=7)
+    with pytest.raises(ConfigError, match="protocol.overrides"):
+        build_protocol(_compose([f"protocol={protocol}", "+protocol.overrides.close_steps=0"]))
 
 
 @pytest.mark.parametrize(("override", "key"), [("fingers=7", "fingers"), ("budget=-1", "budget"),

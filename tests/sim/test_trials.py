@@ -23,6 +23,7 @@ from codesign.sim.trial import Simulator, _Rollout
 
 FAST = get_protocol("fast")
 PAPER = get_protocol("paper")
+RAPID = get_protocol("rapid")
 
 
 @pytest.fixture(scope="module")
@@ -98,6 +99,22 @@ def _still(design: Design) -> Design:
     """The design with every joint's target velocity zero, for every grasp type."""
     return replace(design, controls=tuple(((0.0, 0.0, 0.0),) * design.n_fingers
                                           for _ in GRASP_TYPES))
+
+
+def test_rapid_keeps_the_papers_schedule_and_reward_scale(smoke) -> None:
+    """Half the steps of twice the length: the same seconds and impulses, rewards counted
+    in paper steps; the reference hand still holds the smoke objects."""
+    assert RAPID.time_step * RAPID.total_steps == pytest.approx(PAPER.time_step * PAPER.total_steps)
+    assert RAPID.step_weight == 2 and RAPID.worst_reward == PAPER.worst_reward
+    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    still = _still(reference_design())
+    with Simulator() as sim:
+        record = sim.run(still, HandFiles().path(still.to_urdf()), task, RAPID, 0)
+    assert not record.success and record.steps < RAPID.close_steps
+    # no contact ever: every perturbation step of the paper's schedule out of the vicinity
+    assert record.reward == pytest.approx(-OUT_OF_VICINITY_PENALTY * PAPER.perturb_total_steps)
+    [ev] = evaluate([reference_theta()], smoke.train, RAPID)
+    assert all(t.success and t.steps <= RAPID.total_steps for t in ev.trials), ev.trials
 
 
 def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:

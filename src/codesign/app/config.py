@@ -25,7 +25,7 @@ SCHEMA_NAME = "codesign_schema"
 
 METHODS = ("labo", "bo", "cmaes", "uniform")
 TASKSETS = ("smoke", "quick", "paper", "folder")
-PROTOCOLS = ("fast", "paper")
+PROTOCOLS = ("fast", "paper", "rapid")
 EXECUTORS = ("serial", "process", "ray")
 FINGER_RANGE = (2, 6)
 

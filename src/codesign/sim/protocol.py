@@ -13,7 +13,14 @@ hand's reach and can no longer be in the vicinity when the perturbations
 start); reward terms are sampled every few steps. Skipped steps take the last
 sampled reward; steps skipped after a failure count as out of the vicinity.
 
-The world fields (object scale, mass, friction, standoffs) are shared by both
+``rapid`` is ``fast`` at half the time resolution, for exploratory runs: 1/120 s
+steps, the schedule halved in steps (the same in seconds and impulses). It
+changes outcomes: on the fidelity sample it decides 89% of trials as ``paper``
+does (its success rate unbiased), against 93-98% for ``paper`` under the smallest
+change of its solver or its world (``docs/fidelity.md``); ``docs/throughput.md``
+has its speed.
+
+The world fields (object scale, mass, friction, standoffs) are shared by all
 protocols; they are what calibration tuned (``docs/calibration.md``).
 """
 
@@ -23,6 +30,8 @@ from dataclasses import dataclass, field, replace
 
 from codesign.design import GRASP_TYPES
 from codesign.sim.rewards import worst_reward
+
+PAPER_TIME_STEP = 1.0 / 240.0  # s, the supplementary's step, which its rewards are counted in
 
 
 @dataclass(frozen=True)
@@ -57,7 +66,7 @@ class Protocol:
     """
 
     name: str
-    time_step: float = 1.0 / 240.0
+    time_step: float = PAPER_TIME_STEP
     solver_iterations: int = 200
     close_steps: int = 1200
     transfer_steps: int = 800
@@ -90,7 +99,8 @@ class Protocol:
             raise ValueError(f"protocol.time_step must be in (0, 0.05] s, got {self.time_step}")
         lo, hi = self.force_range
         if not 0 <= lo <= hi:
-            raise ValueError(f"protocol.force_range must satisfy 0 <= low <= high, got {self.force_range}")
+            raise ValueError("protocol.force_range must satisfy 0 <= low <= high, "
+                             f"got {self.force_range}")
         for name in ("object_scale", "nominal_gap"):
             missing = set(GRASP_TYPES) - set(getattr(self, name))
             if missing:
@@ -109,9 +119,19 @@ class Protocol:
         return self.perturb_directions * self.perturb_steps
 
     @property
+    def step_weight(self) -> float:
+        """Paper steps (1/240 s) that one simulated step stands for.
+
+        The supplementary's rewards are per step at 1/240 s; a trial's reward is
+        their sum weighted by this, so it keeps the paper's scale (and its balance
+        against 0.1 x cost) at any ``time_step``.
+        """
+        return self.time_step / PAPER_TIME_STEP
+
+    @property
     def worst_reward(self) -> float:
         """Reward charged to a trial that produced none (see ``rewards.worst_reward``)."""
-        return worst_reward(self.grasp_steps, self.perturb_total_steps)
+        return worst_reward(self.grasp_steps, self.perturb_total_steps) * self.step_weight
 
     @property
     def total_steps(self) -> int:
@@ -126,11 +146,20 @@ FAST = Protocol(
     reward_stride=4,
     stop_when_decided=True,
 )
-PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (PAPER, FAST)}
+RAPID = replace(
+    FAST,
+    name="rapid",
+    time_step=2 * PAPER_TIME_STEP,
+    close_steps=PAPER.close_steps // 2,
+    transfer_steps=PAPER.transfer_steps // 2,
+    perturb_steps=PAPER.perturb_steps // 2,
+    rest_steps=FAST.rest_steps // 2,
+)
+PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (PAPER, FAST, RAPID)}
 
 
 def get_protocol(name: str | Protocol, **overrides: object) -> Protocol:
-    """A protocol by name (``fast`` or ``paper``), with optional field overrides."""
+    """A protocol by name (``paper``, ``fast`` or ``rapid``), with optional field overrides."""
     if isinstance(name, Protocol):
         base = name
     elif name in PROTOCOLS:

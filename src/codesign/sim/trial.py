@@ -31,7 +31,8 @@ class TrialRecord:
         task: task name (``grasp_type/object``).
         grasp_type: power, pinch or lateral.
         object_name: the object's name.
-        reward: episodic reward (sum of the per-step rewards over the paper's schedule).
+        reward: episodic reward: the sum of the per-step rewards over the schedule,
+            counted in paper steps (``Protocol.step_weight``).
         success: the object stayed in the vicinity through every perturbation step.
         failure: why the trial failed (None on success).
         steps: simulation steps actually run.
@@ -96,7 +97,7 @@ class Simulator:
         except _Blowup as err:
             return record(protocol.worst_reward, False,
                           f"simulation blew up: {err}")
-        return record(reward, success, failure)
+        return record(reward * protocol.step_weight, success, failure)
 
 
 GRAVITY = 9.81  # m/s^2
@@ -122,10 +123,11 @@ class _Rollout:
     def _contact_terms(self) -> tuple[bool, float, bool]:
         """(I_sc, r_to, touching): any contact between two finger links; share of tips
         on the object; whether any part of the hand touches the object."""
-        s, c = self.scene, self.client
-        self_hits = pb.getContactPoints(bodyA=s.hand, bodyB=s.hand, physicsClientId=c)
-        self_collision = any(h[3] >= 0 and h[4] >= 0 for h in self_hits)
-        touching = {h[3] for h in pb.getContactPoints(bodyA=s.hand, bodyB=s.obj, physicsClientId=c)}
+        s = self.scene
+        # one query for all of the hand's contacts: each lists the hand as body A
+        hits = pb.getContactPoints(bodyA=s.hand, physicsClientId=self.client)
+        self_collision = any(h[2] == s.hand and h[3] >= 0 and h[4] >= 0 for h in hits)
+        touching = {h[3] for h in hits if h[2] == s.obj}
         return self_collision, len(touching & s.tips) / len(s.tips), bool(touching)
 
     def _object_position(self) -> np.ndarray:
@@ -272,7 +274,7 @@ class _Rollout:
         return lift
 
     def execute(self, rng: np.random.Generator) -> tuple[float, bool, str | None]:
-        """Run the trial; return (reward, success, failure reason)."""
+        """Run the trial; return (reward summed per simulated step, success, failure reason)."""
         p, s = self.p, self.scene
         if self.observer is not None:
             self.observer(self.client, s)

@@ -1,0 +1,2 @@
+name: rapid   # fast at 1/120 s steps: faster, changes outcomes (docs/fidelity.md)
+overrides: {}
