@@ -37,7 +37,7 @@ import numpy as np
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.calibrate import random_feasible_thetas
 from codesign.sim.evaluator import TrialJob, run_jobs
-from codesign.sim.protocol import get_protocol
+from codesign.sim.protocol import PROTOCOLS, get_protocol
 from codesign.sim.tasksets import load_taskset
 
 
@@ -81,13 +81,13 @@ def _override(item: str) -> tuple[str, object]:
 
 
 def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
-                fast_steps: np.ndarray, name: str = "fast") -> list[str]:
+                tested_steps: np.ndarray, name: str) -> list[str]:
     """Markdown lines: mean steps per grasp type and outcome of the protocol under test
     (``name``), and the successes' ceiling.
 
     Args:
         grasp: grasp type per trial, shape (n,); success: its outcome, shape (n,).
-        paper_steps, fast_steps: simulated steps per trial under each protocol, shape (n,).
+        paper_steps, tested_steps: simulated steps per trial under each protocol, shape (n,).
     """
     lines = [f"| trials ({name} outcome) | n | {name} steps per trial "
              f"| share of all {name} steps |",
@@ -96,9 +96,9 @@ def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
         for outcome, label in ((True, "success"), (False, "failure")):
             mask = (grasp == g) & (success == outcome)
             if mask.any():
-                lines.append(f"| {g} {label} | {mask.sum()} | {fast_steps[mask].mean():.0f} | "
-                             f"{fast_steps[mask].sum() / fast_steps.sum():.0%} |")
-    held = fast_steps[success].sum()
+                lines.append(f"| {g} {label} | {mask.sum()} | {tested_steps[mask].mean():.0f} | "
+                             f"{tested_steps[mask].sum() / tested_steps.sum():.0%} |")
+    held = tested_steps[success].sum()
     if held:
         lines += ["", "Were every failing trial free, the successful trials alone would cap the "
                       f"{name} protocol at {paper_steps.sum() / held:.2f}x fewer steps than the "
@@ -113,7 +113,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--tasks-per-design", type=int, default=3, choices=(1, 2, 3),
                         help="grasp types each design is tried on (rotating through them)")
-    parser.add_argument("--protocol", default="fast", choices=("fast", "rapid"),
+    parser.add_argument("--protocol", default="fast",
+                        choices=[name for name in PROTOCOLS if name != "paper"],
                         help="the protocol to validate against the paper protocol")
     parser.add_argument("--override", nargs="*", default=[], metavar="FIELD=VALUE",
                         help="overrides of the protocol under test, e.g. solver_iterations=100")
@@ -148,7 +149,7 @@ def main() -> None:
             cached = json.load(f)
         if cached.get("sample") != sample:
             cached = {}
-    runs = [("paper0", paper, 0), ("paper1", paper, 1), ("fast0", candidate, 0)]
+    runs = [("paper0", paper, 0), ("paper1", paper, 1), ("tested0", candidate, 0)]
     floor_label = None
     if args.physics_floor:
         floor_label = "paper0 " + " ".join(sorted(args.physics_floor))
@@ -178,24 +179,26 @@ def main() -> None:
     groups = [("all", np.ones(len(pairs), bool))] + [(g, grasp == g) for g in GRASP_TYPES] + [
         (k, kind == k) for k in ("reference", "random", "near-threshold")]
     for name, mask in groups:
-        p0, p1, f0 = (outcomes[k][mask] for k in ("paper0", "paper1", "fast0"))
+        p0, p1, f0 = (outcomes[k][mask] for k in ("paper0", "paper1", "tested0"))
         floor, agree = (p0 == p1).mean(), (p0 == f0).mean()
         line = (f"| {name} | {mask.sum()} | {p0.mean():.3f} | {f0.mean():.3f} | {floor:.3f} | "
                 f"{agree:.3f} | {100 * (floor - agree):+.1f} |")
         if floor_label:
             line += f" {(p0 == outcomes[floor_label][mask]).mean():.3f} |"
         lines.append(line)
-    p0, f0 = outcomes["paper0"], outcomes["fast0"]
+    p0, f0 = outcomes["paper0"], outcomes["tested0"]
     lines += ["", f"Disagreements: {int((p0 & ~f0).sum())} trials succeed under paper 0 only, "
                   f"{int((~p0 & f0).sum())} under {tested} 0 only."]
     if floor_label:
         lines.append(f"Physics floor run: the paper protocol with {floor_label[7:]}, seed 0.")
-    lines += ["", *steps_table(grasp, outcomes["fast0"], steps["paper0"], steps["fast0"], tested)]
-    fewer = steps["paper0"].sum() / steps["fast0"].sum()
+    lines += ["", *steps_table(grasp, outcomes["tested0"], steps["paper0"], steps["tested0"],
+                               tested)]
+    fewer = steps["paper0"].sum() / steps["tested0"].sum()
     lines += ["", f"Simulated steps per trial: paper {steps['paper0'].mean():.0f}, {tested} "
-              f"{steps['fast0'].mean():.0f} ({fewer:.2f}x fewer). "
+              f"{steps['tested0'].mean():.0f} ({fewer:.2f}x fewer). "
               f"Wall time on {args.workers} worker(s): paper {seconds['paper0']:.0f} s, "
-              f"{tested} {seconds['fast0']:.0f} s ({seconds['paper0'] / seconds['fast0']:.2f}x)."]
+              f"{tested} {seconds['tested0']:.0f} s "
+              f"({seconds['paper0'] / seconds['tested0']:.2f}x)."]
     text = "\n".join(lines)
     flags = "".join(f" --{name} {' '.join(items)}" for name, items in
                     (("protocol", [args.protocol] if args.protocol != "fast" else []),

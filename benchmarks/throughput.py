@@ -22,13 +22,14 @@ import numpy as np
 import pybullet as pb
 
 from codesign.design import DIM, LAYOUT, decode
+from codesign.sim import PROTOCOLS as sim_protocols
 from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.evaluator import HandFiles, WorkerPool
 from codesign.sim.rewards import perturb_directions
 from codesign.sim.scene import CONSTRAINT_FORCE, build_scene
 from codesign.sim.trial import Simulator
 
-PROTOCOLS = ("paper", "fast", "rapid")  # the first is the baseline of the ratios
+PROTOCOLS = tuple(sim_protocols)  # paper first: the baseline of the ratios
 
 
 def hand_theta(rng: np.random.Generator, fingers: int, segments: int) -> np.ndarray:
