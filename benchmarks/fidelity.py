@@ -16,7 +16,9 @@ perturbation seeds 0 and 1, and fast protocol with seed 0. The table gives the
 share of trials whose success agrees between paper(0) and fast(0), next to the
 share that agrees between paper(0) and paper(1) -- the noise floor -- and where
 the fast protocol's simulated steps go (per grasp type and outcome), with the
-speed-up its successful trials alone allow.
+speed-up its successful trials alone allow, and when its failing trials were
+decided. A design-level table compares how each run ranks the designs (by their
+mean trial reward and number of successes) with paper(0): what an optimizer sees.
 
 ``--physics-floor FIELD=VALUE ...`` adds a fourth run: the paper protocol, seed 0,
 with an imperceptible change of its physics (e.g. ``solver_iterations=201``). Its
@@ -33,12 +35,16 @@ import os
 import time
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.calibrate import random_feasible_thetas
 from codesign.sim.evaluator import TrialJob, run_jobs
 from codesign.sim.protocol import PROTOCOLS, get_protocol
 from codesign.sim.tasksets import load_taskset
+from codesign.sim.trial import FELL_IN_GRASP_PHASE, OUT_WHEN_PERTURBED, SHAKEN_OUT
+
+TOP_DESIGNS = 10  # the design-level table counts how many of paper 0's best designs a run shares
 
 
 def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
@@ -106,6 +112,77 @@ def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
     return lines
 
 
+def decided_table(failures: list[str | None], steps: np.ndarray, paper_steps: int,
+                  close_steps: int, name: str) -> list[str]:
+    """Markdown lines: when the failing trials of the protocol under test (``name``) were
+    decided, with their mean simulated steps, and what deciding the ones out of the
+    vicinity at the first perturbation step earlier would save at most.
+
+    Args:
+        failures: failure reason per trial (None for a success), length n.
+        steps: simulated steps per trial, shape (n,).
+        paper_steps: the paper protocol's steps over all n trials.
+        close_steps: the closing phase's steps under the protocol under test.
+    """
+    kinds = {FELL_IN_GRASP_PHASE: "certain in the grasp phase",
+             OUT_WHEN_PERTURBED: "out of the vicinity when the perturbations began",
+             SHAKEN_OUT: "shaken out under perturbation"}
+    failed = [i for i, f in enumerate(failures) if f is not None]
+    lines = [f"| {name} failures decided | n | share | {name} steps per trial |",
+             "| --- | --- | --- | --- |"]
+    for prefix, label in [*kinds.items(), (None, "other (blew up, crashed)")]:
+        hits = [i for i in failed if (failures[i].startswith(prefix) if prefix else
+                                      not failures[i].startswith(tuple(kinds)))]
+        if hits:
+            lines.append(f"| {label} | {len(hits)} | {len(hits) / len(failed):.0%} | "
+                         f"{steps[hits].mean():.0f} |")
+    late = [i for i in failed if failures[i].startswith(OUT_WHEN_PERTURBED)]
+    if late:
+        at_close = steps.sum() - sum(steps[i] - min(steps[i], close_steps) for i in late)
+        free = steps.sum() - steps[late].sum()
+        lines += ["", f"Were the {len(late)} trials out of the vicinity when the perturbations "
+                      f"began decided at the end of the closing phase (step {close_steps}), "
+                      f"{name} would simulate {paper_steps / at_close:.2f}x fewer steps than "
+                      f"the paper's (now {paper_steps / steps.sum():.2f}x); were they free, "
+                      f"{paper_steps / free:.2f}x."]
+    return lines
+
+
+def design_table(rewards: dict[str, np.ndarray], successes: dict[str, np.ndarray],
+                 per_design: int) -> list[str]:
+    """Markdown lines: how each run ranks the designs against paper 0.
+
+    Per design, the mean of its trial rewards (no cost term, which no protocol
+    changes) and its number of successes; a run is compared with paper 0 by the
+    Spearman rank correlation of the mean rewards, the share of designs with the
+    same number of successes, and how many of paper 0's ``TOP_DESIGNS`` best designs
+    are among its own.
+
+    Args:
+        rewards, successes: per run label, per trial in design-major order, shape (n,).
+        per_design: trials per design.
+    """
+    def by_design(values: np.ndarray) -> np.ndarray:
+        return values.reshape(-1, per_design).astype(float)
+
+    base_reward = by_design(rewards["paper0"]).mean(axis=1)
+    base_count = by_design(successes["paper0"]).sum(axis=1)
+    n_top = min(TOP_DESIGNS, len(base_reward))
+    top = set(np.argsort(-base_reward)[:n_top])
+    lines = ["| run vs paper 0 | Spearman rho, mean reward per design | "
+             f"designs with the same successes | of paper 0's top {n_top} |",
+             "| --- | --- | --- | --- |"]
+    for label, reward in rewards.items():
+        if label == "paper0":
+            continue
+        mean = by_design(reward).mean(axis=1)
+        rho = spearmanr(base_reward, mean).statistic
+        same = (by_design(successes[label]).sum(axis=1) == base_count).mean()
+        shared = len(top & set(np.argsort(-mean)[:n_top]))
+        lines.append(f"| {label} | {rho:.3f} | {same:.3f} | {shared} |")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--designs", type=int, default=100)
@@ -139,7 +216,7 @@ def main() -> None:
         for j in range(args.tasks_per_design):
             grasp = GRASP_TYPES[(i + j) % len(GRASP_TYPES)]
             pairs.append((theta, kind, by_type[grasp][i % len(by_type[grasp])]))
-    outcomes, seconds, steps = {}, {}, {}
+    outcomes, seconds, steps, rewards, failures = {}, {}, {}, {}, {}
     executor = "process" if args.workers > 1 else "serial"
     paper = get_protocol("paper")
     sample = {"designs": args.designs, "seed": args.seed, "tasks_per_design": args.tasks_per_design}
@@ -155,15 +232,18 @@ def main() -> None:
         floor_label = "paper0 " + " ".join(sorted(args.physics_floor))
         runs.append((floor_label, floor_protocol, 0))
     for label, proto, seed in runs:
-        if label in cached:
+        if label in cached and "reward" in cached[label]:
             run = cached[label]
         else:
             jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
             start = time.perf_counter()
             records = run_jobs(jobs, executor, args.workers)
             run = {"success": [r.success for r in records], "steps": [r.steps for r in records],
+                   "reward": [r.reward for r in records], "failure": [r.failure for r in records],
                    "seconds": time.perf_counter() - start}
         outcomes[label], steps[label] = np.array(run["success"]), np.array(run["steps"])
+        rewards[label] = np.array(run["reward"])
+        failures[label] = run["failure"]
         seconds[label] = run["seconds"]
         if label.startswith("paper") and args.paper_cache:
             cached.update({"sample": sample, label: run})
@@ -191,8 +271,16 @@ def main() -> None:
                   f"{int((~p0 & f0).sum())} under {tested} 0 only."]
     if floor_label:
         lines.append(f"Physics floor run: the paper protocol with {floor_label[7:]}, seed 0.")
+    shown = {"paper0": "paper0", "paper1": "paper 1 (noise floor)", "tested0": f"{tested} 0"}
+    if floor_label:
+        shown[floor_label] = f"paper' 0 (physics floor: {floor_label[7:]})"
+    lines += ["", *design_table({shown[k]: v for k, v in rewards.items()},
+                                {shown[k]: v for k, v in outcomes.items()},
+                                args.tasks_per_design)]
     lines += ["", *steps_table(grasp, outcomes["tested0"], steps["paper0"], steps["tested0"],
                                tested)]
+    lines += ["", *decided_table(failures["tested0"], steps["tested0"],
+                                 int(steps["paper0"].sum()), candidate.close_steps, tested)]
     fewer = steps["paper0"].sum() / steps["tested0"].sum()
     lines += ["", f"Simulated steps per trial: paper {steps['paper0'].mean():.0f}, {tested} "
               f"{steps['tested0'].mean():.0f} ({fewer:.2f}x fewer). "
@@ -204,12 +292,13 @@ def main() -> None:
                     (("protocol", [args.protocol] if args.protocol != "fast" else []),
                      ("override", args.override), ("physics-floor", args.physics_floor)) if items)
     print(text)
+    cache = f" --paper-cache {args.paper_cache}" if args.paper_cache else ""
     if args.out:
         with open(args.out, "w") as f:
             f.write(f"# Fast protocol fidelity\n\nCommand: `python benchmarks/fidelity.py "
                     f"--designs {args.designs} --tasks-per-design {args.tasks_per_design} "
                     f"--workers {args.workers} "
-                    f"--seed {args.seed}"
+                    f"--seed {args.seed}{cache}"
                     f"{flags}`\n\n{text}\n")
 
 

@@ -150,7 +150,8 @@ def test_unused_fingers_do_not_reject() -> None:
 
 def test_encode_rejects_angle_outside_its_sector() -> None:
     d = replace(reference_design(), mount_angles=(0.0, 12.5, 240.0))
-    with pytest.raises(ValueError, match=re.escape("finger 2 is mounted at 12.5 deg; with 3 fingers "
+    with pytest.raises(ValueError, match=re.escape("finger 2 is mounted at 12.5 deg; "
+                                                   "with 3 fingers "
                                                    "it must lie in its sector [120, 240] deg")):
         encode(d)
 
@@ -186,7 +187,9 @@ def _load(urdf: str, tmp_path, name: str) -> tuple[int, int]:
 
 @settings(max_examples=40, deadline=None)
 @given(thetas, finger_choice)
-def test_urdf_loads_with_expected_joints(tmp_path_factory, theta: np.ndarray, fingers: int | None) -> None:
+def test_urdf_loads_with_expected_joints(
+    tmp_path_factory, theta: np.ndarray, fingers: int | None
+) -> None:
     d = decode(theta, fingers=fingers)
     if d.rejection is not None:
         return
@@ -266,4 +269,8 @@ def test_export_command(tmp_path) -> None:
     theta_file.write_text("[0.5, 0.5]")
     bad = subprocess.run([sys.executable, "-m", "codesign.design", "--theta", str(theta_file)],
                          capture_output=True, text=True)
-    assert bad.returncode == 2 and "shape (185,)" in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    assert (
+        bad.returncode == 2
+        and "shape (185,)" in bad.stderr
+        and len(bad.stderr.strip().splitlines()) == 1
+    )

@@ -53,7 +53,9 @@ def test_lateral_orientation_rule() -> None:
 
 
 def test_orientation_change_wraps() -> None:
-    assert rewards.orientation_change((math.pi - 0.1, 0, 0), (-math.pi + 0.1, 0, 0)) == pytest.approx(0.2)
+    assert rewards.orientation_change(
+        (math.pi - 0.1, 0, 0), (-math.pi + 0.1, 0, 0)
+    ) == pytest.approx(0.2)
     assert rewards.orientation_change(ZERO, (0.5, -0.5, 1.0)) == pytest.approx(2.0)
 
 

@@ -19,7 +19,7 @@ from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, ren
 from codesign.sim.evaluator import HandFiles, TrialJob, WorkerPool, run_jobs
 from codesign.sim.rewards import OUT_OF_VICINITY_PENALTY, in_vicinity
 from codesign.sim.scene import build_scene
-from codesign.sim.trial import Simulator, _Rollout
+from codesign.sim.trial import OUT_WHEN_PERTURBED, SHAKEN_OUT, Simulator, _Rollout
 
 FAST = get_protocol("fast")
 PAPER = get_protocol("paper")
@@ -129,10 +129,24 @@ def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:
         paper = sim.run(design, urdf, task, PAPER, 0)
     assert not paper.success and not fast.success
     assert fast.steps < FAST.close_steps and "grasp phase" in fast.failure
+    assert paper.failure.startswith(OUT_WHEN_PERTURBED), paper.failure  # still on the ground
     # no contact ever; the steps not run count as out of the vicinity (the paper's
     # run may see the blasted object fly through the vicinity after failing)
     assert fast.reward == pytest.approx(-OUT_OF_VICINITY_PENALTY * FAST.perturb_total_steps)
     assert paper.reward == pytest.approx(fast.reward, rel=0.05)
+
+
+def test_force_beyond_any_grasp_shakes_the_object_out(smoke) -> None:
+    """The reference power grasp holds until the perturbations; 20 kN on the 1 kg
+    object takes it out of the vicinity within the first direction."""
+    task = next(t for t in smoke.train if t.grasp_type == "power")
+    design = reference_design()
+    brutal = replace(FAST, force_range=(2e4, 2e4))
+    with Simulator() as sim:
+        record = sim.run(design, HandFiles().path(design.to_urdf()), task, brutal, 0)
+    assert not record.success
+    assert record.failure.startswith(f"{SHAKEN_OUT} 1/8 (20000 N"), record.failure
+    assert record.steps < FAST.grasp_steps + FAST.perturb_steps
 
 
 def test_certain_failure_needs_object_out_of_reach(smoke) -> None:

@@ -38,7 +38,9 @@ def main(argv: list[str] | None = None) -> int:
         print(LAYOUT.markdown_table())
         return 0
     try:
-        theta = _read_theta(args.theta) if args.theta else np.random.default_rng(args.seed).random(DIM)
+        theta = (
+            _read_theta(args.theta) if args.theta else np.random.default_rng(args.seed).random(DIM)
+        )
         design = decode(theta, fingers=args.fingers)
     except (ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)

@@ -85,7 +85,9 @@ class Design:
         for name in ("segment_lengths", "segment_radii"):
             counts = tuple(len(f) for f in getattr(self, name))
             if counts != self.segments:
-                raise ValueError(f"{name} has {counts} entries per finger, segments are {self.segments}")
+                raise ValueError(
+                    f"{name} has {counts} entries per finger, segments are {self.segments}"
+                )
         if len(self.controls) != len(GRASP_TYPES) or any(len(c) != n for c in self.controls):
             raise ValueError(f"controls need {len(GRASP_TYPES)} grasp types x {n} fingers")
 
@@ -134,15 +136,18 @@ class Design:
         lines = [
             f"fingers   {self.n_fingers}",
             f"segments  {list(self.segments)} (total {self.n_segments})",
-            f"cost      {self.cost:.3f}  (per-finger form {morphology_cost(self, 'per_finger'):.3f})",
+            f"cost      {self.cost:.3f}  "
+            f"(per-finger form {morphology_cost(self, 'per_finger'):.3f})",
             f"rejection {self.rejection or 'none'}",
             f"mounts    {[round(a, 1) for a in self.mount_angles]} deg",
             f"lengths   {[[round(x, 2) for x in f] for f in self.segment_lengths]} m",
             f"radii     {[[round(x, 2) for x in f] for f in self.segment_radii]} m",
             f"tips      {[round(x, 2) for x in self.tip_radii]} m",
-            f"mass {self.segment_mass:.2f} kg/segment, friction {self.lateral_friction:.2f} lateral "
+            f"mass {self.segment_mass:.2f} kg/segment, "
+            f"friction {self.lateral_friction:.2f} lateral "
             f"{self.spinning_friction:.2f} spinning",
-            f"joints    velocity <= {self.max_velocity:.2f} rad/s, effort <= {self.max_effort:.0f} N m, "
+            f"joints    velocity <= {self.max_velocity:.2f} rad/s, "
+            f"effort <= {self.max_effort:.0f} N m, "
             f"damping {self.damping:.3f}",
             f"height    {self.hand_height:+.2f} m",
         ]
@@ -236,9 +241,14 @@ def check_theta(theta: np.ndarray) -> np.ndarray:
 
 
 def check_fingers(fingers: int | None) -> None:
-    if fingers is not None and (isinstance(fingers, bool) or not isinstance(fingers, int | np.integer)
-                                or not 2 <= fingers <= MAX_FINGERS):
-        raise ValueError(f"fingers must be None (free) or an integer in 2..{MAX_FINGERS}, got {fingers!r}")
+    if fingers is not None and (
+        isinstance(fingers, bool)
+        or not isinstance(fingers, int | np.integer)
+        or not 2 <= fingers <= MAX_FINGERS
+    ):
+        raise ValueError(
+            f"fingers must be None (free) or an integer in 2..{MAX_FINGERS}, got {fingers!r}"
+        )
 
 
 def decode(theta: np.ndarray, fingers: int | None = None) -> Design:

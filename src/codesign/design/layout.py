@@ -103,7 +103,8 @@ BLOCKS: tuple[Block, ...] = (
     Block("damping", 1, 1.0, 1.1, False, "N m s/rad", "joint damping"),
     Block("max_effort", 1, 500.0, 4000.0, False, "N m", "joint effort (torque) limit"),
     Block("mount_offset", MAX_FINGERS, 0.0, 1.0, False, "sector",
-          "where finger i sits in its sector of the rim: angle = 360 (i - 1 + offset) / n_fingers deg"),
+          "where finger i sits in its sector of the rim: "
+          "angle = 360 (i - 1 + offset) / n_fingers deg"),
     *(_control_block(g) for g in GRASP_TYPES),
 )
 
@@ -134,11 +135,17 @@ class Layout:
 
     def markdown_table(self) -> str:
         """The layout as a markdown table (for the docs and ``--layout``)."""
-        rows = ["| dims | block | size | range | unit | meaning |", "| --- | --- | --- | --- | --- | --- |"]
+        rows = [
+            "| dims | block | size | range | unit | meaning |",
+            "| --- | --- | --- | --- | --- | --- |",
+        ]
         for b in self.blocks:
             s = self._slices[b.name]
             rng = f"{{{int(b.low)}..{int(b.high)}}}" if b.integer else f"[{b.low:g}, {b.high:g}]"
-            rows.append(f"| {s.start}-{s.stop - 1} | `{b.name}` | {b.size} | {rng} | {b.unit} | {b.meaning} |")
+            rows.append(
+                f"| {s.start}-{s.stop - 1} | `{b.name}` | {b.size} | {rng} | {b.unit} "
+                f"| {b.meaning} |"
+            )
         return "\n".join(rows)
 
 

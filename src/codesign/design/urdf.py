@@ -72,7 +72,8 @@ def design_to_urdf(design: Design) -> str:
         angle = math.radians(design.mount_angles[i])
         parent = "palm"
         origin = (
-            f'<origin xyz="{_f(PALM_RADIUS * math.cos(angle))} {_f(PALM_RADIUS * math.sin(angle))} 0" '
+            f'<origin xyz="{_f(PALM_RADIUS * math.cos(angle))} '
+            f'{_f(PALM_RADIUS * math.sin(angle))} 0" '
             f'rpy="0 0 {_f(angle)}"/>'
         )
         for k, (length, radius) in enumerate(

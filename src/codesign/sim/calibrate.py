@@ -53,7 +53,8 @@ def report(reference: Evaluation, randoms: list[Evaluation]) -> tuple[str, bool]
         _row(f"random, mean of {len(randoms)}",
              {g: f"{r.mean():.3f} (sd {r.std():.3f})" for g, r in rates.items()}),
         _row("random, best", {g: f"{r.max():.2f}" for g, r in rates.items()}),
-        _row("random, share with any success", {g: f"{(r > 0).mean():.2f}" for g, r in rates.items()}),
+        _row("random, share with any success",
+             {g: f"{(r > 0).mean():.2f}" for g, r in rates.items()}),
     ]
     ref_ok = all(ref[g] >= 0.5 for g in GRASP_TYPES)
     mean = rates["overall"].mean()
@@ -89,8 +90,11 @@ def main(argv: list[str] | None = None) -> int:
         f"Command: `python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "
         f"{args.protocol} --designs {args.designs} --seed {args.seed} --workers {args.workers}`\n\n"
         f"Training tasks: {len(taskset.train)} "
-        f"({', '.join(f'{sum(t.grasp_type == g for t in taskset.train)} {g}' for g in GRASP_TYPES)}); "
-        f"{len(evals) * len(taskset.train)} trials in {elapsed:.0f} s on {args.workers} worker(s).\n\n"
+        "("
+        f"{', '.join(f'{sum(t.grasp_type == g for t in taskset.train)} {g}' for g in GRASP_TYPES)}"
+        "); "
+        f"{len(evals) * len(taskset.train)} trials in {elapsed:.0f} s "
+        f"on {args.workers} worker(s).\n\n"
         f"World: `{world}`\n\n{table}\n"
     )
     print(text)

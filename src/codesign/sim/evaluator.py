@@ -140,8 +140,8 @@ def _run_in_pool(job: TrialJob) -> TrialRecord:
 
 def _crash_record(job: TrialJob, detail: str) -> TrialRecord:
     task = job.task
-    return TrialRecord(task.name, task.grasp_type, task.object_name, job.protocol.worst_reward, False,
-                       f"worker process died during the trial ({detail})")
+    return TrialRecord(task.name, task.grasp_type, task.object_name, job.protocol.worst_reward,
+                       False, f"worker process died during the trial ({detail})")
 
 
 def _run_serial(jobs: Sequence[TrialJob]) -> list[TrialRecord]:
@@ -211,7 +211,9 @@ def _run_ray(jobs: Sequence[TrialJob], workers: int, address: str | None) -> lis
     try:
         import ray
     except ImportError as err:
-        raise ValueError("executor 'ray' needs the ray package: pip install 'codesign[ray]'") from err
+        raise ValueError(
+            "executor 'ray' needs the ray package: pip install 'codesign[ray]'"
+        ) from err
     if not ray.is_initialized():
         kwargs = {"address": address} if address else {"num_cpus": workers}
         ray.init(ignore_reinit_error=True, include_dashboard=False, log_to_driver=False, **kwargs)

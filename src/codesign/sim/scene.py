@@ -128,7 +128,8 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
     elif grasp_type == "pinch":
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
         ground = pb.createMultiBody(0, plane, physicsClientId=client)
-        pb.changeDynamics(ground, -1, lateralFriction=protocol.object_friction, physicsClientId=client)
+        pb.changeDynamics(ground, -1, lateralFriction=protocol.object_friction,
+                          physicsClientId=client)
         obj_centre = np.array([0.0, 0.0, half[2] + 1e-3])
         palm_z = max(obj_centre[2] + half[2] + gap, _finger_reach(design) + MIN_GAP)
         hand_pos = np.array([0.0, 0.0, palm_z])

@@ -100,6 +100,11 @@ class Simulator:
         return record(reward * protocol.step_weight, success, failure)
 
 
+# How failure reasons begin, one per way a trial can fail in the stepping loop.
+FELL_IN_GRASP_PHASE = "object fell out of the hand's reach and the vicinity in the grasp phase"
+OUT_WHEN_PERTURBED = "object was out of the vicinity when the perturbations began"
+SHAKEN_OUT = "object left the vicinity under perturbation"
+
 GRAVITY = 9.81  # m/s^2
 DECISION_MARGIN = 0.02  # m, slack on the bounds that declare a failure certain
 HAND_SAG = 0.25  # m, margin for the pinch hand's constraint yielding (the reference: < 1 mm)
@@ -205,8 +210,7 @@ class _Rollout:
         if not self._out_of_reach(top, footprint, hand_rigid):
             return None
         drift = np.round(pos - s.start_position, 2).tolist()
-        return (f"object fell out of the hand's reach and the vicinity in the grasp phase "
-                f"(moved {drift} m)")
+        return f"{FELL_IN_GRASP_PHASE} (moved {drift} m)"
 
     def _step(self) -> None:
         pb.stepSimulation(physicsClientId=self.client)
@@ -293,6 +297,8 @@ class _Rollout:
         obj, client, grasp = s.obj, self.client, self.grasp_type
         start, start_euler = tuple(s.start_position), tuple(s.start_euler)
         pos, orn = pb.getBasePositionAndOrientation(obj, physicsClientId=client)
+        out_at_start = not rewards.in_vicinity(grasp, start, pos, start_euler,
+                                               pb.getEulerFromQuaternion(orn))
         for d in range(p.perturb_directions):
             force = (magnitudes[d] * directions[d]).tolist()
             magnitude = float(magnitudes[d])
@@ -309,9 +315,11 @@ class _Rollout:
                 if not inside and failure is None:
                     if not all(math.isfinite(v) for v in pos):
                         raise _Blowup(f"object position {pos}")
-                    failure = (f"object left the vicinity under perturbation {d + 1}/"
-                               f"{p.perturb_directions} ({magnitude:.0f} N, moved "
-                               f"{np.round(np.subtract(pos, start), 2).tolist()} m)")
+                    moved = np.round(np.subtract(pos, start), 2).tolist()
+                    failure = (f"{OUT_WHEN_PERTURBED} (moved {moved} m)"
+                               if out_at_start and d == k == 0 else
+                               f"{SHAKEN_OUT} {d + 1}/{p.perturb_directions} "
+                               f"({magnitude:.0f} N, moved {moved} m)")
                     if p.stop_when_decided:
                         left = n_perturb - (d * p.perturb_steps + k + 1)
                         return reward - rewards.OUT_OF_VICINITY_PENALTY * left, False, failure
