@@ -127,18 +127,22 @@ def decided_table(failures: list[str | None], steps: np.ndarray, paper_steps: in
     kinds = {FELL_IN_GRASP_PHASE: "certain in the grasp phase",
              OUT_WHEN_PERTURBED: "out of the vicinity when the perturbations began",
              SHAKEN_OUT: "shaken out under perturbation"}
-    failed = [i for i, f in enumerate(failures) if f is not None]
+    other = "other (blew up, crashed)"
+    by_kind: dict[str, list[int]] = {label: [] for label in [*kinds.values(), other]}
+    for i, reason in enumerate(failures):
+        if reason is not None:
+            label = next((k for prefix, k in kinds.items() if reason.startswith(prefix)), other)
+            by_kind[label].append(i)
+    n_failed = sum(map(len, by_kind.values()))
     lines = [f"| {name} failures decided | n | share | {name} steps per trial |",
              "| --- | --- | --- | --- |"]
-    for prefix, label in [*kinds.items(), (None, "other (blew up, crashed)")]:
-        hits = [i for i in failed if (failures[i].startswith(prefix) if prefix else
-                                      not failures[i].startswith(tuple(kinds)))]
+    for label, hits in by_kind.items():
         if hits:
-            lines.append(f"| {label} | {len(hits)} | {len(hits) / len(failed):.0%} | "
+            lines.append(f"| {label} | {len(hits)} | {len(hits) / n_failed:.0%} | "
                          f"{steps[hits].mean():.0f} |")
-    late = [i for i in failed if failures[i].startswith(OUT_WHEN_PERTURBED)]
+    late = by_kind[kinds[OUT_WHEN_PERTURBED]]
     if late:
-        at_close = steps.sum() - sum(steps[i] - min(steps[i], close_steps) for i in late)
+        at_close = steps.sum() - (steps[late] - np.minimum(steps[late], close_steps)).sum()
         free = steps.sum() - steps[late].sum()
         lines += ["", f"Were the {len(late)} trials out of the vicinity when the perturbations "
                       f"began decided at the end of the closing phase (step {close_steps}), "
