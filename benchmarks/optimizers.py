@@ -1,208 +1,828 @@
-"""Benchmark the optimizers on the synthetic problems embedded in 185 dimensions.
+"""Benchmark of the optimizers on standard high-dimensional test problems, run as the app
+runs them: d = 185, batches of 2 (ask 2, score, tell 2), 200 evaluations.
 
-Prints (and with ``--out`` writes as markdown):
+One run is (problem, method, seed) and writes one small JSON file under
+``benchmarks/results/optimizers/``: the scores in told order, the best value after every
+tell (budgets 50, 100 and 200 are read off this one trajectory), the seconds of every ask
+and tell with the phase times the optimizer reports (``last_timings``: training, GP fit,
+acquisition), what the GP learned (its lengthscales, when the optimizer exposes ``gp``),
+the method's resolved config, a fingerprint of the code it ran and the git commit. A file
+that exists is skipped, so runs can be split over sessions and resumed.
 
-1. per problem and method, the median and interquartile range over seeds of the best
-   score found within each budget;
-2. the seconds one iteration costs with 200 told designs, split into LABO's training
-   (``prepare``), the GP fit and the acquisition, for BO and LABO at the paper's settings
-   and at LABO's fast preset (pretraining is a one-off and timed apart);
-3. what Lightning adds per training step to a bare torch loop on the same networks.
+Initial designs: every method of a seed starts from the same designs. They are the first
+rows of ``numpy.random.default_rng(seed).random((n, 185))``, which is what ``uniform``
+proposes for that seed; a method whose config has ``n_init`` is *told* its first
+``n_init`` of them before its first ask (so it skips its own random phase). CMA-ES has no
+initial design: its first population is sampled around its ``x0``.
+
+The problem instance is seeded by the run's seed too (random axes, rotation, mirrored
+coordinates), so seeds average over instances, and methods of a seed meet the same one.
 
 Examples::
 
-    python benchmarks/optimizers.py --seeds 2 --budgets 20 40 --methods uniform bo
-    python benchmarks/optimizers.py --out docs/optimizers_benchmark.md
+    python benchmarks/optimizers.py run --method uniform cmaes --seeds 0-9
+    python benchmarks/optimizers.py run --problem hartmann6 --method bo labo --seeds 0
+    python benchmarks/optimizers.py run --method "bo:num_restarts=4" --seeds 0-2
+    python benchmarks/optimizers.py aggregate --out docs/optimizers_benchmark.md
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import datetime
+import hashlib
+import importlib.util
+import json
+import os
+import re
+import shlex
+import subprocess
 import sys
 import time
+from collections import defaultdict
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
 from codesign.optim import make_optimizer
-from codesign.optim.synthetic import PROBLEMS, make_problem, run
+from codesign.optim.base import Optimizer
+from codesign.optim.synthetic import make_problem
 
+REPO = Path(__file__).resolve().parents[1]
+RESULTS = REPO / "benchmarks" / "results" / "optimizers"
 DIM = 185
-#: Benchmark name -> (method, options). The GP methods use cheap acquisition settings
-#: (LABO's fast preset: 4 restarts, 256 raw samples) so that runs take minutes. The
-#: ``labo-fast`` variant keeps the paper's loss and kernel; ``labo-tuned`` adds the two
-#: changes that make LABO work here (KL weight 1e-4, BoTorch's current kernel).
-VARIANTS: dict[str, tuple[str, dict[str, Any]]] = {
-    "uniform": ("uniform", {}),
-    "cmaes": ("cmaes", {}),
-    "bo": ("bo", {"num_restarts": 4, "raw_samples": 256}),
-    "bo-default": ("bo", {"kernel": "default", "num_restarts": 2, "raw_samples": 64}),
-    "labo-fast": ("labo", {"preset": "fast"}),
-    "labo-tuned": ("labo", {"preset": "fast", "kl_weight": 1e-4, "kernel": "default"}),
-}
-#: Settings timed per iteration: (label, method, options). LABO's pretraining is cut to
-#: 200 steps here: it runs once, before the first iteration (see the Lightning table).
-TIMED: list[tuple[str, str, dict[str, Any]]] = [
-    ("bo (paper: 10 restarts, 1024 raw)", "bo", {}),
-    ("bo, kernel=default (paper acq.)", "bo", {"kernel": "default"}),
-    (
-        "labo (paper: 2,000 steps, 10 restarts, 1024 raw)",
-        "labo",
-        {"pretrain_steps": 200, "cache": False},
-    ),
-    (
-        "labo (fast preset: 200 steps, 4 restarts, 256 raw)",
-        "labo",
-        {"preset": "fast", "pretrain_steps": 200, "cache": False},
-    ),
-]
+BATCH = 2
+BUDGET = 200
+BUDGETS = (50, 100, 200)
+#: The benchmark's problems (names of ``codesign.optim.synthetic``), in report order.
+BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley")
+#: Method names (before any ``:options``) that are not model-based: the targets' baselines.
+BASELINES = ("uniform", "cmaes")
+#: Bumped whenever the run protocol of this script changes (it is part of every run's tag).
+HARNESS_VERSION = 1
+#: Seeds a target needs per problem before it can be decided.
+TARGET_SEEDS = 10
 
 
-def best_at_budgets(
-    variant: str, problem_name: str, seed: int, budgets: Sequence[int], batch: int
-) -> list[float]:
-    """Best score within each budget of one run (one run serves all budgets)."""
-    method, options = VARIANTS[variant]
-    problem = make_problem(problem_name, DIM)
-    optimizer = make_optimizer(method, DIM, seed, **options)
-    scores = run(optimizer, problem, max(budgets), batch)
-    return [float(scores[:b].max()) for b in budgets]
+# ---------------------------------------------------------------------------- arguments
 
 
-def quality_table(
-    variants: Sequence[str],
+def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
+    """Split a method spec ``name`` or ``name:key=value,key=value`` into name and options.
+
+    Values are read as JSON where they parse (numbers, true/false, null), else as strings.
+
+    Raises:
+        ValueError: For an option without ``=``.
+    """
+    name, _, rest = spec.partition(":")
+    options: dict[str, Any] = {}
+    for item in filter(None, rest.split(",")):
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"method option {item!r} in {spec!r} must be key=value")
+        try:
+            options[key] = json.loads(value)
+        except json.JSONDecodeError:
+            options[key] = value
+    return name, options
+
+
+def parse_seeds(items: Sequence[str]) -> list[int]:
+    """Seeds from items such as ``0``, ``3`` or ``0-9`` (inclusive ranges).
+
+    Raises:
+        ValueError: For anything other than non-negative integers and ranges of them.
+    """
+    seeds: list[int] = []
+    for item in items:
+        match = re.fullmatch(r"(\d+)(?:-(\d+))?", item)
+        if not match:
+            raise ValueError(f"seed {item!r} must be an integer >= 0 or a range like 0-9")
+        low, high = int(match[1]), int(match[2] or match[1])
+        if high < low:
+            raise ValueError(f"seed range {item!r} is empty")
+        seeds.extend(range(low, high + 1))
+    return sorted(set(seeds))
+
+
+# ------------------------------------------------------------------ provenance of a run
+
+
+def _module_file(module: str) -> Path | None:
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError):  # a name imported from a module, not a module
+        return None
+    return Path(spec.origin) if spec and spec.origin and spec.origin.endswith(".py") else None
+
+
+def code_files(modules: Sequence[str]) -> list[Path]:
+    """The source files of ``modules`` and of every ``codesign`` module they import,
+    transitively (read from the import statements), sorted.
+    """
+    seen: dict[str, Path] = {}
+    todo = list(modules)
+    while todo:
+        module = todo.pop()
+        if module in seen:
+            continue
+        path = _module_file(module)
+        if path is None:
+            continue
+        seen[module] = path
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module] + [f"{node.module}.{a.name}" for a in node.names]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            else:
+                continue
+            todo.extend(n for n in names if n.split(".")[0] == "codesign")
+    return sorted(set(seen.values()))
+
+
+def code_fingerprint(optimizer: Optimizer) -> dict[str, Any]:
+    """A digest of the code a run depends on: the optimizer's module and its transitive
+    ``codesign`` imports, the problems' module, and ``HARNESS_VERSION``."""
+    files = code_files([type(optimizer).__module__, "codesign.optim.synthetic"])
+    digest = hashlib.sha256(f"harness {HARNESS_VERSION}\n".encode())
+    for path in files:
+        digest.update(path.name.encode() + b"\n" + path.read_bytes())
+    root = REPO / "src"
+    names = [str(p.relative_to(root)) if p.is_relative_to(root) else str(p) for p in files]
+    return {"digest": digest.hexdigest()[:16], "files": names, "harness": HARNESS_VERSION}
+
+
+def git_state() -> dict[str, Any]:
+    """The checkout's commit and whether ``src/`` or this script differ from it."""
+
+    def git(*args: str) -> str:
+        out = subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True)
+        return out.stdout.strip() if out.returncode == 0 else ""
+
+    commit = git("rev-parse", "HEAD") or None
+    dirty = bool(git("status", "--porcelain", "--", "src", "benchmarks/optimizers.py"))
+    return {"commit": commit, "dirty": dirty}
+
+
+def run_tag(config: dict[str, Any], code: dict[str, Any], budget: int, batch: int) -> str:
+    """Short digest of what makes two runs of a (problem, method, seed) comparable."""
+    key = json.dumps({"config": config, "code": code["digest"], "b": budget, "q": batch})
+    return hashlib.sha256(key.encode()).hexdigest()[:10]
+
+
+def result_path(root: Path, problem: str, method: str, seed: int, tag: str) -> Path:
+    """``root/<problem>/<method>/seed<NN>-<tag>.json`` (the method spec made file-safe)."""
+    slug = re.sub(r"[^A-Za-z0-9_.=-]+", "_", method)
+    return root / problem / slug / f"seed{seed:02d}-{tag}.json"
+
+
+# ------------------------------------------------------------------------------ one run
+
+
+def initial_designs(seed: int, n: int, dim: int) -> np.ndarray:
+    """The seed's shared initial designs, shape (n, dim): uniform's draws for that seed."""
+    return np.random.default_rng(seed).random((n, dim))
+
+
+def initial_design_size(optimizer: Optimizer) -> int:
+    """Designs to tell before the first ask: the config's ``n_init`` if it has one, else 0."""
+    n_init = getattr(optimizer.config, "n_init", None)
+    return n_init if isinstance(n_init, int) and not isinstance(n_init, bool) else 0
+
+
+def gp_lengthscales(optimizer: Optimizer) -> dict[str, Any] | None:
+    """The ARD lengthscales of the optimizer's current GP (attribute ``gp``), or None.
+
+    Returns:
+        ``{"input_dim": k, "values": [k floats]}`` from the first kernel of the GP whose
+        lengthscale has one entry per input.
+    """
+    gp = getattr(optimizer, "gp", None)
+    if not isinstance(gp, torch.nn.Module) or not getattr(gp, "train_inputs", None):
+        return None
+    k = gp.train_inputs[0].shape[-1]
+    for module in gp.modules():
+        lengthscale = getattr(module, "lengthscale", None)
+        if isinstance(lengthscale, torch.Tensor) and lengthscale.shape[-1] == k:
+            values = lengthscale.detach().reshape(-1, k)[0].double().tolist()
+            return {"input_dim": int(k), "values": values}
+    return None
+
+
+def run_one(
+    problem_name: str,
+    method: str,
+    seed: int,
+    budget: int = BUDGET,
+    batch: int = BATCH,
+    dim: int = DIM,
+    optimizer: Optimizer | None = None,
+) -> dict[str, Any]:
+    """Run one method on one problem instance and return its record (see the module doc).
+
+    Args:
+        problem_name: A name of ``codesign.optim.synthetic``.
+        method: A method spec (``parse_method``).
+        seed: Seed of the optimizer, the problem instance and the initial designs.
+        budget: Evaluations.
+        batch: Designs per ask.
+        dim: Dimension of the cube.
+        optimizer: The optimizer, if already made from ``method`` (else it is made here).
+
+    Returns:
+        The record: plain data, ready for JSON.
+    """
+    name, options = parse_method(method)
+    problem = make_problem(problem_name, dim, seed=seed)
+    if optimizer is None:
+        optimizer = make_optimizer(name, dim, seed, **options)
+    code = code_fingerprint(optimizer)
+    config = optimizer.config.to_dict()
+    n_given = min(initial_design_size(optimizer), budget)
+    designs = initial_designs(seed, budget, dim)
+    started, load_start, clock = time.time(), os.getloadavg()[0], time.perf_counter()
+
+    scores: list[float] = []
+    best: list[float] = []
+    n_evals: list[int] = []
+    iterations: list[dict[str, Any]] = []
+    lengthscales: dict[str, Any] = {}
+    first_asks: list[np.ndarray] = []
+
+    def tell(X: np.ndarray) -> float:
+        y = problem(X)
+        start = time.perf_counter()
+        optimizer.tell(X, y, problem.labels(X))
+        seconds = time.perf_counter() - start
+        scores.extend(float(v) for v in y)
+        best.append(max(scores))
+        n_evals.append(len(scores))
+        return seconds
+
+    init_tell_s = sum(tell(designs[i : i + batch]) for i in range(0, n_given, batch))
+    while len(scores) < budget:
+        n_told = len(scores)
+        timings_before = getattr(optimizer, "last_timings", None)
+        start = time.perf_counter()
+        X = optimizer.ask(min(batch, budget - n_told))
+        ask_s = time.perf_counter() - start
+        timings = getattr(optimizer, "last_timings", None)
+        phases = dict(timings) if timings is not timings_before and timings else {}
+        if len(first_asks) < 5:
+            first_asks.append(X)
+        if n_told + len(X) in BUDGETS:
+            snapshot = gp_lengthscales(optimizer)
+            if snapshot is not None:
+                lengthscales[str(n_told + len(X))] = {"n_told": n_told, **snapshot}
+        tell_s = tell(X)
+        iterations.append({"n_told": n_told, "ask_s": ask_s, "tell_s": tell_s, "phases": phases})
+
+    asked = np.concatenate(first_asks)
+    own_draws_match = bool(np.array_equal(asked, designs[n_given : n_given + len(asked)]))
+    extra = {
+        key: getattr(optimizer, key)
+        for key in ("pretrained_from_cache",)
+        if isinstance(getattr(optimizer, key, None), bool)
+    }
+    return {
+        "problem": problem_name,
+        "dim": dim,
+        "optimum": problem.optimum,
+        "method": method,
+        "method_name": name,
+        "options": options,
+        "config": config,
+        "seed": seed,
+        "budget": budget,
+        "batch": batch,
+        "initial_design": {
+            "given": n_given,
+            "first_asks_are_the_shared_designs": own_draws_match,
+        },
+        "scores": scores,
+        "best": best,
+        "n_evals": n_evals,
+        "init_tell_s": init_tell_s,
+        "iterations": iterations,
+        "lengthscales": lengthscales,
+        "extra": extra,
+        "seconds": time.perf_counter() - clock,
+        "started": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(),
+        "loadavg": [load_start, os.getloadavg()[0]],
+        "code": code,
+        "tag": run_tag(config, code, budget, batch),
+        "git": git_state(),
+        "versions": _versions(),
+        "argv": sys.argv[1:],
+    }
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"python": sys.version.split()[0]}
+    for package in ("numpy", "torch", "botorch", "gpytorch", "cma", "pytorch-lightning"):
+        try:
+            out[package] = version(package)
+        except PackageNotFoundError:
+            continue
+    return out
+
+
+def run_slice(
     problems: Sequence[str],
-    seeds: int,
-    budgets: Sequence[int],
-    batch: int,
-) -> str:
-    """Markdown table of median [IQR] best scores over seeds."""
-    header = "| problem (optimum) | method | " + " | ".join(f"best @ {b}" for b in budgets)
-    lines = [header + " | seconds/run |", "|" + "---|" * (len(budgets) + 3)]
-    print("\n".join(lines), flush=True)
-    for problem_name in problems:
-        optimum = make_problem(problem_name, DIM).optimum
-        for variant in variants:
-            start = time.perf_counter()
-            best = np.array(
-                [best_at_budgets(variant, problem_name, s, budgets, batch) for s in range(seeds)]
+    methods: Sequence[str],
+    seeds: Sequence[int],
+    root: Path = RESULTS,
+    budget: int = BUDGET,
+    batch: int = BATCH,
+    dim: int = DIM,
+) -> list[Path]:
+    """Run every (seed, problem, method) of the slice, seed-major, skipping existing files.
+
+    Returns:
+        The files written.
+    """
+    written = []
+    for seed in seeds:
+        for problem_name in problems:
+            for method in methods:
+                name, options = parse_method(method)
+                optimizer = make_optimizer(name, dim, seed, **options)
+                tag = run_tag(
+                    optimizer.config.to_dict(), code_fingerprint(optimizer), budget, batch
+                )
+                path = result_path(root, problem_name, method, seed, tag)
+                if path.exists():
+                    print(f"skip {path.relative_to(root)} (exists)", flush=True)
+                    continue
+                record = run_one(problem_name, method, seed, budget, batch, dim, optimizer)
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_suffix(".tmp")
+                tmp.write_text(json.dumps(record, separators=(",", ":")) + "\n")
+                tmp.replace(path)
+                written.append(path)
+                best = {b: round(best_at(record, b), 4) for b in BUDGETS if b <= budget}
+                print(
+                    f"{problem_name} {method} seed {seed}: best {best}, "
+                    f"{record['seconds']:.0f} s -> {path.relative_to(root)}",
+                    flush=True,
+                )
+    return written
+
+
+# ---------------------------------------------------------------------------- aggregate
+
+
+def best_at(record: dict[str, Any], budget: int) -> float:
+    """Best score within the first ``budget`` evaluations."""
+    return float(max(record["scores"][:budget]))
+
+
+def load_records(root: Path) -> list[dict[str, Any]]:
+    """Every result file under ``root``, with its path under ``"file"``."""
+    records = []
+    for path in sorted(root.rglob("*.json")):
+        record = json.loads(path.read_text())
+        record["file"] = str(path.relative_to(root))
+        records.append(record)
+    return records
+
+
+def select_cells(
+    records: list[dict[str, Any]],
+) -> tuple[dict[tuple[str, str], list[dict[str, Any]]], list[str]]:
+    """Per (problem, method) the runs combined in the report, and notes on the others.
+
+    A cell combines only runs of one tag (same resolved config, code fingerprint, budget
+    and batch). Per method the newest tag (latest start) is taken wherever it has runs;
+    a cell without runs of it takes its own newest tag and is flagged. Runs of other tags
+    are listed in the notes, never combined.
+    """
+    by_cell: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(
+        lambda: defaultdict(list)
+    )
+    newest: dict[str, tuple[str, str]] = {}
+    for r in records:
+        by_cell[(r["problem"], r["method"])][r["tag"]].append(r)
+        if r["method"] not in newest or r["started"] > newest[r["method"]][0]:
+            newest[r["method"]] = (r["started"], r["tag"])
+    cells, notes = {}, []
+    for (problem, method), tags in sorted(by_cell.items()):
+        tag = newest[method][1]
+        if tag not in tags:
+            tag = max(tags, key=lambda t: max(r["started"] for r in tags[t]))
+            notes.append(
+                f"{problem} / {method}: no runs of the method's newest tag "
+                f"{newest[method][1]}; shows tag {tag} (other code or config)"
             )
-            elapsed = (time.perf_counter() - start) / seeds
-            cells = [
-                f"{np.median(col):.3f} [{np.quantile(col, 0.25):.3f}, {np.quantile(col, 0.75):.3f}]"
-                for col in best.T
-            ]
-            line = f"| {problem_name} ({optimum:.3f}) | {variant} | " + " | ".join(cells)
-            lines.append(line + f" | {elapsed:.0f} |")
-            print(lines[-1], flush=True)
-    return "\n".join(lines)
+        cells[(problem, method)] = sorted(tags[tag], key=lambda r: r["seed"])
+        for other, runs in tags.items():
+            if other != tag:
+                seeds = ", ".join(str(r["seed"]) for r in sorted(runs, key=lambda r: r["seed"]))
+                notes.append(
+                    f"{problem} / {method}: {len(runs)} run(s) of tag {other} not combined "
+                    f"(seeds {seeds}; commit {_commits(runs)})"
+                )
+    return cells, notes
 
 
-def iteration_table(n_told: int = 200, q: int = 2) -> str:
-    """Markdown table of the seconds one ``ask(q)`` takes with ``n_told`` told designs."""
-    problem = make_problem("hartmann6", DIM)
-    X = np.random.default_rng(0).random((n_told, DIM))
+def _commits(runs: list[dict[str, Any]]) -> str:
+    names = sorted(
+        {f"{(r['git']['commit'] or '?')[:7]}{'+dirty' if r['git']['dirty'] else ''}" for r in runs}
+    )
+    return ", ".join(names)
+
+
+def _median_iqr(values: Sequence[float]) -> str:
+    v = np.asarray(values)
+    q1, q2, q3 = np.quantile(v, [0.25, 0.5, 0.75])
+    return f"{q2:.3f} [{q1:.3f}, {q3:.3f}]"
+
+
+def _ordered(methods: set[str]) -> list[str]:
+    def key(m: str) -> tuple[int, str]:
+        name = parse_method(m)[0]
+        return (BASELINES.index(name) if name in BASELINES else len(BASELINES), m)
+
+    return sorted(methods, key=key)
+
+
+def _problems(cells: dict[tuple[str, str], Any]) -> list[str]:
+    present = {p for p, _ in cells}
+    return [p for p in BENCH_PROBLEMS if p in present] + sorted(present - set(BENCH_PROBLEMS))
+
+
+def paired(
+    a: list[dict[str, Any]], b: list[dict[str, Any]], budget: int
+) -> list[tuple[float, float]]:
+    """Best values at ``budget`` of the seeds both cells ran, as (a, b) pairs."""
+    bs = {r["seed"]: best_at(r, budget) for r in b}
+    return [(best_at(r, budget), bs[r["seed"]]) for r in a if r["seed"] in bs]
+
+
+def wins(pairs: list[tuple[float, float]]) -> float:
+    """Seeds on which the first beats the second; a tie counts one half."""
+    return sum(1.0 if x > y else 0.5 if x == y else 0.0 for x, y in pairs)
+
+
+def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Lines saying, per model-based method, whether it meets issue 12's targets.
+
+    At 200 evaluations the method's median best must exceed uniform's and CMA-ES's (the
+    better of the ``cmaes`` variants) on every problem, and it must beat uniform on at
+    least 8 of 10 paired seeds; at 100 evaluations the same on at least 3 of 4 problems.
+    A problem with fewer than ``TARGET_SEEDS`` paired seeds is undecided.
+    """
+    problems = _problems(cells)
+    methods = _ordered({m for _, m in cells})
+    model_based = [m for m in methods if parse_method(m)[0] not in BASELINES]
+    lines = []
+    for method in model_based:
+        verdicts = {}
+        for budget in (200, 100):
+            per_problem = []
+            for problem in problems:
+                runs = cells.get((problem, method), [])
+                uniform = cells.get((problem, "uniform"), [])
+                cmaes = [
+                    cells[(problem, m)]
+                    for m in methods
+                    if parse_method(m)[0] == "cmaes" and (problem, m) in cells
+                ]
+                if not runs or not uniform or not cmaes:
+                    per_problem.append((problem, None, "missing runs"))
+                    continue
+                median = float(np.median([best_at(r, budget) for r in runs]))
+                u_median = float(np.median([best_at(r, budget) for r in uniform]))
+                c_median = max(float(np.median([best_at(r, budget) for r in c])) for c in cmaes)
+                pairs = paired(runs, uniform, budget)
+                won = wins(pairs)
+                text = (
+                    f"median {median:.3f} vs uniform {u_median:.3f}, CMA-ES {c_median:.3f}; "
+                    f"beats uniform on {won:g}/{len(pairs)} seeds"
+                )
+                ok_median = median > u_median and median > c_median
+                if len(pairs) < TARGET_SEEDS:
+                    per_problem.append((problem, None if ok_median else False, text))
+                else:
+                    share = won / len(pairs)
+                    per_problem.append((problem, ok_median and share >= 0.8, text))
+            needed = len(problems) if budget == 200 else min(3, len(problems))
+            passed = sum(ok is True for _, ok, _ in per_problem)
+            failed = sum(ok is False for _, ok, _ in per_problem)
+            if passed >= needed:
+                verdict = "MET"
+            elif len(problems) - failed < needed:
+                verdict = "NOT MET"
+            else:
+                verdict = "UNDECIDED (too few seeds)"
+            verdicts[budget] = verdict
+            lines.append(
+                f"- **{method} at {budget} evaluations** (needs {needed} of "
+                f"{len(problems)} problems): **{verdict}**"
+            )
+            for problem, ok, text in per_problem:
+                mark = {True: "pass", False: "fail", None: "undecided"}[ok]
+                lines.append(f"  - {problem}: {mark}: {text}")
+        both = "MET" if set(verdicts.values()) == {"MET"} else "not met (yet)"
+        lines.append(f"  - overall for {method}: {both}")
+    if len(problems) < len(BENCH_PROBLEMS):
+        lines.append(f"- Only {len(problems)} of the {len(BENCH_PROBLEMS)} problems have runs.")
+    return lines
+
+
+def quality_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
     lines = [
-        f"| setting ({n_told} told, q = {q}) | training | GP fit | acquisition | total |",
+        "| problem (optimum) | method | seeds | "
+        + " | ".join(f"best @ {b}" for b in BUDGETS)
+        + " |",
+        "|---|---|---|" + "---|" * len(BUDGETS),
+    ]
+    for problem in _problems(cells):
+        for method in _ordered({m for p, m in cells if p == problem}):
+            runs = cells[(problem, method)]
+            cols = [_median_iqr([best_at(r, b) for r in runs]) for b in BUDGETS]
+            optimum = runs[0]["optimum"]
+            lines.append(
+                f"| {problem} ({optimum:.3f}) | {method} | {len(runs)} | " + " | ".join(cols) + " |"
+            )
+    return lines
+
+
+def win_tables(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Per problem, the seeds on which each row method beats each column method."""
+    lines = [
+        "Cell: seeds on which the row beats the column at 200 evaluations, then at 100 "
+        "(a tie counts 1/2), over the seeds both ran.",
+        "",
+    ]
+    for problem in _problems(cells):
+        methods = _ordered({m for p, m in cells if p == problem})
+        lines += [
+            f"**{problem}**",
+            "",
+            "| row beats column | " + " | ".join(methods) + " |",
+            "|---|" + "---|" * len(methods),
+        ]
+        for a in methods:
+            row = []
+            for b in methods:
+                counts = []
+                for budget in (200, 100):
+                    pairs = paired(cells[(problem, a)], cells[(problem, b)], budget)
+                    counts.append(f"{wins(pairs):g}/{len(pairs)}")
+                row.append("" if a == b else " · ".join(counts))
+            lines.append(f"| {a} | " + " | ".join(row) + " |")
+        lines.append("")
+    return lines
+
+
+def timing_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Mean seconds per iteration (one ask of 2 and its tell) over the runs' iterations."""
+    phases = sorted(
+        {k for runs in cells.values() for r in runs for it in r["iterations"] for k in it["phases"]}
+    )
+    header = ["ask", "tell", *phases]
+    lines = [
+        "| method | problem | runs | "
+        + " | ".join(f"{h} s" for h in header)
+        + " | ask s at the last iteration | minutes per run |",
+        "|---|---|---|" + "---|" * (len(header) + 2),
+    ]
+    for method in _ordered({m for _, m in cells}):
+        for problem in _problems(cells):
+            runs = cells.get((problem, method))
+            if not runs:
+                continue
+            its = [it for r in runs for it in r["iterations"]]
+            cols = [np.mean([it["ask_s"] for it in its]), np.mean([it["tell_s"] for it in its])]
+            modelled = [it for it in its if it["phases"]]
+            for phase in phases:
+                values = [it["phases"].get(phase, 0.0) for it in modelled]
+                cols.append(np.mean(values) if values else np.nan)
+            last = np.mean([r["iterations"][-1]["ask_s"] for r in runs])
+            minutes = np.mean([r["seconds"] for r in runs]) / 60
+            lines.append(
+                f"| {method} | {problem} | {len(runs)} | "
+                + " | ".join("" if np.isnan(c) else f"{c:.3f}" for c in cols)
+                + f" | {last:.2f} | {minutes:.1f} |"
+            )
+    return lines
+
+
+def lengthscale_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Median GP lengthscale on active and inactive coordinates, per cell and budget."""
+    lines = [
+        "| problem | method | evaluations | GP inputs | median lengthscale: active | "
+        "inactive | active among the k shortest |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for problem in _problems(cells):
+        for method in _ordered({m for p, m in cells if p == problem}):
+            runs = cells[(problem, method)]
+            for budget in BUDGETS:
+                snaps = [(r, r["lengthscales"].get(str(budget))) for r in runs]
+                snaps = [(r, s) for r, s in snaps if s]
+                if not snaps:
+                    continue
+                k_in = snaps[0][1]["input_dim"]
+                if k_in != snaps[0][0]["dim"]:
+                    values = np.concatenate([s["values"] for _, s in snaps])
+                    lines.append(
+                        f"| {problem} | {method} | {budget} | {k_in} (latent) | "
+                        f"all: {np.median(values):.3g} | | |"
+                    )
+                    continue
+                act, inact, hits, k_act = [], [], [], 0
+                for r, s in snaps:
+                    inst = make_problem(problem, r["dim"], seed=r["seed"])
+                    values = np.asarray(s["values"])
+                    active = list(inst.active)
+                    k_act = len(active)
+                    act.extend(values[active])
+                    inact.extend(values[list(inst.inactive)])
+                    if inst.inactive:
+                        shortest = set(np.argsort(values)[:k_act].tolist())
+                        hits.append(len(shortest & set(active)))
+                inactive = f"{np.median(inact):.3g}" if inact else "(none: all active)"
+                found = f"{np.median(hits):g} of {k_act} (median)" if hits else ""
+                lines.append(
+                    f"| {problem} | {method} | {budget} | {k_in} | {np.median(act):.3g} | "
+                    f"{inactive} | {found} |"
+                )
+    return lines
+
+
+def cost_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> tuple[list[str], float]:
+    """Core-hours run and left to reach ``TARGET_SEEDS`` seeds per cell, per method."""
+    lines = [
+        "| method | runs | mean minutes per run | core-hours spent | core-hours left |",
         "|---|---|---|---|---|",
     ]
-    print("\n".join(lines), flush=True)
-    for label, method, options in TIMED:
-        optimizer = make_optimizer(method, DIM, 0, **options)
-        optimizer.tell(X, problem(X), problem.labels(X))
-        optimizer.ask(q)
-        t = optimizer.last_timings
-        lines.append(
-            f"| {label} | {t['prepare']:.2f} | {t['fit']:.2f} | {t['acquisition']:.2f} | "
-            f"{sum(t.values()):.2f} |"
-        )
-        print(lines[-1], flush=True)
-    return "\n".join(lines)
+    total_left = 0.0
+    problems = BENCH_PROBLEMS
+    for method in _ordered({m for _, m in cells}):
+        runs = [r for p in problems for r in cells.get((p, method), [])]
+        if not runs:
+            continue
+        per_run = np.mean([r["seconds"] for r in runs])
+        missing = sum(max(0, TARGET_SEEDS - len(cells.get((p, method), []))) for p in problems)
+        spent = sum(r["seconds"] for r in runs) / 3600
+        left = missing * per_run / 3600
+        total_left += left
+        lines.append(f"| {method} | {len(runs)} | {per_run / 60:.1f} | {spent:.2f} | {left:.2f} |")
+    return lines, total_left
 
 
-def lightning_overhead(steps: int = 2000, rounds: int = 3) -> str:
-    """Markdown table: steps/s of the paper's VAE in a bare torch loop and in ``train``.
+def provenance_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    lines = ["| method | problem | seeds | tag | commit(s) | config |", "|---|---|---|---|---|---|"]
+    for method in _ordered({m for _, m in cells}):
+        for problem in _problems(cells):
+            runs = cells.get((problem, method))
+            if not runs:
+                continue
+            seeds = ",".join(str(r["seed"]) for r in runs)
+            config = json.dumps(runs[0]["config"], separators=(",", ":"))
+            lines.append(
+                f"| {method} | {problem} | {seeds} | {runs[0]['tag']} | {_commits(runs)} | "
+                f"`{config}` |"
+            )
+    return lines
 
-    Both loops run the same ``RepresentationModel.losses`` and fused Adam on the same
-    pretraining data; rounds alternate to share the machine's load fairly.
-    """
-    from codesign.optim.vae import RepresentationModel, Source, train
 
-    data = torch.rand(10_000, DIM, generator=torch.Generator().manual_seed(0))
-
-    def bare() -> float:
-        model = RepresentationModel(DIM, 32, lr=1e-4, kl_weight=1.0)
-        model.train()
-        idx = torch.randint(len(data), (steps, 32), generator=torch.Generator().manual_seed(0))
-        start = time.perf_counter()
-        for i in range(steps):
-            loss = model.losses(data[idx[i]])["loss"]
-            model.adam.zero_grad()
-            loss.backward()
-            model.adam.step()
-        return time.perf_counter() - start
-
-    def lightning() -> float:
-        model = RepresentationModel(DIM, 32, lr=1e-4, kl_weight=1.0)
-        start = time.perf_counter()
-        train(model, [Source("pre", data)], steps, 32, seed=0)
-        return time.perf_counter() - start
-
-    times: dict[str, list[float]] = {"bare torch loop": [], "Lightning (train)": []}
-    for _ in range(rounds):
-        times["bare torch loop"].append(bare())
-        times["Lightning (train)"].append(lightning())
-    base = np.array(times["bare torch loop"])
-    lines = ["| loop | steps/s (median) | added ms/step (median over rounds) |", "|---|---|---|"]
-    print("\n".join(lines), flush=True)
-    for name, values in times.items():
-        t = np.array(values)
-        added = np.median(t - base) / steps * 1e3
-        lines.append(f"| {name} | {steps / np.median(t):.0f} | {added:+.3f} |")
-        print(lines[-1], flush=True)
-    per_step = np.median(times["Lightning (train)"]) / steps
-    lines.append(
-        f"\nAt this rate the paper's 100,000 pretraining steps take {100_000 * per_step / 60:.1f}"
-        f" min and its 2,000 steps per iteration {2_000 * per_step:.1f} s."
-    )
-    return "\n".join(lines)
+def aggregate(
+    records: list[dict[str, Any]], command: str, source: str = "benchmarks/results/optimizers"
+) -> tuple[str, list[str]]:
+    """The markdown report of all runs, and the target lines (also in the report)."""
+    cells, notes = select_cells(records)
+    targets = check_targets(cells)
+    cost, left = cost_table(cells)
+    commands = sorted({"python benchmarks/optimizers.py " + shlex.join(r["argv"]) for r in records})
+    loads = [x for r in records for x in r["loadavg"]]
+    out = [
+        "# Optimizer benchmark",
+        "",
+        "Written by `" + command + "` from the result files in "
+        f"`{source}/` (one JSON per problem, method and seed).",
+        "",
+        "## Protocol",
+        "",
+        f"- d = {DIM}, batches of {BATCH} (ask 2, score, tell 2, as the app runs), "
+        f"{BUDGET} evaluations; the best value within {', '.join(map(str, BUDGETS))} "
+        "evaluations is read off one trajectory. Scores are maximized.",
+        "- Problems (`codesign.optim.synthetic`, instance seeded by the run's seed): "
+        "`hartmann6`: Hartmann-6 on 6 random axes (optimum 3.32237); "
+        "`hartmann6_rotated`: Hartmann-6 of `0.5 + Q^T (x - 0.5)`, Q a random 185x6 "
+        "orthonormal basis (optimum 3.32237); `branin`: Branin on 2 random axes "
+        "(optimum -0.397887); `ackley`: Ackley on [-5, 10]^185 with a random half of the "
+        "coordinates mirrored, optimum 0 at u_i = 1/3 or 2/3 (off the cube's centre).",
+        "- Initial designs: the same for every method of a seed: uniform's draws for that "
+        "seed; a method with `n_init` in its config is told the first `n_init` of them "
+        "before its first ask. CMA-ES has none (its first population is sampled around "
+        "`x0`).",
+        "- Seconds per iteration: wall seconds of `ask(2)` and `tell`, and the phases the "
+        "optimizer reports in `last_timings` (`prepare` = LABO's network training, `fit` "
+        "= encoding + GP fit, `acquisition`), averaged over the iterations that report "
+        "them. Every run is single-threaded (`OMP_NUM_THREADS=1`, torch 1 thread) and "
+        "niced on a 2-core machine shared with other jobs: load average "
+        f"{min(loads, default=0):.1f} to {max(loads, default=0):.1f} during these runs, so "
+        "times are inflated and noisy.",
+        "- Cells combine only runs of one tag: same resolved config, same code "
+        "fingerprint (the optimizer's module and its `codesign` imports, the problems, "
+        "the harness version), same budget and batch.",
+        "",
+        "## Targets (issue 12)",
+        "",
+        "At 200 evaluations the best model-based method beats uniform and CMA-ES in median "
+        "on every problem and beats uniform on at least 8 of 10 seeds; at 100 evaluations "
+        "on at least three of the four problems.",
+        "",
+        *targets,
+        "",
+        "## Best value found: median [IQR] over seeds",
+        "",
+        *quality_table(cells),
+        "",
+        "## Win rates",
+        "",
+        *win_tables(cells),
+        "## Seconds per iteration",
+        "",
+        *timing_table(cells),
+        "",
+        "## What the GP learned",
+        "",
+        "ARD lengthscales of the GP fitted for the proposal that reaches each budget "
+        "(inputs in [0, 1]). 'Active among the k shortest': how many of the k active "
+        "coordinates are among the k coordinates with the shortest lengthscales.",
+        "",
+        *lengthscale_table(cells),
+        "",
+        f"## Cost: core-hours to {TARGET_SEEDS} seeds on every problem",
+        "",
+        *cost,
+        "",
+        f"In all {left:.1f} core-hours left at the measured speeds (one core per run).",
+        "",
+        "## Provenance",
+        "",
+        *provenance_table(cells),
+        "",
+        "Runs not combined (other tags):" if notes else "Every run is combined in a cell.",
+        "",
+        *[f"- {n}" for n in notes],
+        "",
+        "## Commands",
+        "",
+        "Each run (from the repository root, `PYTHONPATH=src`, `OMP_NUM_THREADS=1`):",
+        "",
+        *[f"    {c}" for c in commands],
+        "",
+    ]
+    return "\n".join(out), targets
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--budgets", type=int, nargs="+", default=[50, 100, 200])
-    parser.add_argument(
-        "--methods",
-        nargs="+",
-        default=list(VARIANTS),
-        choices=list(VARIANTS),
-        help="variants (see VARIANTS)",
-    )
-    parser.add_argument("--problems", nargs="+", default=list(PROBLEMS), choices=list(PROBLEMS))
-    parser.add_argument("--batch", type=int, default=2, help="designs per ask (paper: 2)")
-    parser.add_argument("--skip-timing", action="store_true", help="no per-iteration table")
-    parser.add_argument("--skip-overhead", action="store_true", help="no Lightning table")
-    parser.add_argument("--out", help="write the tables to this markdown file")
+    sub = parser.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run a slice of (problem, method, seed)")
+    run.add_argument("--problem", nargs="+", default=list(BENCH_PROBLEMS))
+    run.add_argument("--method", nargs="+", required=True, help="name or name:key=value,...")
+    run.add_argument("--seeds", nargs="+", default=["0-9"], help="e.g. 0-9 or 0 3 5")
+    run.add_argument("--budget", type=int, default=BUDGET)
+    run.add_argument("--batch", type=int, default=BATCH)
+    run.add_argument("--results", type=Path, default=RESULTS)
+    agg = sub.add_parser("aggregate", help="write the report from all result files")
+    agg.add_argument("--results", type=Path, default=RESULTS)
+    agg.add_argument("--out", type=Path, help="markdown file (default: print only)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
-
-    sections = [
-        f"## Best score (median [IQR] over {args.seeds} seeds, batch {args.batch}, "
-        f"dim {DIM})\n\n"
-        + quality_table(args.methods, args.problems, args.seeds, args.budgets, args.batch)
-    ]
-    if not args.skip_timing:
-        sections.append("## Seconds per iteration\n\n" + iteration_table())
-    if not args.skip_overhead:
-        sections.append("## Lightning overhead per training step\n\n" + lightning_overhead())
+    if args.command == "run":
+        for problem in args.problem:
+            make_problem(problem)  # fails early, naming the known problems
+        if args.budget < 1 or args.batch < 1:
+            parser.error(f"--budget and --batch must be >= 1, got {args.budget}, {args.batch}")
+        seeds = parse_seeds(args.seeds)
+        run_slice(args.problem, args.method, seeds, args.results, args.budget, args.batch)
+        return
+    records = load_records(args.results)
+    if not records:
+        parser.error(f"no result files under {args.results}")
+    given = sys.argv[1:] if argv is None else list(argv)
+    results = args.results.resolve()
+    source = str(results.relative_to(REPO)) if results.is_relative_to(REPO) else str(results)
+    command = "python benchmarks/optimizers.py " + shlex.join(given)
+    report, targets = aggregate(records, command, source)
+    print("\n".join(targets))
     if args.out:
-        given = sys.argv[1:] if argv is None else list(argv)
-        command = " ".join(["python benchmarks/optimizers.py", *given])
-        with open(args.out, "w") as f:
-            f.write(f"# Optimizer benchmark\n\n`{command}`\n\n" + "\n\n".join(sections) + "\n")
+        args.out.write_text(report)
 
 
 if __name__ == "__main__":
