@@ -276,7 +276,7 @@ def run_one(
         phases = dict(timings) if timings is not timings_before and timings else {}
         if len(first_asks) < 5:
             first_asks.append(X)
-        if n_told + len(X) in BUDGETS:
+        if n_told + len(X) in (*BUDGETS, budget):
             snapshot = gp_lengthscales(optimizer)
             if snapshot is not None:
                 lengthscales[str(n_told + len(X))] = {"n_told": n_told, **snapshot}

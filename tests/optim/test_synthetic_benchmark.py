@@ -1,0 +1,112 @@
+"""The optimizer benchmark's harness (benchmarks/optimizers.py) on tiny runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "optimizers.py"
+_SPEC = importlib.util.spec_from_file_location("bench_optimizers", _PATH)
+assert _SPEC is not None and _SPEC.loader is not None
+bench = importlib.util.module_from_spec(_SPEC)
+sys.modules["bench_optimizers"] = bench
+_SPEC.loader.exec_module(bench)
+
+DIM, BUDGET = 12, 16
+BO = "bo:n_init=6,num_restarts=2,raw_samples=32"
+
+
+@pytest.fixture(scope="module")
+def bo_run() -> dict:
+    return bench.run_one("hartmann6", BO, 1, BUDGET, 2, DIM)
+
+
+def test_run_records_trajectory_timings_lengthscales_and_provenance(bo_run: dict) -> None:
+    r = bo_run
+    assert len(r["scores"]) == BUDGET and r["n_evals"][-1] == BUDGET
+    np.testing.assert_allclose(r["best"], np.maximum.accumulate(r["scores"])[1::2])
+    assert r["initial_design"]["given"] == 6
+    assert len(r["iterations"]) == (BUDGET - 6) // 2
+    assert all(set(it["phases"]) >= {"fit", "acquisition"} for it in r["iterations"])
+    assert all(it["ask_s"] >= it["phases"]["fit"] for it in r["iterations"])
+    snapshot = r["lengthscales"][str(BUDGET)]
+    assert snapshot["input_dim"] == DIM and len(snapshot["values"]) == DIM
+    assert r["config"]["n_init"] == 6 and r["options"]["raw_samples"] == 32
+    assert "bo.py" in " ".join(r["code"]["files"]) and len(r["tag"]) == 10
+    json.dumps(r)  # plain data
+
+
+def test_every_method_of_a_seed_starts_from_the_same_designs(bo_run: dict) -> None:
+    uniform = bench.run_one("hartmann6", "uniform", 1, BUDGET, 2, DIM)
+    assert uniform["initial_design"]["first_asks_are_the_shared_designs"]
+    np.testing.assert_array_equal(bo_run["scores"][:6], uniform["scores"][:6])
+    assert bo_run["scores"][6:8] != uniform["scores"][6:8]
+    other_seed = bench.run_one("hartmann6", "uniform", 2, BUDGET, 2, DIM)
+    assert other_seed["scores"][:6] != uniform["scores"][:6]
+
+
+def test_slice_writes_one_file_per_run_and_skips_existing(tmp_path: Path) -> None:
+    args = (["branin"], ["uniform", "cmaes"], [0, 1], tmp_path, BUDGET, 2, DIM)
+    written = bench.run_slice(*args)
+    assert len(written) == 4 and all(p.exists() for p in written)
+    assert bench.run_slice(*args) == []
+    records = bench.load_records(tmp_path)
+    report, targets = bench.aggregate(records, "python benchmarks/optimizers.py aggregate")
+    assert "| branin (-0.398) | cmaes | 2 |" in report
+    assert "core-hours left" in report and targets == ["- Only 1 of the 4 problems have runs."]
+
+
+def _record(method: str, seed: int, best: float, problem: str = "p") -> dict:
+    return {"problem": problem, "method": method, "seed": seed, "scores": [best] * 200}
+
+
+def _cells(method_best: dict[str, list[float]], problems: list[str]) -> dict:
+    return {
+        (p, m): [_record(m, s, v, p) for s, v in enumerate(values)]
+        for p in problems
+        for m, values in method_best.items()
+    }
+
+
+def test_targets_need_medians_and_eight_wins_of_ten_on_every_problem() -> None:
+    problems = list(bench.BENCH_PROBLEMS)
+    uniform = [0.5] * 10
+    good = {"uniform": uniform, "cmaes": [0.6] * 10, "bo": [1.0] * 8 + [0.0] * 2}
+    lines = bench.check_targets(_cells(good, problems))
+    assert "- **bo at 200 evaluations** (needs 4 of 4 problems): **MET**" in lines
+    assert "  - overall for bo: MET" in lines
+    seven = {**good, "bo": [1.0] * 7 + [0.0] * 3}
+    assert "  - overall for bo: not met (yet)" in bench.check_targets(_cells(seven, problems))
+    few = {m: v[:5] for m, v in good.items()}
+    assert any("UNDECIDED" in line for line in bench.check_targets(_cells(few, problems)))
+
+
+def test_cells_never_mix_configs_or_code() -> None:
+    def rec(tag: str, seed: int, started: str) -> dict:
+        return {
+            **_record("bo", seed, 1.0),
+            "tag": tag,
+            "started": started,
+            "git": {"commit": "abc1234", "dirty": False},
+        }
+
+    cells, notes = bench.select_cells([rec("old", 0, "1"), rec("old", 1, "2"), rec("new", 0, "3")])
+    assert [r["tag"] for r in cells[("p", "bo")]] == ["new"]
+    assert notes == ["p / bo: 2 run(s) of tag old not combined (seeds 0, 1; commit abc1234)"]
+
+
+def test_method_and_seed_arguments() -> None:
+    assert bench.parse_method("bo:beta=0.5,kernel=default,n_init=8") == (
+        "bo",
+        {"beta": 0.5, "kernel": "default", "n_init": 8},
+    )
+    assert bench.parse_seeds(["0-2", "5", "1"]) == [0, 1, 2, 5]
+    with pytest.raises(ValueError, match="must be key=value"):
+        bench.parse_method("bo:beta")
+    with pytest.raises(ValueError, match="seed 'x' must be"):
+        bench.parse_seeds(["x"])
