@@ -64,6 +64,17 @@ BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley")
 BASELINES = ("uniform", "cmaes")
 #: Bumped whenever the run protocol of this script changes (it is part of every run's tag).
 HARNESS_VERSION = 1
+#: Phase names of ``last_timings`` in report order, with their column titles.
+PHASES = {"prepare": "training (prepare)", "fit": "fit", "acquisition": "acquisition"}
+#: What the report this benchmark replaced measured (kept in the new report).
+PREVIOUS = (
+    "The report this one replaces (docs/optimizers_benchmark.md at commit 5b8b247) ran "
+    "Hartmann-6 on 6 fixed axes only, in batches of 10, 3 seeds: uniform 2.78, CMA-ES "
+    "2.92, BO 2.35, LABO (fast preset) 1.14 and LABO (tuned) 2.47 median best at 200 "
+    "evaluations, and timed one iteration at 200 told designs: BO 0.98 s (Matern, paper "
+    "acquisition) or 12.8 s (BoTorch's default kernel), LABO 5.9 s (paper) or 1.4 s "
+    "(fast preset)."
+)
 #: Seeds a target needs per problem before it can be decided.
 TARGET_SEEDS = 10
 
@@ -586,10 +597,12 @@ def win_tables(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
 
 def timing_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
     """Mean seconds per iteration (one ask of 2 and its tell) over the runs' iterations."""
-    phases = sorted(
-        {k for runs in cells.values() for r in runs for it in r["iterations"] for k in it["phases"]}
-    )
-    header = ["ask", "tell", *phases]
+    found = {
+        k for runs in cells.values() for r in runs for it in r["iterations"] for k in it["phases"]
+    }
+    known = [k for k in PHASES if k in found]
+    phases = known + sorted(found - set(known))
+    header = ["ask", "tell", *(PHASES.get(k, k) for k in phases)]
     lines = [
         "| method | problem | runs | "
         + " | ".join(f"{h} s" for h in header)
@@ -681,6 +694,38 @@ def cost_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> tuple[list
     return lines, total_left
 
 
+def winners(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Per problem and budget, the method with the highest median best value."""
+    lines = []
+    for problem in _problems(cells):
+        parts = []
+        for budget in BUDGETS:
+            medians = {
+                m: float(np.median([best_at(r, budget) for r in runs]))
+                for (p, m), runs in cells.items()
+                if p == problem
+            }
+            top = max(medians, key=medians.__getitem__)
+            parts.append(f"{budget}: {top} ({medians[top]:.3f})")
+        lines.append(f"- {problem}: " + "; ".join(parts))
+    return lines
+
+
+def continue_commands(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
+    """Commands that run the seeds each cell still lacks (of 0 .. TARGET_SEEDS - 1)."""
+    lines = []
+    for method in _ordered({m for _, m in cells}):
+        for problem in BENCH_PROBLEMS:
+            have = {r["seed"] for r in cells.get((problem, method), [])}
+            missing = [s for s in range(TARGET_SEEDS) if s not in have]
+            if missing:
+                lines.append(
+                    f"    python benchmarks/optimizers.py run --problem {problem} "
+                    f"--method {shlex.quote(method)} --seeds {' '.join(map(str, missing))}"
+                )
+    return lines
+
+
 def provenance_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
     lines = ["| method | problem | seeds | tag | commit(s) | config |", "|---|---|---|---|---|---|"]
     for method in _ordered({m for _, m in cells}):
@@ -697,6 +742,18 @@ def provenance_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list
     return lines
 
 
+def _command(argv: list[str]) -> str:
+    """A run's arguments, less ``--results`` where it named the default folder's path."""
+    default = str(RESULTS.relative_to(REPO))
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] == "--results" and arg.rstrip("/").endswith(default):
+            out.pop()
+            continue
+        out.append(arg)
+    return shlex.join(out)
+
+
 def aggregate(
     records: list[dict[str, Any]], command: str, source: str = "benchmarks/results/optimizers"
 ) -> tuple[str, list[str]]:
@@ -704,7 +761,7 @@ def aggregate(
     cells, notes = select_cells(records)
     targets = check_targets(cells)
     cost, left = cost_table(cells)
-    commands = sorted({"python benchmarks/optimizers.py " + shlex.join(r["argv"]) for r in records})
+    commands = sorted({"python benchmarks/optimizers.py " + _command(r["argv"]) for r in records})
     loads = [x for r in records for x in r["loadavg"]]
     out = [
         "# Optimizer benchmark",
@@ -746,6 +803,10 @@ def aggregate(
         "",
         *targets,
         "",
+        "## Which method leads (highest median best value)",
+        "",
+        *winners(cells),
+        "",
         "## Best value found: median [IQR] over seeds",
         "",
         *quality_table(cells),
@@ -784,6 +845,15 @@ def aggregate(
         "Each run (from the repository root, `PYTHONPATH=src`, `OMP_NUM_THREADS=1`):",
         "",
         *[f"    {c}" for c in commands],
+        "",
+        f"To reach {TARGET_SEEDS} seeds per cell (files that exist are skipped; the "
+        "methods' code must be the one these cells ran, or new cells start):",
+        "",
+        *(continue_commands(cells) or ["    (nothing left)"]),
+        "",
+        "## The previous report",
+        "",
+        PREVIOUS,
         "",
     ]
     return "\n".join(out), targets
