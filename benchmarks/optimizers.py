@@ -18,10 +18,14 @@ initial design: its first population is sampled around its ``x0``.
 The problem instance is seeded by the run's seed too (random axes, rotation, mirrored
 coordinates), so seeds average over instances, and methods of a seed meet the same one.
 
+A method is a name of ``codesign.optim.make_optimizer``, or a named configuration of
+``codesign.optim.presets`` (``bo_paper``, ``labo_paper``, ...), optionally followed by
+``:key=value,...`` options.
+
 Examples::
 
     python benchmarks/optimizers.py run --method uniform cmaes --seeds 0-9
-    python benchmarks/optimizers.py run --problem hartmann6 --method bo labo --seeds 0
+    python benchmarks/optimizers.py run --problem hartmann6 --method bo labo_paper --seeds 0
     python benchmarks/optimizers.py run --method "bo:num_restarts=4" --seeds 0-2
     python benchmarks/optimizers.py aggregate --out docs/optimizers_benchmark.md
 """
@@ -60,7 +64,7 @@ BUDGET = 200
 BUDGETS = (50, 100, 200)
 #: The benchmark's problems (names of ``codesign.optim.synthetic``), in report order.
 BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley")
-#: Method names (before any ``:options``) that are not model-based: the targets' baselines.
+#: Optimizer names (named configurations resolved) that are not model-based: the baselines.
 BASELINES = ("uniform", "cmaes")
 #: Bumped whenever the run protocol of this script changes (it is part of every run's tag).
 HARNESS_VERSION = 1
@@ -101,6 +105,26 @@ def parse_method(spec: str) -> tuple[str, dict[str, Any]]:
         except json.JSONDecodeError:
             options[key] = value
     return name, options
+
+
+def resolve_method(spec: str) -> tuple[str, dict[str, Any]]:
+    """The optimizer name and options of a method spec: a named configuration of
+    ``codesign.optim.presets`` (e.g. ``bo_paper``) is expanded, explicit options win.
+    """
+    name, options = parse_method(spec)
+    try:
+        from codesign.optim.presets import PRESETS
+    except ImportError:  # a checkout from before the named configurations
+        return name, options
+    if name in PRESETS:
+        method, preset_options = PRESETS[name]
+        return method, {**preset_options, **options}
+    return name, options
+
+
+def method_name(spec: str) -> str:
+    """The optimizer a method spec runs (``cmaes_paper`` -> ``cmaes``)."""
+    return resolve_method(spec)[0]
 
 
 def parse_seeds(items: Sequence[str]) -> list[int]:
@@ -239,7 +263,7 @@ def run_one(
 
     Args:
         problem_name: A name of ``codesign.optim.synthetic``.
-        method: A method spec (``parse_method``).
+        method: A method spec (``resolve_method``).
         seed: Seed of the optimizer, the problem instance and the initial designs.
         budget: Evaluations.
         batch: Designs per ask.
@@ -249,7 +273,7 @@ def run_one(
     Returns:
         The record: plain data, ready for JSON.
     """
-    name, options = parse_method(method)
+    name, options = resolve_method(method)
     problem = make_problem(problem_name, dim, seed=seed)
     if optimizer is None:
         optimizer = make_optimizer(name, dim, seed, **options)
@@ -364,7 +388,7 @@ def run_slice(
     for seed in seeds:
         for problem_name in problems:
             for method in methods:
-                name, options = parse_method(method)
+                name, options = resolve_method(method)
                 optimizer = make_optimizer(name, dim, seed, **options)
                 tag = run_tag(
                     optimizer.config.to_dict(), code_fingerprint(optimizer), budget, batch
@@ -459,7 +483,7 @@ def _median_iqr(values: Sequence[float]) -> str:
 
 def _ordered(methods: set[str]) -> list[str]:
     def key(m: str) -> tuple[int, str]:
-        name = parse_method(m)[0]
+        name = method_name(m)
         return (BASELINES.index(name) if name in BASELINES else len(BASELINES), m)
 
     return sorted(methods, key=key)
@@ -493,7 +517,7 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
     """
     problems = _problems(cells)
     methods = _ordered({m for _, m in cells})
-    model_based = [m for m in methods if parse_method(m)[0] not in BASELINES]
+    model_based = [m for m in methods if method_name(m) not in BASELINES]
     lines = []
     for method in model_based:
         verdicts = {}
@@ -505,7 +529,7 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
                 cmaes = [
                     cells[(problem, m)]
                     for m in methods
-                    if parse_method(m)[0] == "cmaes" and (problem, m) in cells
+                    if method_name(m) == "cmaes" and (problem, m) in cells
                 ]
                 if not runs or not uniform or not cmaes:
                     per_problem.append((problem, None, "missing runs"))
