@@ -39,6 +39,7 @@ import hashlib
 import importlib.util
 import json
 import os
+import platform
 import re
 import shlex
 import subprocess
@@ -79,6 +80,8 @@ PREVIOUS = (
     "acquisition) or 12.8 s (BoTorch's default kernel), LABO 5.9 s (paper) or 1.4 s "
     "(fast preset)."
 )
+#: The report keeps whatever follows this line in the file it replaces (hand-written notes).
+NOTES_MARKER = "<!-- notes: kept by the aggregate command -->"
 #: Seeds a target needs per problem before it can be decided.
 TARGET_SEEDS = 10
 
@@ -322,8 +325,8 @@ def run_one(
     own_draws_match = bool(np.array_equal(asked, designs[n_given : n_given + len(asked)]))
     extra = {
         key: getattr(optimizer, key)
-        for key in ("pretrained_from_cache",)
-        if isinstance(getattr(optimizer, key, None), bool)
+        for key in ("pretrained_from_cache", "restarts")
+        if isinstance(getattr(optimizer, key, None), bool | int)
     }
     return {
         "problem": problem_name,
@@ -350,6 +353,7 @@ def run_one(
         "seconds": time.perf_counter() - clock,
         "started": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(),
         "loadavg": [load_start, os.getloadavg()[0]],
+        "host": {"name": platform.node(), "cpus": os.cpu_count(), "cpu": platform.processor()},
         "code": code,
         "tag": run_tag(config, code, budget, batch),
         "git": git_state(),
@@ -916,7 +920,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     report, targets = aggregate(records, command, source)
     print("\n".join(targets))
     if args.out:
-        args.out.write_text(report)
+        old = args.out.read_text() if args.out.exists() else ""
+        notes = old.split(NOTES_MARKER, 1)[1] if NOTES_MARKER in old else "\n"
+        args.out.write_text(report + "\n" + NOTES_MARKER + notes)
 
 
 if __name__ == "__main__":
