@@ -1,9 +1,17 @@
-# BO with raw parameters: GP-UCB on the 185-d design (codesign.optim.BOConfig); paper values.
+# BO on the raw parameters (codesign.optim.BOConfig): BoTorch's current GP, qLogNEI; the best measured.
+# The schema (codesign.app.config.method_schema) types every option; the values below
+# are the library's (tested): docs/optimizers.md explains each.
+defaults:
+  - bo_schema
+  - _self_
 name: bo
 options:
-  kernel: default      # BoTorch's current SingleTaskGP prior | matern (the paper's; flat in 185-d)
-  beta: 2.0            # UCB: mu + sqrt(beta) sigma
-  n_init: 10           # uniform random designs before the first GP fit
-  num_restarts: 10     # paper: 10
-  raw_samples: 1024    # paper: 1024
-  rejected: worst      # worst | exclude
+  kernel: default
+  acquisition: qlognei
+  beta: 2.0
+  n_init: 10
+  num_restarts: 4
+  raw_samples: 256
+  rejected: worst
+  warm_start: true
+start: []   # designs asked first: reference and/or theta JSON files

@@ -1,6 +1,13 @@
-# CMA-ES (pycma, codesign.optim.CMAESConfig) on the unit cube.
+# CMA-ES (pycma, codesign.optim.CMAESConfig), separable (diagonal covariance): the best measured.
+# The schema (codesign.app.config.method_schema) types every option; the values below
+# are the library's (tested): docs/optimizers.md explains each.
+defaults:
+  - cmaes_schema
+  - _self_
 name: cmaes
 options:
-  popsize: null        # null: pycma's 4 + floor(3 ln 185) = 19
-  sigma0: 0.25         # initial step, relative to the cube's side
-  x0: 0.5              # initial mean of every coordinate
+  popsize: null
+  sigma0: 0.25
+  x0: 0.5
+  separable: true
+start: []   # designs asked first: reference and/or theta JSON files

@@ -1,23 +1,33 @@
-# LABO: GP-UCB in a learned latent space (codesign.optim.LABOConfig).
-# preset sets the network schedules: fast (shortened, so that `make run` takes minutes) or
-# paper (the supplementary's). A null option takes the preset's value; any other value
-# overrides it, e.g. method.options.preset=paper or method.options.train_steps=500.
+# LABO (codesign.optim.LABOConfig): BO in a learned latent space, short schedules, KL 1e-4, latent trust region; the best measured.
+# The schema (codesign.app.config.method_schema) types every option; the values below
+# are the library's (tested): docs/optimizers.md explains each.
+defaults:
+  - labo_schema
+  - _self_
 name: labo
 options:
-  preset: fast
-  pretrain_samples: null  # fast 2000, paper 10000 uniform designs for pretraining
-  pretrain_steps: null    # fast 2000, paper 100000 Adam steps of pretraining
-  train_steps: null       # fast 200, paper 2000 Adam steps per iteration
-  lr: null                # fast 1e-3, paper 1e-4
-  num_restarts: null      # fast 4, paper 10 starts of the acquisition's optimizer
-  raw_samples: null       # fast 256, paper 1024 raw samples for those starts
-  latent_dim: 32          # paper: 32
-  batch_size: 32          # paper: 32
-  kl_weight: 1.0e-4       # paper: 1 (plain KL); at 1 the VAE collapses to the cube centre (docs/optimizers.md)
-  kernel: default         # BoTorch's current prior | matern (the paper: flat in 185-d, docs/optimizers.md)
-  beta: 2.0               # UCB: mu + sqrt(beta) sigma
-  n_init: 10              # uniform random designs before the first GP proposal
-  rejected: worst         # what the GP makes of a rejected design: worst | exclude
-  cache: true             # reuse pretrained networks (~/.cache/codesign/labo or $CODESIGN_CACHE)
+  kernel: default
+  acquisition: qlognei
+  beta: 2.0
+  n_init: 10
+  num_restarts: 4
+  raw_samples: 256
+  rejected: worst
+  warm_start: true
+  length_init: 0.8
+  length_min: 0.03125
+  length_max: 1.6
+  success_tolerance: 3
+  failure_tolerance: 3
+  trust_region: true
+  latent_dim: 32
+  pretrain_samples: 2000
+  pretrain_steps: 2000
+  train_steps: 200
+  batch_size: 32
+  lr: 0.001
+  kl_weight: 0.0001
+  cache: true
   cache_dir: null
   log_every: 50
+start: []   # designs asked first: reference and/or theta JSON files

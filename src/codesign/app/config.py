@@ -1,33 +1,44 @@
 """The configuration schema of ``python -m codesign`` and its validation.
 
 The dataclasses below are stored in Hydra's ConfigStore and listed first in
-``conf/config.yaml``, so composition rejects unknown keys and wrong types.
-``validate`` adds what a schema cannot say (ranges, required paths, known
-names) and raises ``ConfigError``, which the command line prints as one line.
+``conf/config.yaml``, so composition rejects unknown keys and wrong types. The options of
+each method are typed by that method's own config dataclass (``codesign.optim.configs``):
+``register`` stores one schema per method in the ``method`` group (``bo_schema``, ...),
+which every ``conf/method/*.yaml`` lists first, so ``method.options.beta=abc`` or an
+unknown option fails at composition, and a null option is allowed only where the method
+allows None. ``validate`` adds what a schema cannot say (ranges, required paths, known
+names) and raises ``ConfigError``, which the command line prints as one line. The known
+method, task set, protocol and executor names come from their modules' registries.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING, DictConfig, OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
+
+from codesign.optim.registry import OPTIMIZERS, config_class
 
 if TYPE_CHECKING:
     from codesign.optim import Optimizer
+    from codesign.optim.start import StartFrom
     from codesign.sim import Protocol
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 CONF_DIR = REPO_ROOT / "conf"
 SCHEMA_NAME = "codesign_schema"
 
-METHODS = ("labo", "bo", "cmaes", "uniform")
-TASKSETS = ("smoke", "quick", "paper", "folder")
-PROTOCOLS = ("fast", "paper", "rapid")
-EXECUTORS = ("serial", "process", "ray")
+METHODS = OPTIMIZERS
 FINGER_RANGE = (2, 6)
+#: ``method.start`` entry that stands for ``codesign.design.reference_theta()``.
+REFERENCE = "reference"
 
 
 class ConfigError(ValueError):
@@ -42,13 +53,62 @@ class ConfigError(ValueError):
         self.key = key
 
 
+def names(kind: str) -> tuple[str, ...]:
+    """The known names of one kind, from the registry that defines them.
+
+    Args:
+        kind: ``method``, ``taskset``, ``protocol`` or ``executor``. The last three import
+            the simulator (PyBullet), so they are read only when asked for.
+    """
+    if kind == "method":
+        return METHODS
+    if kind == "taskset":
+        from codesign.sim.tasksets import TASKSET_NAMES
+
+        return tuple(TASKSET_NAMES)
+    if kind == "protocol":
+        from codesign.sim.protocol import PROTOCOLS
+
+        return tuple(PROTOCOLS)
+    if kind == "executor":
+        from codesign.sim.evaluator import EXECUTORS
+
+        return tuple(EXECUTORS)
+    raise ValueError(f"unknown kind {kind!r}; use method, taskset, protocol or executor")
+
+
+def options_schema(cls: type) -> type:
+    """A mutable dataclass with the fields, types and defaults of a frozen method config
+    (Hydra overrides need a mutable node; the values stay the config class's own)."""
+    hints = typing.get_type_hints(cls)
+    fields = [(f.name, hints[f.name], field(default=f.default))
+              for f in dataclasses.fields(cls)]
+    return dataclasses.make_dataclass(f"{cls.__name__}Options", fields)
+
+
+def method_schema(method: str) -> type:
+    """The schema of ``method=<config of method>``: its name and its typed options.
+
+    ``start`` (off by default: an empty list) starts the method from given designs:
+    ``reference`` (the reference hand) and/or paths of theta JSON files (a run's
+    ``best/theta.json``), asked first in that order.
+    """
+    options = options_schema(config_class(method))
+    return dataclasses.make_dataclass(f"{method.capitalize()}Method", [
+        ("name", str, field(default=method)),
+        ("options", options, field(default_factory=options)),
+        ("start", list[str], field(default_factory=list)),
+    ])
+
+
 @dataclass
 class MethodConfig:
-    """The optimizer: a name known to ``codesign.optim.make_optimizer`` and its options
-    (null options are left to the method's defaults)."""
+    """The optimizer: a name of ``codesign.optim.OPTIMIZERS``, its options and start designs
+    (the ``method`` group's schemas, ``method_schema``, type the options per method)."""
 
     name: str = MISSING
     options: dict[str, Any] = field(default_factory=dict)
+    start: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -97,7 +157,7 @@ class Config:
         resume: an MLflow run id to continue instead of starting a new run.
     """
 
-    method: MethodConfig = MISSING
+    method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
     taskset: TasksetConfig = MISSING
     protocol: ProtocolConfig = MISSING
     executor: ExecutorConfig = MISSING
@@ -110,8 +170,11 @@ class Config:
 
 
 def register() -> None:
-    """Store the schema and register the ``repo_root`` resolver (idempotent)."""
-    ConfigStore.instance().store(name=SCHEMA_NAME, node=Config)
+    """Store the schemas and register the ``repo_root`` resolver (idempotent)."""
+    store = ConfigStore.instance()
+    store.store(name=SCHEMA_NAME, node=Config)
+    for method in METHODS:
+        store.store(group="method", name=f"{method}_schema", node=method_schema(method))
     OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
 
 
@@ -138,17 +201,21 @@ def validate(cfg: DictConfig) -> None:
     _require(cfg.seed >= 0, "seed", f"{cfg.seed} is not allowed; use an integer >= 0")
     _require(cfg.method.name in METHODS, "method.name",
              f"{cfg.method.name!r} is not a method; use one of {', '.join(METHODS)}")
-    _require(cfg.taskset.name in TASKSETS, "taskset.name",
-             f"{cfg.taskset.name!r} is not a task set; use one of {', '.join(TASKSETS)}")
+    for entry in cfg.method.get("start", []):
+        _require(entry == REFERENCE or Path(entry).expanduser().is_file(), "method.start",
+                 f"{entry!r} is neither {REFERENCE!r} nor a theta JSON file")
+    tasksets, protocols, executors = names("taskset"), names("protocol"), names("executor")
+    _require(cfg.taskset.name in tasksets, "taskset.name",
+             f"{cfg.taskset.name!r} is not a task set; use one of {', '.join(tasksets)}")
     if cfg.taskset.name == "folder":
         path = cfg.taskset.path
         _require(path is not None, "taskset.path",
                  "taskset=folder needs taskset.path=/path/to/folder")
         _require(Path(path).expanduser().is_dir(), "taskset.path", f"{path} is not a folder")
-    _require(cfg.protocol.name in PROTOCOLS, "protocol.name",
-             f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(PROTOCOLS)}")
-    _require(cfg.executor.name in EXECUTORS, "executor.name",
-             f"{cfg.executor.name!r} is not an executor; use one of {', '.join(EXECUTORS)}")
+    _require(cfg.protocol.name in protocols, "protocol.name",
+             f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(protocols)}")
+    _require(cfg.executor.name in executors, "executor.name",
+             f"{cfg.executor.name!r} is not an executor; use one of {', '.join(executors)}")
     _require(cfg.executor.workers >= 1, "executor.workers",
              f"{cfg.executor.workers} is not allowed; use an integer >= 1")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
@@ -168,22 +235,54 @@ def build_protocol(cfg: DictConfig) -> Protocol:
         raise ConfigError("protocol.overrides", str(err)) from err
 
 
-def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer:
-    """The optimizer ``cfg.method`` describes, seeded with ``cfg.seed``.
+def start_designs(entries: list[str] | ListConfig, dim: int) -> np.ndarray:
+    """The designs ``method.start`` names, shape (m, dim).
 
-    Options set to null are left out: the method's default (or its preset's value) applies.
+    Args:
+        entries: ``reference`` and/or paths of theta JSON files (``{"theta": [...]}``, as a
+            run's ``best/theta.json``, or a plain list of numbers).
+        dim: Dimension of the design space.
 
     Raises:
-        ConfigError: an unknown option or a value the method refuses.
+        ConfigError: for an unreadable file or a theta that is not ``dim`` numbers in [0, 1].
+    """
+    from codesign.design import reference_theta
+
+    rows = []
+    for entry in entries:
+        if entry == REFERENCE:
+            rows.append(np.asarray(reference_theta(), dtype=float))
+            continue
+        try:
+            data = json.loads(Path(entry).expanduser().read_text())
+            theta = np.asarray(data["theta"] if isinstance(data, dict) else data, dtype=float)
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise ConfigError("method.start", f"{entry}: not a theta JSON file ({err})") from err
+        if theta.shape != (dim,) or not np.isfinite(theta).all() or not (
+                (theta >= 0).all() and (theta <= 1).all()):
+            raise ConfigError("method.start", f"{entry}: theta must be {dim} numbers in [0, 1], "
+                                              f"got shape {theta.shape}")
+        rows.append(theta)
+    return np.stack(rows)
+
+
+def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
+    """The optimizer ``cfg.method`` describes, seeded with ``cfg.seed``, started from
+    ``cfg.method.start`` if that names designs.
+
+    Raises:
+        ConfigError: an unknown option, a value the method refuses or a bad start design.
     """
     from codesign.optim import make_optimizer  # imports torch
+    from codesign.optim.start import StartFrom
 
-    options = {k: v for k, v in OmegaConf.to_container(cfg.method.options, resolve=True).items()
-               if v is not None}
+    options = OmegaConf.to_container(cfg.method.options, resolve=True)
     try:
-        return make_optimizer(cfg.method.name, dim, cfg.seed, **options)
+        optimizer = make_optimizer(cfg.method.name, dim, cfg.seed, **options)
     except (TypeError, ValueError) as err:
         raise ConfigError("method.options", str(err)) from err
+    start = cfg.method.get("start", [])
+    return StartFrom(optimizer, start_designs(start, dim)) if start else optimizer
 
 
 LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch")

@@ -12,13 +12,14 @@ torch tensors, so they survive ``torch.save`` / ``torch.load(weights_only=True)`
 from __future__ import annotations
 
 import dataclasses
-import typing
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 import torch
+
+from codesign.optim.configs import Config, require_choice, require_positive
 
 __all__ = [
     "Config",
@@ -31,78 +32,6 @@ __all__ = [
     "rng_state",
     "set_rng_state",
 ]
-
-
-class Config:
-    """Mixin for the frozen dataclass configs: checks the type of every field.
-
-    Fields are plain ``int``, ``float``, ``str``, ``bool`` or ``X | None``. An ``int`` is
-    accepted (and stored as ``float``) for a ``float`` field; a ``bool`` is never taken for
-    a number. Subclasses call ``super().__post_init__()`` and then check their ranges.
-    """
-
-    def __post_init__(self) -> None:
-        hints = typing.get_type_hints(type(self))
-        for field in dataclasses.fields(self):  # type: ignore[arg-type]
-            value = getattr(self, field.name)
-            allowed = typing.get_args(hints[field.name]) or (hints[field.name],)
-            if value is None and type(None) in allowed:
-                continue
-            if float in allowed and isinstance(value, int) and not isinstance(value, bool):
-                object.__setattr__(self, field.name, float(value))
-                continue
-            ok = any(
-                isinstance(value, t) and not (t is not bool and isinstance(value, bool))
-                for t in allowed
-                if t is not type(None)
-            )
-            if not ok:
-                names = " | ".join("None" if t is type(None) else t.__name__ for t in allowed)
-                raise ValueError(
-                    f"{type(self).__name__}.{field.name} must be {names}, got {value!r}"
-                )
-
-    @classmethod
-    def from_options(cls, options: dict[str, Any]) -> Config:
-        """Build the config from keyword options, naming any unknown one.
-
-        Args:
-            options: Field names and values.
-
-        Returns:
-            The validated config.
-
-        Raises:
-            ValueError: For an unknown option or an invalid value.
-        """
-        names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
-        unknown = sorted(set(options) - set(names))
-        if unknown:
-            raise ValueError(
-                f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; "
-                f"allowed: {', '.join(names)}"
-            )
-        return cls(**options)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The fields as a plain dict."""
-        return dataclasses.asdict(self)  # type: ignore[call-overload]
-
-
-def require_positive(config: Config, *names: str) -> None:
-    """Raise ValueError unless each named field of ``config`` is > 0."""
-    for name in names:
-        if getattr(config, name) <= 0:
-            raise ValueError(f"{type(config).__name__}.{name} must be > 0")
-
-
-def require_choice(config: Config, name: str, allowed: Sequence[str]) -> None:
-    """Raise ValueError unless the named field of ``config`` is one of ``allowed``."""
-    if getattr(config, name) not in allowed:
-        raise ValueError(
-            f"{type(config).__name__}.{name} must be one of {', '.join(allowed)}, "
-            f"got {getattr(config, name)!r}"
-        )
 
 
 @dataclasses.dataclass(frozen=True)

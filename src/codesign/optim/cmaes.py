@@ -27,47 +27,16 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import cma
 import numpy as np
 import torch
 
-from codesign.optim.base import (
-    Config,
-    Optimizer,
-    check_tell,
-    require_positive,
-    rng_state,
-    set_rng_state,
-)
+from codesign.optim.base import Optimizer, check_tell, rng_state, set_rng_state
+from codesign.optim.configs import CMAES_PAPER, CMAESConfig
 
-__all__ = ["CMAESConfig", "CMAESOptimizer", "population_fitness"]
-
-
-@dataclass(frozen=True)
-class CMAESConfig(Config):
-    """Settings of CMA-ES.
-
-    Attributes:
-        popsize: Population size; None takes pycma's default ``4 + floor(3 ln dim)``
-            (19 for 185 dimensions).
-        sigma0: Initial step size, relative to the unit cube's side.
-        x0: Initial mean, the same for every coordinate (the cube's centre by default).
-    """
-
-    popsize: int | None = None
-    sigma0: float = 0.25
-    x0: float = 0.5
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        require_positive(self, "sigma0")
-        if self.popsize is not None and self.popsize < 2:
-            raise ValueError("CMAESConfig.popsize must be >= 2 or None")
-        if not 0.0 <= self.x0 <= 1.0:
-            raise ValueError("CMAESConfig.x0 must lie in [0, 1]")
+__all__ = ["CMAESConfig", "CMAESOptimizer", "CMAES_PAPER", "population_fitness"]
 
 
 def population_fitness(scores: np.ndarray) -> np.ndarray:
@@ -124,6 +93,8 @@ class CMAESOptimizer(Optimizer):
         }
         if config.popsize is not None:
             options["popsize"] = config.popsize
+        if config.separable:
+            options["CMA_diagonal"] = True
         return cma.CMAEvolutionStrategy(np.full(self.dim, config.x0), config.sigma0, options)
 
     def _sample(self) -> None:

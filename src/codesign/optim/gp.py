@@ -1,9 +1,17 @@
-"""The Gaussian-process pieces shared by ``bo`` and ``labo``: targets, fit and q-UCB.
+"""The Gaussian-process pieces shared by ``bo``, ``turbo`` and ``labo``: targets, fit and
+the batch acquisitions.
 
-Everything runs in float64 on inputs in the unit cube with standardized outputs, and every
-random choice (hyperparameter restarts, raw samples, quasi-MC base samples) is drawn
-under an explicit seed with the global torch generator forked, so the caller's random
-state is untouched and the same data and seed give the same proposal.
+Everything runs in float64 on inputs in a box (the unit cube, or a trust region inside it)
+with standardized outputs, and every random choice (hyperparameter restarts, raw samples,
+quasi-MC base samples) is drawn under an explicit seed with the global torch generator
+forked, so the caller's random state is untouched and the same data and seed give the
+same proposal.
+
+Cost (``benchmarks/optim_cost.py``): a fit may start from the hyperparameters of the
+previous fit (``warm``) and stops after ``WARM_MAXITER`` (else ``FIT_MAXITER``) L-BFGS iterations
+without BoTorch's retries from resampled priors; the acquisition's optimizer is not retried on
+warnings either. Both retries multiply the cost by up to 5 at d = 185 and change little:
+a warning there means "not converged to tolerance", not "failed".
 """
 
 from __future__ import annotations
@@ -14,7 +22,7 @@ from contextlib import contextmanager
 
 import numpy as np
 import torch
-from botorch.acquisition import qUpperConfidenceBound
+from botorch.acquisition import qLogNoisyExpectedImprovement, qUpperConfidenceBound
 from botorch.exceptions.warnings import InputDataWarning, OptimizationWarning
 from botorch.fit import fit_gpytorch_mll
 from botorch.models import SingleTaskGP
@@ -27,17 +35,28 @@ from botorch.optim import optimize_acqf
 from botorch.sampling import SobolQMCNormalSampler
 from gpytorch.mlls import ExactMarginalLogLikelihood
 
-__all__ = ["KERNELS", "REJECTED_RULES", "fit_gp", "gp_targets", "propose_ucb", "seeded_torch"]
+from codesign.optim.configs import ACQUISITIONS, KERNELS, REJECTED_RULES
 
-#: ``matern``: the paper's (BoTorch 2021 default) Matern-5/2 ARD kernel in a ScaleKernel
-#: with Gamma priors and a Gamma noise prior. ``default``: BoTorch 0.18's SingleTaskGP
-#: defaults (RBF with dimension-scaled log-normal lengthscale priors, Hvarfner et al. 2024).
-KERNELS = ("matern", "default")
-#: ``worst``: a rejected design enters the GP with the worst score observed so far.
-#: ``exclude``: it is kept in the record but left out of the GP.
-REJECTED_RULES = ("worst", "exclude")
-#: Quasi-MC base samples for q-UCB.
-MC_SAMPLES = 256
+__all__ = [
+    "ACQUISITIONS",
+    "KERNELS",
+    "REJECTED_RULES",
+    "fit_gp",
+    "gp_targets",
+    "hyperparameters",
+    "propose",
+    "seeded_torch",
+]
+
+#: Quasi-MC base samples of the batch acquisitions.
+MC_SAMPLES = 128
+#: L-BFGS iterations of a marginal-likelihood fit from the priors, and from a warm start
+#: (at d = 185 and 200 points either runs to its limit; 50 warm iterations cost about a
+#: quarter of 200 and move the next proposal little, docs/optimizers.md).
+FIT_MAXITER = 200
+WARM_MAXITER = 50
+#: L-BFGS iterations of one acquisition optimization.
+ACQ_MAXITER = 50
 
 
 @contextmanager
@@ -67,14 +86,27 @@ def gp_targets(Z: np.ndarray, scores: np.ndarray, rejected: str) -> tuple[np.nda
     return Z, np.where(feasible, scores, np.nanmin(scores))
 
 
-def fit_gp(Z: np.ndarray, y: np.ndarray, kernel: str, seed: int) -> SingleTaskGP:
-    """Fit a SingleTaskGP by maximizing the marginal likelihood.
+def hyperparameters(model: SingleTaskGP) -> dict[str, torch.Tensor]:
+    """The fitted (raw) hyperparameters of a GP, detached: the warm start of the next fit."""
+    return {name: p.detach().clone() for name, p in model.named_parameters()}
+
+
+def fit_gp(
+    Z: np.ndarray,
+    y: np.ndarray,
+    kernel: str,
+    seed: int,
+    warm: dict[str, torch.Tensor] | None = None,
+) -> SingleTaskGP:
+    """Fit a SingleTaskGP by maximizing the marginal likelihood (one L-BFGS run).
 
     Args:
         Z: Inputs, shape (M, k), in [0, 1].
         y: Targets, shape (M,); standardized inside the model.
         kernel: One of ``KERNELS``.
-        seed: Seed of botorch's restarts should the first fit fail.
+        seed: Seed of anything random in the fit.
+        warm: Hyperparameters of an earlier fit of the same kernel and input dimension
+            (``hyperparameters(model)``) to start from; None starts from the priors' modes.
 
     Returns:
         The fitted model (float64).
@@ -91,48 +123,80 @@ def fit_gp(Z: np.ndarray, y: np.ndarray, kernel: str, seed: int) -> SingleTaskGP
         warnings.simplefilter("ignore", InputDataWarning)
         warnings.simplefilter("ignore", OptimizationWarning)
         model = SingleTaskGP(X, Y, outcome_transform=Standardize(m=1), **extra)
-        fit_gpytorch_mll(ExactMarginalLogLikelihood(model.likelihood, model))
+        if warm is not None:
+            with torch.no_grad():
+                for name, p in model.named_parameters():
+                    if name in warm and warm[name].shape == p.shape:
+                        p.copy_(warm[name])
+        fit_gpytorch_mll(
+            ExactMarginalLogLikelihood(model.likelihood, model),
+            optimizer_kwargs={"options": {"maxiter": WARM_MAXITER if warm else FIT_MAXITER}},
+            max_attempts=1,
+            warning_handler=lambda _: True,
+        )
+    model.eval()
     return model
 
 
-def propose_ucb(
+def propose(
     model: SingleTaskGP,
     q: int,
+    acquisition: str,
     beta: float,
     num_restarts: int,
     raw_samples: int,
     seed: int,
     pending: np.ndarray | None = None,
+    bounds: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Maximize q-UCB, ``mu + sqrt(beta) * sigma`` for q = 1 (BoTorch's convention), over
-    the unit cube.
+    """Maximize a batch acquisition over a box.
 
     Args:
         model: A fitted GP on inputs of dimension k.
         q: Number of points proposed jointly.
-        beta: UCB's exploration weight.
+        acquisition: One of ``ACQUISITIONS``. ``qlognei`` takes the GP's training inputs
+            as its baseline (pruned to those that could be the best) and, on the whole
+            cube, adds raw samples around the best training points; ``qucb`` uses ``beta``.
+        beta: UCB's exploration weight (``qucb`` only).
         num_restarts: Starting points of the multi-start gradient ascent.
         raw_samples: Random points scored to pick the starting points.
         seed: Seed of the raw samples and of the quasi-MC base samples.
-        pending: Points proposed but not yet told, shape (p, k), or None; q-UCB credits
-            them as already sampled.
+        pending: Points proposed but not yet told, shape (p, k), or None; the acquisition
+            counts them as already sampled.
+        bounds: The box, shape (2, k) (lower, upper), inside [0, 1]; None is the unit cube.
 
     Returns:
-        Proposals, shape (q, k), in [0, 1].
+        Proposals, shape (q, k), inside the box.
     """
     k = model.train_inputs[0].shape[-1]
-    bounds = torch.stack([torch.zeros(k), torch.ones(k)]).to(torch.float64)
+    box = np.stack([np.zeros(k), np.ones(k)]) if bounds is None else np.asarray(bounds)
+    box_t = torch.as_tensor(box, dtype=torch.float64)
     X_pending = None if pending is None or len(pending) == 0 else torch.as_tensor(pending)
+    options: dict[str, bool | float | int | str] = {"seed": seed, "maxiter": ACQ_MAXITER}
     with seeded_torch(seed), warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizationWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)
         sampler = SobolQMCNormalSampler(sample_shape=torch.Size([MC_SAMPLES]), seed=seed)
-        acquisition = qUpperConfidenceBound(model, beta=beta, sampler=sampler, X_pending=X_pending)
+        if acquisition == "qucb":
+            acqf = qUpperConfidenceBound(model, beta=beta, sampler=sampler, X_pending=X_pending)
+        else:
+            acqf = qLogNoisyExpectedImprovement(
+                model,
+                X_baseline=model.train_inputs[0],
+                sampler=sampler,
+                X_pending=X_pending,
+                prune_baseline=True,
+                cache_root=True,
+            )
+            # within a trust region the box already lies around the best
+            options["sample_around_best"] = bounds is None
         candidates, _ = optimize_acqf(
-            acquisition,
-            bounds=bounds,
+            acqf,
+            bounds=box_t,
             q=q,
             num_restarts=num_restarts,
             raw_samples=raw_samples,
-            options={"seed": seed},
+            options=options,
+            retry_on_optimization_warning=False,
         )
-    return candidates.detach().clamp(0.0, 1.0).numpy()
+    return np.clip(candidates.detach().numpy(), box[0], box[1])

@@ -19,7 +19,15 @@ Schedule:
    and KL terms only. The predictor is created when the first labels have been told.
 4. Re-encode *every* told design with the current encoder (``f = sigmoid(mu)``, no
    sampling) so that the GP's inputs agree with the latent space it proposes in, fit the
-   GP (Matern by default) and maximize q-UCB over ``[0, 1]^latent_dim``; decode.
+   GP and maximize the acquisition over ``[0, 1]^latent_dim``, or (``trust_region``,
+   the default) over a TuRBO box around the best design's latent; decode.
+
+By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
+the networks, their pretraining, training and state; LABO is ``bo`` over it.
+
+Defaults (``LABOConfig()``, ``method=labo``) are the variant that works best here (short
+schedules, KL weight 1e-4, BoTorch's current GP, qLogNEI in a latent trust region);
+``LABO_PAPER`` (``method=labo_paper``) is the supplementary's (docs/optimizers.md).
 
 Rejected designs follow ``rejected`` as in ``bo``. The pretraining data are drawn from the
 seed, so the state dict stores the seed rather than the array.
@@ -31,7 +39,6 @@ import copy
 import hashlib
 import json
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -39,29 +46,17 @@ import numpy as np
 import torch
 from pytorch_lightning.loggers import Logger
 
-from codesign.optim.base import require_positive
-from codesign.optim.bo import BOConfig, BOOptimizer
+from codesign.optim.base import History
+from codesign.optim.bo import BOOptimizer
+from codesign.optim.configs import LABO_PAPER, LABOConfig
 from codesign.optim.gp import seeded_torch
+from codesign.optim.space import TrustRegion
 from codesign.optim.vae import HIDDEN, RepresentationModel, Source, train
 
-__all__ = ["LABOConfig", "LABOOptimizer", "LABO_PRESETS", "default_cache_dir"]
+__all__ = ["LABOConfig", "LABOOptimizer", "LABO_PAPER", "LatentSpace", "default_cache_dir"]
 
-#: Named sets of options; explicit options override them. ``paper`` is the defaults.
-#: ``fast`` shortens every schedule (and raises the learning rate so that the short
-#: schedule still trains) for tests and quick runs.
-LABO_PRESETS: dict[str, dict[str, Any]] = {
-    "paper": {},
-    "fast": {
-        "pretrain_samples": 2_000,
-        "pretrain_steps": 2_000,
-        "train_steps": 200,
-        "lr": 1e-3,
-        "num_restarts": 4,
-        "raw_samples": 256,
-    },
-}
 #: Bumped whenever the networks, the loss or the pretraining recipe change.
-_CACHE_VERSION = 1
+_CACHE_VERSION = 2
 _STREAMS = {"init": 0, "pretrain_data": 1, "pretrain": 2, "predictor": 3}
 
 
@@ -71,53 +66,16 @@ def default_cache_dir() -> Path:
     return Path(root) / "labo" if root else Path.home() / ".cache" / "codesign" / "labo"
 
 
-@dataclass(frozen=True)
-class LABOConfig(BOConfig):
-    """Settings of LABO: those of ``bo`` (for the latent GP) plus the networks'.
+class LatentSpace:
+    """LABO's learned input space: designs -> ``sigmoid(mu(theta))`` in [0, 1]^latent_dim.
 
-    Attributes:
-        latent_dim: Dimension of the latent space (paper: 32).
-        pretrain_samples: Uniform designs in the pretraining set (N_pre; the paper does not
-            give it).
-        pretrain_steps: Adam steps of pretraining (paper: 100,000).
-        train_steps: Adam steps per BO iteration, alternating labeled and pretraining
-            mini-batches (paper: 2,000).
-        batch_size: Rows per mini-batch (paper: 32).
-        lr: Adam's learning rate (paper: 1e-4).
-        kl_weight: Weight of the KL term; 1 is the paper's loss.
-        cache: Whether to read and write the pretrained networks in ``cache_dir``.
-        cache_dir: Folder of the cache; None for ``default_cache_dir()``.
-        log_every: Steps between two loss records sent to a logger.
-    """
-
-    latent_dim: int = 32
-    pretrain_samples: int = 10_000
-    pretrain_steps: int = 100_000
-    train_steps: int = 2_000
-    batch_size: int = 32
-    lr: float = 1e-4
-    kl_weight: float = 1.0
-    cache: bool = True
-    cache_dir: str | None = None
-    log_every: int = 50
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        require_positive(self, "latent_dim", "pretrain_samples", "batch_size", "lr", "log_every")
-        if self.pretrain_steps < 0 or self.train_steps < 0:
-            raise ValueError("LABOConfig.pretrain_steps and train_steps must be >= 0")
-        if self.kl_weight < 0:
-            raise ValueError("LABOConfig.kl_weight must be >= 0")
-
-
-class LABOOptimizer(BOOptimizer):
-    """GP-UCB in the latent space of a VAE trained alongside (see the module docstring).
+    Owns the representation module, its pretraining (or the cache), its training on the
+    told designs before each GP fit, and its state.
 
     Args:
         dim: Dimension of the design space.
-        seed: Seed of the networks' initialization, the pretraining data and every
-            training phase, fit and acquisition.
-        config: Settings.
+        seed: Seed of the networks' initialization, the pretraining data and pretraining.
+        config: LABO's settings (the network fields).
         logger: Optional Lightning logger (e.g. ``MLFlowLogger``) that receives the losses.
 
     Attributes:
@@ -127,19 +85,12 @@ class LABOOptimizer(BOOptimizer):
         pretrained_from_cache: Whether pretraining was read from the cache (None before).
     """
 
-    name = "labo"
-    config_class = LABOConfig
-    runtime_fields = ("cache", "cache_dir", "log_every")
-
-    def __init__(
-        self, dim: int, seed: int, config: LABOConfig | None = None, logger: Logger | None = None
-    ) -> None:
-        super().__init__(dim, seed, config or LABOConfig())
-        cfg: LABOConfig = self.config  # type: ignore[assignment]
-        self.logger = logger
+    def __init__(self, dim: int, seed: int, config: LABOConfig, logger: Logger | None = None):
+        self.design_dim, self.seed, self.config, self.logger = dim, seed, config, logger
+        self.dim = config.latent_dim
         with seeded_torch(self._stream("init")):
             self.model = RepresentationModel(
-                dim, cfg.latent_dim, cfg.lr, cfg.kl_weight, cfg.log_every
+                dim, config.latent_dim, config.lr, config.kl_weight, config.log_every
             )
         self.model.eval()
         self.last_losses: dict[str, float] = {}
@@ -148,34 +99,18 @@ class LABOOptimizer(BOOptimizer):
         self._trained_on = 0
         self._pretrain_theta: torch.Tensor | None = None
 
-    @classmethod
-    def from_options(cls, dim: int, seed: int, options: dict[str, Any]) -> LABOOptimizer:
-        """Make LABO from options: config fields, plus ``preset`` (a name in
-        ``LABO_PRESETS``, overridden by explicit fields) and ``logger``.
-
-        Raises:
-            ValueError: For an unknown preset or option, or an invalid value.
-        """
-        options = dict(options)
-        preset = options.pop("preset", "paper")
-        logger = options.pop("logger", None)
-        if preset not in LABO_PRESETS:
-            raise ValueError(f"unknown preset {preset!r}; known: {', '.join(LABO_PRESETS)}")
-        config = LABOConfig.from_options({**LABO_PRESETS[preset], **options})
-        return cls(dim, seed, config, logger)  # type: ignore[arg-type]
-
     def _stream(self, name: str) -> int:
         """A seed for one purpose, independent of the others and of the ask sequence."""
         return int(np.random.SeedSequence([self.seed, _STREAMS[name]]).generate_state(1)[0])
 
     @property
     def cache_path(self) -> Path:
-        """The cache file of this optimizer's pretrained networks."""
-        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        """The cache file of this space's pretrained networks."""
+        cfg = self.config
         key = {
             "version": _CACHE_VERSION,
             "torch": torch.__version__,
-            "dim": self.dim,
+            "dim": self.design_dim,
             "hidden": HIDDEN,
             "seed": self.seed,
             "latent_dim": cfg.latent_dim,
@@ -193,16 +128,15 @@ class LABOOptimizer(BOOptimizer):
     def pretrain_theta(self) -> torch.Tensor:
         """The pretraining designs, shape (pretrain_samples, dim), float32, from the seed."""
         if self._pretrain_theta is None:
-            cfg: LABOConfig = self.config  # type: ignore[assignment]
             rng = np.random.default_rng(self._stream("pretrain_data"))
             self._pretrain_theta = torch.from_numpy(
-                rng.random((cfg.pretrain_samples, self.dim), dtype=np.float32)
+                rng.random((self.config.pretrain_samples, self.design_dim), dtype=np.float32)
             )
         return self._pretrain_theta
 
     def pretrain(self) -> None:
         """Pretrain the encoder and decoder with L_pre, or load them from the cache."""
-        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         path = self.cache_path
         if cfg.cache and path.exists():
             cached = torch.load(path, weights_only=True)
@@ -241,13 +175,14 @@ class LABOOptimizer(BOOptimizer):
         torch.save(payload, tmp)
         os.replace(tmp, path)
 
-    def _told_source(self) -> Source:
+    @staticmethod
+    def _told_source(history: History) -> Source:
         """The told designs as training data; labels count for simulated, labeled rows."""
-        theta = torch.as_tensor(self.history.X, dtype=torch.float32)
-        if self.history.labels is None:
+        theta = torch.as_tensor(history.X, dtype=torch.float32)
+        if history.labels is None:
             return Source("rep", theta)
-        labels = self.history.labels
-        mask = ~np.isnan(self.history.scores) & ~np.isnan(labels).any(axis=1)
+        labels = history.labels
+        mask = ~np.isnan(history.scores) & ~np.isnan(labels).any(axis=1)
         return Source(
             "rep",
             theta,
@@ -255,48 +190,45 @@ class LABOOptimizer(BOOptimizer):
             torch.as_tensor(mask, dtype=torch.float32),
         )
 
-    def _prepare(self, seed: int) -> None:
+    def fit(self, history: History, seed: int) -> None:
         """Pretrain once; then train on the told designs if any arrived since last time."""
-        cfg: LABOConfig = self.config  # type: ignore[assignment]
+        cfg = self.config
         if not self._pretrained:
             self.pretrain()
-        if self.history.n_tasks is not None and self.model.predictor is None:
+        if history.n_tasks is not None and self.model.predictor is None:
             with seeded_torch(self._stream("predictor")):
-                self.model.add_predictor(self.history.n_tasks)
-        if len(self.history) > self._trained_on and cfg.train_steps:
-            sources = [self._told_source(), Source("pre", self.pretrain_theta)]
+                self.model.add_predictor(history.n_tasks)
+        if len(history) > self._trained_on and cfg.train_steps:
+            sources = [self._told_source(history), Source("pre", self.pretrain_theta)]
             self.last_losses = train(
                 self.model, sources, cfg.train_steps, cfg.batch_size, seed, self.logger
             )
-        self._trained_on = len(self.history)
+        self._trained_on = len(history)
 
     @torch.no_grad()
-    def _to_gp(self, X: np.ndarray) -> np.ndarray:
+    def encode(self, X: np.ndarray) -> np.ndarray:
         """Latents ``sigmoid(mu(theta))``, shape (m, latent_dim), of designs (m, dim)."""
         return self.model.latents(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
 
     @torch.no_grad()
-    def _from_gp(self, Z: np.ndarray) -> np.ndarray:
+    def decode(self, Z: np.ndarray) -> np.ndarray:
         """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim)."""
         theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32))
         return theta.double().clamp(0.0, 1.0).numpy()
 
-    def _extra_state(self) -> dict[str, Any]:
-        state = super()._extra_state()
+    def state_dict(self) -> dict[str, Any]:
         predictor = self.model.predictor
-        state.update(
-            model={k: v.clone() for k, v in self.model.state_dict().items()},
-            adam=copy.deepcopy(self.model.adam.state_dict()),
-            n_tasks=None if predictor is None else predictor[0][-1].out_features,
-            total_steps=self.model.total_steps,
-            pretrained=self._pretrained,
-            trained_on=self._trained_on,
-            last_losses=dict(self.last_losses),
-        )
-        return state
+        return {
+            "model": {k: v.clone() for k, v in self.model.state_dict().items()},
+            "adam": copy.deepcopy(self.model.adam.state_dict()),
+            "n_tasks": None if predictor is None else predictor[0][-1].out_features,
+            "total_steps": self.model.total_steps,
+            "pretrained": self._pretrained,
+            "trained_on": self._trained_on,
+            "last_losses": dict(self.last_losses),
+        }
 
-    def _load_extra_state(self, state: dict[str, Any]) -> None:
-        super()._load_extra_state(state)
+    def load_state_dict(self, state: dict[str, Any]) -> None:
         if state["n_tasks"] is not None and self.model.predictor is None:
             with seeded_torch(self._stream("predictor")):  # weights are overwritten below
                 self.model.add_predictor(state["n_tasks"])
@@ -306,3 +238,45 @@ class LABOOptimizer(BOOptimizer):
         self._pretrained = state["pretrained"]
         self._trained_on = state["trained_on"]
         self.last_losses = dict(state["last_losses"])
+
+
+class LABOOptimizer(BOOptimizer):
+    """``bo`` over a ``LatentSpace`` (see the module docstring).
+
+    Args:
+        dim: Dimension of the design space.
+        seed: Seed of the networks' initialization, the pretraining data and every
+            training phase, fit and acquisition.
+        config: Settings.
+        logger: Optional Lightning logger (e.g. ``MLFlowLogger``) that receives the losses.
+    """
+
+    name = "labo"
+    config_class = LABOConfig
+    runtime_fields = ("cache", "cache_dir", "log_every")
+
+    def __init__(
+        self, dim: int, seed: int, config: LABOConfig | None = None, logger: Logger | None = None
+    ) -> None:
+        config = config or LABOConfig()
+        region = None
+        if config.trust_region:
+            region = TrustRegion(
+                config.length_init,
+                config.length_min,
+                config.length_max,
+                config.success_tolerance,
+                config.failure_tolerance,
+            )
+        super().__init__(dim, seed, config, LatentSpace(dim, seed, config, logger), region)
+
+    @classmethod
+    def from_options(cls, dim: int, seed: int, options: dict[str, Any]) -> LABOOptimizer:
+        """Make LABO from options: config fields, plus ``logger``.
+
+        Raises:
+            ValueError: For an unknown option or an invalid value.
+        """
+        options = dict(options)
+        logger = options.pop("logger", None)
+        return cls(dim, seed, LABOConfig.from_options(options), logger)  # type: ignore[arg-type]

@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from codesign.optim.base import Optimizer
+from codesign.optim.configs import (
+    BOConfig,
+    CMAESConfig,
+    Config,
+    LABOConfig,
+    TuRBOConfig,
+    UniformConfig,
+)
 
-__all__ = ["OPTIMIZERS", "make_optimizer", "optimizer_class"]
+if TYPE_CHECKING:
+    from codesign.optim.base import Optimizer
+
+__all__ = ["OPTIMIZERS", "config_class", "make_optimizer", "optimizer_class"]
 
 #: Method name -> module and class, imported on first use (LABO's loads Lightning,
 #: which takes seconds).
@@ -15,9 +25,17 @@ _CLASSES = {
     "uniform": ("codesign.optim.uniform", "UniformOptimizer"),
     "cmaes": ("codesign.optim.cmaes", "CMAESOptimizer"),
     "bo": ("codesign.optim.bo", "BOOptimizer"),
+    "turbo": ("codesign.optim.turbo", "TuRBOOptimizer"),
     "labo": ("codesign.optim.labo", "LABOOptimizer"),
 }
-#: The methods, in the paper's order of baselines then LABO.
+_CONFIGS: dict[str, type[Config]] = {
+    "uniform": UniformConfig,
+    "cmaes": CMAESConfig,
+    "bo": BOConfig,
+    "turbo": TuRBOConfig,
+    "labo": LABOConfig,
+}
+#: The methods: the paper's baselines, TuRBO, then LABO.
 OPTIMIZERS: tuple[str, ...] = tuple(_CLASSES)
 
 
@@ -33,6 +51,18 @@ def optimizer_class(name: str) -> type[Optimizer]:
     return getattr(importlib.import_module(module), cls)
 
 
+def config_class(name: str) -> type[Config]:
+    """The config dataclass of a method (the schema of its Hydra options), without
+    importing the method's module.
+
+    Raises:
+        ValueError: For an unknown method, naming the known ones.
+    """
+    if name not in _CONFIGS:
+        raise ValueError(f"unknown optimizer {name!r}; known: {', '.join(OPTIMIZERS)}")
+    return _CONFIGS[name]
+
+
 def make_optimizer(name: str, dim: int, seed: int, **options: Any) -> Optimizer:
     """Make an optimizer on ``[0, 1]^dim``.
 
@@ -41,7 +71,7 @@ def make_optimizer(name: str, dim: int, seed: int, **options: Any) -> Optimizer:
         dim: Dimension of the design space.
         seed: Seed of all its random choices.
         **options: Fields of the method's config (``UniformConfig``, ``CMAESConfig``,
-            ``BOConfig``, ``LABOConfig``); LABO also takes ``preset`` and ``logger``.
+            ``BOConfig``, ``TuRBOConfig``, ``LABOConfig``); LABO also takes ``logger``.
 
     Returns:
         The optimizer.

@@ -3,19 +3,14 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from codesign.optim.base import Config, Optimizer, check_tell, rng_state, set_rng_state
+from codesign.optim.base import Optimizer, check_tell, rng_state, set_rng_state
+from codesign.optim.configs import UniformConfig
 
 __all__ = ["UniformConfig", "UniformOptimizer"]
-
-
-@dataclass(frozen=True)
-class UniformConfig(Config):
-    """Uniform random search has no settings."""
 
 
 class UniformOptimizer(Optimizer):

@@ -18,10 +18,12 @@ Loss of one batch (Eq. rep-loss; Eq. loss-pretrain is the same without labels), 
 The paper writes the KL the other way round, ``KL(N(0, I) || N(mu, sigma))``; this uses
 the usual VAE direction. ``kl_weight = 1`` is the paper's loss.
 
-Training is headless on the CPU: one ``Trainer.fit`` per phase; each Lightning batch is a
-*chunk* of ``CHUNK`` mini-batches on which ``training_step`` takes that many Adam steps by
-manual optimization, which cuts what Lightning's bookkeeping (hooks, loops) adds to a
-step of about 2 ms from about 0.5 ms to 0.1 to 0.3 ms (``benchmarks/optimizers.py``).
+Training is Lightning's: ``training_step`` returns the loss of one mini-batch and Lightning
+takes the Adam step ``configure_optimizers`` returns; the loss terms go through
+``self.log`` to the Trainer's logger (every ``log_every`` steps, at the module's
+cumulative step count) and their means over a phase come back from the Trainer's
+``callback_metrics``. One ``Trainer.fit`` per phase (pretraining, or one BO iteration);
+the Adam instance lives on the module so that its moments persist across phases.
 Mini-batches are drawn in turn from a list of sources (pretraining data only, or labeled
 data and pretraining data alternately) by a generator seeded per phase.
 """
@@ -42,12 +44,10 @@ from pytorch_lightning.utilities.warnings import PossibleUserWarning
 from torch import Tensor, nn
 from torch.utils.data import DataLoader, IterableDataset
 
-__all__ = ["CHUNK", "HIDDEN", "RepresentationModel", "Source", "train"]
+__all__ = ["HIDDEN", "PhaseLogger", "RepresentationModel", "Source", "train"]
 
 #: Width of every hidden layer (paper: 100).
 HIDDEN = 100
-#: Optimizer steps per Lightning batch.
-CHUNK = 50
 _LIGHTNING_LOGGERS = ("pytorch_lightning", "lightning.pytorch", "lightning_fabric")
 
 
@@ -78,24 +78,51 @@ class Source:
     mask: Tensor | None = None
 
 
-class _Chunks(IterableDataset):
-    """``steps`` mini-batches, grouped in chunks of ``CHUNK``, from sources in turn."""
+class _Batches(IterableDataset):
+    """``steps`` mini-batches drawn from the sources in turn."""
 
     def __init__(self, sources: Sequence[Source], steps: int, batch_size: int, seed: int):
         self.sources, self.steps, self.batch_size, self.seed = sources, steps, batch_size, seed
 
-    def __iter__(self) -> Iterator[list[dict[str, Any]]]:
+    def __iter__(self) -> Iterator[dict[str, Any]]:
         generator = torch.Generator().manual_seed(self.seed)
-        for start in range(0, self.steps, CHUNK):
-            chunk = []
-            for step in range(start, min(start + CHUNK, self.steps)):
-                source = self.sources[step % len(self.sources)]
-                idx = torch.randint(len(source.theta), (self.batch_size,), generator=generator)
-                batch: dict[str, Any] = {"source": source.name, "theta": source.theta[idx]}
-                if source.labels is not None and source.mask is not None:
-                    batch["labels"], batch["mask"] = source.labels[idx], source.mask[idx]
-                chunk.append(batch)
-            yield chunk
+        for step in range(self.steps):
+            source = self.sources[step % len(self.sources)]
+            idx = torch.randint(len(source.theta), (self.batch_size,), generator=generator)
+            batch: dict[str, Any] = {"source": source.name, "theta": source.theta[idx]}
+            if source.labels is not None and source.mask is not None:
+                batch["labels"], batch["mask"] = source.labels[idx], source.mask[idx]
+            yield batch
+
+
+class PhaseLogger(Logger):
+    """A logger that forwards to another and leaves it open when a phase ends.
+
+    Lightning finalizes the Trainer's logger after every ``fit`` (an ``MLFlowLogger``
+    then marks its run finished); LABO fits once per BO iteration, so ``train`` hands the
+    Trainer this wrapper, whose ``finalize`` only saves.
+    """
+
+    def __init__(self, inner: Logger) -> None:
+        super().__init__()
+        self.inner = inner
+
+    @property
+    def name(self) -> str | None:
+        return self.inner.name
+
+    @property
+    def version(self) -> int | str | None:
+        return self.inner.version
+
+    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None:
+        self.inner.log_metrics(metrics, step)
+
+    def log_hyperparams(self, params: Any, *args: Any, **kwargs: Any) -> None:
+        """Hyperparameters are the caller's to log (LABO's config)."""
+
+    def finalize(self, status: str) -> None:
+        self.inner.save()
 
 
 class RepresentationModel(pl.LightningModule):
@@ -109,19 +136,16 @@ class RepresentationModel(pl.LightningModule):
         latent_dim: Dimension of the latent space.
         lr: Adam's learning rate.
         kl_weight: Weight of the KL term (1 is the paper's loss).
-        log_every: Steps between two writes to ``metrics_logger``.
+        log_every: Steps between two writes to the Trainer's logger.
 
     Attributes:
-        metrics_logger: The Lightning logger the losses go to during ``train`` (or None).
-            It is called directly, not handed to the Trainer, whose end-of-fit
-            ``finalize`` would mark an MLflow run as finished after every phase.
+        total_steps: Adam steps taken over all phases (the step of the logged losses).
     """
 
     def __init__(
         self, dim: int, latent_dim: int, lr: float, kl_weight: float, log_every: int = 50
     ) -> None:
         super().__init__()
-        self.automatic_optimization = False
         self.dim, self.latent_dim, self.kl_weight, self.log_every = (
             dim,
             latent_dim,
@@ -133,12 +157,6 @@ class RepresentationModel(pl.LightningModule):
         self.predictor: nn.Sequential | None = None
         self.adam = torch.optim.Adam(self.parameters(), lr=lr, fused=True)
         self.total_steps = 0
-        self.metrics_logger: Logger | None = None
-        # loss sums and counts over the phase, and since the last logger write
-        self._sums: dict[str, Tensor] = {}
-        self._counts: dict[str, int] = {}
-        self._window: dict[str, Tensor] = {}
-        self._seen: dict[str, int] = {}
 
     def add_predictor(self, n_tasks: int) -> None:
         """Create the predictor ``latent_dim -> 100 -> 100 -> n_tasks`` (sigmoid) and give
@@ -198,35 +216,19 @@ class RepresentationModel(pl.LightningModule):
             out["loss"] = out["loss"] + out["bce"]
         return out
 
-    def training_step(self, chunk: list[dict[str, Any]], batch_idx: int) -> None:
-        """Take one Adam step per mini-batch of the chunk."""
-        optimizer = self.optimizers()
-        for batch in chunk:
-            terms = self.losses(batch["theta"], batch.get("labels"), batch.get("mask"))
-            optimizer.zero_grad()
-            self.manual_backward(terms["loss"])
-            optimizer.step()
-            self.total_steps += 1
-            for key, value in terms.items():
-                name = f"{batch['source']}/{key}"
-                for sums, counts in ((self._sums, self._counts), (self._window, self._seen)):
-                    sums[name] = sums.get(name, 0.0) + value.detach()
-                    counts[name] = counts.get(name, 0) + 1
-            if self.metrics_logger is not None and self.total_steps % self.log_every == 0:
-                self.metrics_logger.log_metrics(
-                    {f"labo/{k}": float(v) / self._seen[k] for k, v in self._window.items()},
-                    step=self.total_steps,
-                )
-                self._window, self._seen = {}, {}
-
-    def on_train_start(self) -> None:
-        self._sums, self._counts, self._window, self._seen = {}, {}, {}, {}
-
-    def phase_losses(self) -> dict[str, float]:
-        """Mean of each loss term over the last phase, keyed ``source/term``."""
-        return {k: float(v) / self._counts[k] for k, v in sorted(self._sums.items())}
+    def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
+        """The loss of one mini-batch; its terms go to ``self.log`` as ``source/term``."""
+        terms = self.losses(batch["theta"], batch.get("labels"), batch.get("mask"))
+        size = len(batch["theta"])
+        for key, value in terms.items():
+            self.log(f"{batch['source']}/{key}", value.detach(), on_step=True, on_epoch=True,
+                     batch_size=size)
+        self.total_steps += 1
+        self.log("step", float(self.total_steps), on_step=True, on_epoch=False)
+        return terms["loss"]
 
     def configure_optimizers(self) -> torch.optim.Optimizer:
+        """The module's one Adam, so that its moments carry over from phase to phase."""
         return self.adam
 
 
@@ -266,31 +268,32 @@ def train(
         steps: Number of optimizer steps.
         batch_size: Rows per mini-batch.
         seed: Seed of the mini-batch indices and of the reparameterization noise.
-        logger: A Lightning logger that receives, every ``model.log_every`` steps, the
-            mean loss terms since its last write (at the module's cumulative step count),
-            or None.
+        logger: A Lightning logger for the Trainer (wrapped in ``PhaseLogger``, so it stays
+            open): every ``model.log_every`` steps it receives the loss terms, at the
+            module's cumulative step count; or None.
 
     Returns:
         The mean loss terms of the phase, keyed ``source/term``.
     """
-    loader = DataLoader(_Chunks(sources, steps, batch_size, seed), batch_size=None)
-    model.metrics_logger = logger
-    try:
-        with _quiet_lightning(), torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            trainer = pl.Trainer(
-                max_epochs=1,
-                accelerator="cpu",
-                devices=1,
-                logger=False,
-                enable_checkpointing=False,
-                enable_progress_bar=False,
-                enable_model_summary=False,
-                deterministic=True,
-                num_sanity_val_steps=0,
-            )
-            trainer.fit(model, loader)
-    finally:
-        model.metrics_logger = None
+    loader = DataLoader(_Batches(sources, steps, batch_size, seed), batch_size=None)
+    with _quiet_lightning(), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        trainer = pl.Trainer(
+            max_epochs=1,
+            accelerator="cpu",
+            devices=1,
+            logger=PhaseLogger(logger) if logger is not None else False,
+            log_every_n_steps=model.log_every,
+            enable_checkpointing=False,
+            enable_progress_bar=False,
+            enable_model_summary=False,
+            deterministic=True,
+            num_sanity_val_steps=0,
+        )
+        trainer.fit(model, loader)
     model.eval()
-    return model.phase_losses()
+    return {
+        key.removesuffix("_epoch"): float(value)
+        for key, value in sorted(trainer.callback_metrics.items())
+        if key.endswith("_epoch")
+    }

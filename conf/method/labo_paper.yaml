@@ -1,0 +1,33 @@
+# LABO as in the paper's supplementary: its schedules (100,000 pretraining and 2,000 steps per iteration), lr 1e-4, KL weight 1, Matern, q-UCB.
+# The schema (codesign.app.config.method_schema) types every option; the values below
+# are the library's (tested): docs/optimizers.md explains each.
+defaults:
+  - labo_schema
+  - _self_
+name: labo
+options:
+  kernel: matern   # paper
+  acquisition: qucb   # paper
+  beta: 2.0
+  n_init: 10
+  num_restarts: 10   # paper
+  raw_samples: 1024   # paper
+  rejected: worst
+  warm_start: false   # paper
+  length_init: 0.8
+  length_min: 0.03125
+  length_max: 1.6
+  success_tolerance: 3
+  failure_tolerance: 3
+  trust_region: false   # paper
+  latent_dim: 32
+  pretrain_samples: 10000   # paper
+  pretrain_steps: 100000   # paper
+  train_steps: 2000   # paper
+  batch_size: 32
+  lr: 0.0001   # paper
+  kl_weight: 1.0   # paper
+  cache: true
+  cache_dir: null
+  log_every: 50
+start: []   # designs asked first: reference and/or theta JSON files

@@ -1,0 +1,288 @@
+"""The settings of every method: frozen dataclasses, the one source of their defaults.
+
+The plain defaults are the settings that work best here (docs/optimizers.md); the
+``*_PAPER`` dicts are the paper's supplementary values that differ from them. This module
+imports neither torch nor BoTorch nor Lightning, so the app can register these classes as
+Hydra schemas (``codesign.app.config``) without loading them.
+
+Fields are plain ``int``, ``float``, ``str``, ``bool`` or ``X | None``; ``Config`` checks
+their types, each class its ranges and choices, with a one-line ``ValueError``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = [
+    "ACQUISITIONS",
+    "BOConfig",
+    "BO_PAPER",
+    "CMAESConfig",
+    "CMAES_PAPER",
+    "Config",
+    "KERNELS",
+    "LABOConfig",
+    "LABO_PAPER",
+    "REJECTED_RULES",
+    "TuRBOConfig",
+    "UniformConfig",
+    "require_choice",
+    "require_positive",
+]
+
+#: ``default``: BoTorch 0.18's SingleTaskGP defaults (RBF with dimension-scaled log-normal
+#: lengthscale priors, Hvarfner et al. 2024). ``matern``: the paper's (BoTorch 2021
+#: default) Matern-5/2 ARD kernel in a ScaleKernel with Gamma priors and a Gamma noise prior.
+KERNELS = ("default", "matern")
+#: ``qlognei``: q-log noisy expected improvement with a pruned baseline (Ament et al. 2023).
+#: ``qucb``: the paper's q-UCB, ``mu + sqrt(beta) sigma`` for q = 1.
+ACQUISITIONS = ("qlognei", "qucb")
+#: ``worst``: a rejected design enters the GP with the worst score observed so far.
+#: ``exclude``: it is kept in the record but left out of the GP.
+REJECTED_RULES = ("worst", "exclude")
+
+
+class Config:
+    """Mixin for the frozen dataclass configs: checks the type of every field.
+
+    Fields are plain ``int``, ``float``, ``str``, ``bool`` or ``X | None``. An ``int`` is
+    accepted (and stored as ``float``) for a ``float`` field; a ``bool`` is never taken for
+    a number. Subclasses call ``super().__post_init__()`` and then check their ranges.
+    """
+
+    def __post_init__(self) -> None:
+        hints = typing.get_type_hints(type(self))
+        for field in dataclasses.fields(self):  # type: ignore[arg-type]
+            value = getattr(self, field.name)
+            allowed = typing.get_args(hints[field.name]) or (hints[field.name],)
+            if value is None and type(None) in allowed:
+                continue
+            if float in allowed and isinstance(value, int) and not isinstance(value, bool):
+                object.__setattr__(self, field.name, float(value))
+                continue
+            ok = any(
+                isinstance(value, t) and not (t is not bool and isinstance(value, bool))
+                for t in allowed
+                if t is not type(None)
+            )
+            if not ok:
+                names = " | ".join("None" if t is type(None) else t.__name__ for t in allowed)
+                raise ValueError(
+                    f"{type(self).__name__}.{field.name} must be {names}, got {value!r}"
+                )
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> Config:
+        """Build the config from keyword options, naming any unknown one.
+
+        Args:
+            options: Field names and values.
+
+        Returns:
+            The validated config.
+
+        Raises:
+            ValueError: For an unknown option or an invalid value.
+        """
+        names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+        unknown = sorted(set(options) - set(names))
+        if unknown:
+            raise ValueError(
+                f"unknown option(s) {', '.join(unknown)} for {cls.__name__}; "
+                f"allowed: {', '.join(names)}"
+            )
+        return cls(**options)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a plain dict."""
+        return dataclasses.asdict(self)  # type: ignore[call-overload]
+
+
+def require_positive(config: Config, *names: str) -> None:
+    """Raise ValueError unless each named field of ``config`` is > 0."""
+    for name in names:
+        if getattr(config, name) <= 0:
+            raise ValueError(f"{type(config).__name__}.{name} must be > 0")
+
+
+def require_choice(config: Config, name: str, allowed: Sequence[str]) -> None:
+    """Raise ValueError unless the named field of ``config`` is one of ``allowed``."""
+    if getattr(config, name) not in allowed:
+        raise ValueError(
+            f"{type(config).__name__}.{name} must be one of {', '.join(allowed)}, "
+            f"got {getattr(config, name)!r}"
+        )
+
+
+@dataclass(frozen=True)
+class UniformConfig(Config):
+    """Uniform random search has no settings."""
+
+
+@dataclass(frozen=True)
+class CMAESConfig(Config):
+    """Settings of CMA-ES.
+
+    Attributes:
+        popsize: Population size; None takes pycma's default ``4 + floor(3 ln dim)``
+            (19 for 185 dimensions).
+        sigma0: Initial step size, relative to the unit cube's side.
+        x0: Initial mean, the same for every coordinate (the cube's centre by default).
+        separable: Learn only a diagonal covariance (pycma's ``CMA_diagonal``): full
+            CMA-ES learns almost no covariance in the ~10 generations of a 200-evaluation
+            budget at d = 185, and the diagonal adapts each coordinate's step size faster.
+    """
+
+    popsize: int | None = None
+    sigma0: float = 0.25
+    x0: float = 0.5
+    separable: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_positive(self, "sigma0")
+        if self.popsize is not None and self.popsize < 2:
+            raise ValueError("CMAESConfig.popsize must be >= 2 or None")
+        if not 0.0 <= self.x0 <= 1.0:
+            raise ValueError("CMAESConfig.x0 must lie in [0, 1]")
+
+
+#: The paper's CMA-ES: pycma's defaults, full covariance.
+CMAES_PAPER: dict[str, Any] = {"separable": False}
+
+
+@dataclass(frozen=True)
+class BOConfig(Config):
+    """Settings of BO (defaults: the best measured, docs/optimizers.md).
+
+    Attributes:
+        kernel: ``default`` (BoTorch's current SingleTaskGP: RBF, dimension-scaled
+            lengthscale prior) or ``matern`` (the paper's Matern-5/2 ARD with Gamma priors).
+        acquisition: ``qlognei`` (q-log noisy EI, pruned baseline) or ``qucb`` (the paper's).
+        beta: q-UCB's exploration weight (``mu + sqrt(beta) sigma``); unused by qLogNEI.
+        n_init: Number of uniform random designs before the first GP fit (5% of the
+            paper's budget of 200).
+        num_restarts: Starting points of the acquisition's gradient ascent (paper: 10).
+        raw_samples: Random points scored to choose those starts (paper: 1024).
+        rejected: ``worst`` or ``exclude``: what the GP makes of a rejected design.
+        warm_start: Start each GP fit from the previous fit's hyperparameters.
+    """
+
+    kernel: str = "default"
+    acquisition: str = "qlognei"
+    beta: float = 2.0
+    n_init: int = 10
+    num_restarts: int = 4
+    raw_samples: int = 256
+    rejected: str = "worst"
+    warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_choice(self, "kernel", KERNELS)
+        require_choice(self, "acquisition", ACQUISITIONS)
+        require_choice(self, "rejected", REJECTED_RULES)
+        require_positive(self, "beta", "n_init", "num_restarts", "raw_samples")
+
+
+#: The paper's BO (supplementary): Matern-5/2 with Gamma priors, q-UCB, 10 restarts and
+#: 1,024 raw samples, each fit from the priors.
+BO_PAPER: dict[str, Any] = {
+    "kernel": "matern",
+    "acquisition": "qucb",
+    "num_restarts": 10,
+    "raw_samples": 1024,
+    "warm_start": False,
+}
+
+
+@dataclass(frozen=True)
+class TuRBOConfig(BOConfig):
+    """Settings of TuRBO-1: those of ``bo`` plus the trust region's.
+
+    Attributes:
+        length_init: Side of a new region, relative to the cube's side.
+        length_min: Side below which the region has collapsed and the method restarts.
+        length_max: The largest side.
+        success_tolerance: Improving batches in a row that double the side.
+        failure_tolerance: Batches in a row without improvement that halve the side.
+    """
+
+    length_init: float = 0.8
+    length_min: float = 0.5**5
+    length_max: float = 1.6
+    success_tolerance: int = 3
+    failure_tolerance: int = 3
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not 0.0 < self.length_min < self.length_init <= self.length_max:
+            raise ValueError(
+                "TuRBOConfig needs 0 < length_min < length_init <= length_max, got "
+                f"{self.length_min}, {self.length_init}, {self.length_max}"
+            )
+        if self.success_tolerance < 1 or self.failure_tolerance < 1:
+            raise ValueError("TuRBOConfig.success_tolerance and failure_tolerance must be >= 1")
+
+
+@dataclass(frozen=True)
+class LABOConfig(TuRBOConfig):
+    """Settings of LABO: those of ``bo`` (for the latent GP), the latent trust region's
+    (as ``turbo``'s) and the networks'. Defaults: the best variant measured; the paper's
+    values are ``LABO_PAPER``.
+
+    Attributes:
+        trust_region: Propose in a TuRBO box around the best design's latent (reset, not
+            restarted, when it collapses) instead of the whole latent cube.
+        latent_dim: Dimension of the latent space (paper: 32).
+        pretrain_samples: Uniform designs in the pretraining set (N_pre; the paper does not
+            give it).
+        pretrain_steps: Adam steps of pretraining (paper: 100,000).
+        train_steps: Adam steps per BO iteration, alternating labeled and pretraining
+            mini-batches (paper: 2,000).
+        batch_size: Rows per mini-batch (paper: 32).
+        lr: Adam's learning rate (paper: 1e-4).
+        kl_weight: Weight of the KL term; 1 is the paper's loss.
+        cache: Whether to read and write the pretrained networks in ``cache_dir``.
+        cache_dir: Folder of the cache; None for ``default_cache_dir()``.
+        log_every: Steps between two loss records sent to a logger.
+    """
+
+    trust_region: bool = True
+    latent_dim: int = 32
+    pretrain_samples: int = 2_000
+    pretrain_steps: int = 2_000
+    train_steps: int = 200
+    batch_size: int = 32
+    lr: float = 1e-3
+    kl_weight: float = 1e-4
+    cache: bool = True
+    cache_dir: str | None = None
+    log_every: int = 50
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_positive(self, "latent_dim", "pretrain_samples", "batch_size", "lr", "log_every")
+        if self.pretrain_steps < 0 or self.train_steps < 0:
+            raise ValueError("LABOConfig.pretrain_steps and train_steps must be >= 0")
+        if self.kl_weight < 0:
+            raise ValueError("LABOConfig.kl_weight must be >= 0")
+
+
+#: The supplementary's LABO: its schedules, learning rate and plain KL, the paper's GP and
+#: q-UCB (``BO_PAPER``) on the whole latent cube.
+LABO_PAPER: dict[str, Any] = {
+    **BO_PAPER,
+    "trust_region": False,
+    "pretrain_samples": 10_000,
+    "pretrain_steps": 100_000,
+    "train_steps": 2_000,
+    "lr": 1e-4,
+    "kl_weight": 1.0,
+}
+
+
