@@ -105,6 +105,11 @@ def test_method_and_seed_arguments() -> None:
         "bo",
         {"beta": 0.5, "kernel": "default", "n_init": 8},
     )
+    assert bench.resolve_method("cmaes_paper:sigma0=0.3") == (
+        "cmaes",
+        {"separable": False, "sigma0": 0.3},
+    )
+    assert bench.method_name("bo_paper") == "bo" and bench.method_name("turbo") == "turbo"
     assert bench.parse_seeds(["0-2", "5", "1"]) == [0, 1, 2, 5]
     with pytest.raises(ValueError, match="must be key=value"):
         bench.parse_method("bo:beta")
