@@ -465,9 +465,11 @@ def select_cells(
         for other, runs in tags.items():
             if other != tag:
                 seeds = ", ".join(str(r["seed"]) for r in sorted(runs, key=lambda r: r["seed"]))
+                median = np.median([best_at(r, BUDGETS[-1]) for r in runs])
                 notes.append(
                     f"{problem} / {method}: {len(runs)} run(s) of tag {other} not combined "
-                    f"(seeds {seeds}; commit {_commits(runs)})"
+                    f"(seeds {seeds}; commit {_commits(runs)}; median best @ {BUDGETS[-1]}: "
+                    f"{median:.3f})"
                 )
     return cells, notes
 

@@ -97,7 +97,10 @@ def test_cells_never_mix_configs_or_code() -> None:
 
     cells, notes = bench.select_cells([rec("old", 0, "1"), rec("old", 1, "2"), rec("new", 0, "3")])
     assert [r["tag"] for r in cells[("p", "bo")]] == ["new"]
-    assert notes == ["p / bo: 2 run(s) of tag old not combined (seeds 0, 1; commit abc1234)"]
+    assert notes == [
+        "p / bo: 2 run(s) of tag old not combined (seeds 0, 1; commit abc1234; "
+        "median best @ 200: 1.000)"
+    ]
 
 
 def test_method_and_seed_arguments() -> None:
