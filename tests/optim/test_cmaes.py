@@ -54,3 +54,15 @@ def test_cmaes_beats_uniform_at_a_larger_budget() -> None:
     uniform = [run(make_optimizer("uniform", 185, s), problem, 400, 19).max() for s in seeds]
     cmaes = [run(make_optimizer("cmaes", 185, s), problem, 400, 19).max() for s in seeds]
     assert np.median(cmaes) > np.median(uniform) + 0.1
+
+
+def test_separable_is_the_default_and_the_paper_learns_a_full_covariance() -> None:
+    problem = make_problem("hartmann6", dim=6)
+    diagonal = make_optimizer("cmaes", 6, 0, popsize=4)
+    full = make_optimizer("cmaes", 6, 0, popsize=4, separable=False)
+    assert diagonal.config.separable and diagonal._es.opts["CMA_diagonal"] is True
+    for opt in (diagonal, full):
+        run(opt, problem, budget=40, batch=4)
+    off_diagonal = full._es.sm.covariance_matrix - np.diag(np.diag(full._es.sm.covariance_matrix))
+    assert np.abs(off_diagonal).max() > 1e-6
+    assert not np.array_equal(diagonal.ask(4), full.ask(4))

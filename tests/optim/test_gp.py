@@ -4,7 +4,7 @@ import numpy as np
 import torch
 from gpytorch.kernels import MaternKernel, RBFKernel, ScaleKernel
 
-from codesign.optim.gp import fit_gp, gp_targets, propose_ucb, seeded_torch
+from codesign.optim.gp import fit_gp, gp_targets, hyperparameters, propose, seeded_torch
 
 
 def test_rejected_designs_get_the_worst_score_or_are_excluded() -> None:
@@ -42,12 +42,33 @@ def test_ucb_proposals_follow_the_model_and_spare_the_caller_rng() -> None:
     torch.manual_seed(123)
     before = torch.rand(1)
     torch.manual_seed(123)
-    first = propose_ucb(model, 2, beta=0.1, num_restarts=2, raw_samples=64, seed=5)
+    first = propose(model, 2, "qucb", beta=0.1, num_restarts=2, raw_samples=64, seed=5)
     assert torch.rand(1) == before  # the global generator is untouched
-    again = propose_ucb(model, 2, beta=0.1, num_restarts=2, raw_samples=64, seed=5)
+    again = propose(model, 2, "qucb", beta=0.1, num_restarts=2, raw_samples=64, seed=5)
     np.testing.assert_array_equal(first, again)
     assert first.shape == (2, 1) and np.abs(first - 0.7).min() < 0.05  # one exploits
     with seeded_torch(1):
         a = torch.rand(2)
     with seeded_torch(1):
         assert torch.equal(a, torch.rand(2))
+
+
+def test_qlognei_proposes_near_the_optimum_inside_a_given_box() -> None:
+    Z = np.linspace(0, 1, 9)[:, None]
+    model = fit_gp(Z, -((Z[:, 0] - 0.7) ** 2), "default", seed=0)
+    free = propose(model, 2, "qlognei", 2.0, num_restarts=2, raw_samples=64, seed=0)
+    assert free.shape == (2, 1) and np.abs(free - 0.7).min() < 0.1
+    box = np.array([[0.0], [0.4]])
+    boxed = propose(model, 2, "qlognei", 2.0, num_restarts=2, raw_samples=64, seed=0, bounds=box)
+    assert boxed.min() >= 0.0 and boxed.max() <= 0.4
+
+
+def test_a_warm_start_begins_from_the_given_hyperparameters() -> None:
+    rng = np.random.default_rng(0)
+    Z, y = rng.random((20, 3)), rng.random(20)
+    first = fit_gp(Z, y, "default", seed=0)
+    warm = hyperparameters(first)
+    assert set(warm) == {name for name, _ in first.named_parameters()}
+    again = fit_gp(Z, y, "default", seed=0, warm=warm)
+    for name, p in again.named_parameters():  # already at the optimum: it stays there
+        torch.testing.assert_close(p.detach(), warm[name], atol=1e-3, rtol=1e-3)

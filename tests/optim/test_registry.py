@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from codesign.optim import OPTIMIZERS, make_optimizer
+from codesign.optim import OPTIMIZERS, StartFrom, make_optimizer
 from codesign.optim.synthetic import make_problem
 
 DIM = 185
@@ -16,8 +16,8 @@ CHEAP = {
     "uniform": {},
     "cmaes": {"popsize": 4},
     "bo": {"n_init": 4, "num_restarts": 2, "raw_samples": 32},
+    "turbo": {"n_init": 4, "num_restarts": 2, "raw_samples": 32, "failure_tolerance": 1},
     "labo": {
-        "preset": "fast",
         "n_init": 4,
         "num_restarts": 2,
         "raw_samples": 32,
@@ -46,8 +46,9 @@ def _drive(opt, rounds: int, n: int = 3, rng_seed: int = 0) -> list[np.ndarray]:
     return asks
 
 
-def test_registry_names_the_paper_methods() -> None:
-    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "labo")
+def test_registry_names_the_methods() -> None:
+    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "turbo", "labo")
+    assert set(CHEAP) == set(OPTIMIZERS)
 
 
 @pytest.mark.parametrize("method", OPTIMIZERS)
@@ -124,7 +125,8 @@ def test_state_from_another_config_is_refused() -> None:
 
 
 def test_unknown_method_or_option_is_named() -> None:
-    with pytest.raises(ValueError, match="unknown optimizer 'sgd'; known: uniform, cmaes, bo, lab"):
+    known = "uniform, cmaes, bo, turbo, labo"
+    with pytest.raises(ValueError, match=f"unknown optimizer 'sgd'; known: {known}"):
         make_optimizer("sgd", DIM, 0)
     with pytest.raises(ValueError, match=r"unknown option\(s\) beta.*allowed: popsize"):
         make_optimizer("cmaes", DIM, 0, beta=2.0)
@@ -132,9 +134,43 @@ def test_unknown_method_or_option_is_named() -> None:
         make_optimizer("bo", DIM, 0, sigma0=0.3)
     with pytest.raises(ValueError, match=r"unknown option\(s\) preset for UniformConfig"):
         make_optimizer("uniform", DIM, 0, preset="fast")
-    with pytest.raises(ValueError, match="BOConfig.kernel must be one of matern, default"):
+    with pytest.raises(ValueError, match="BOConfig.acquisition must be one of qlognei, qucb"):
+        make_optimizer("bo", DIM, 0, acquisition="ei")
+    with pytest.raises(ValueError, match="TuRBOConfig needs 0 < length_min < length_init"):
+        make_optimizer("turbo", DIM, 0, length_min=0.9)
+    with pytest.raises(ValueError, match="BOConfig.kernel must be one of default, matern"):
         make_optimizer("bo", DIM, 0, kernel="rbf")
     with pytest.raises(ValueError, match="dim must be a positive int"):
         make_optimizer("uniform", 0, 0)
     with pytest.raises(ValueError, match="seed must be a non-negative int"):
         make_optimizer("uniform", DIM, -1)
+
+
+@pytest.mark.parametrize("method", OPTIMIZERS)
+def test_pending_designs_are_not_proposed_again(method: str) -> None:
+    opt = _make(method)
+    _drive(opt, 2)
+    first, second = opt.ask(2), opt.ask(2)  # two asks without a tell in between
+    assert np.abs(first[:, None] - second[None]).max(-1).min() > 1e-3
+    opt.tell(np.vstack([first, second]), PROBLEM(np.vstack([first, second])))
+    assert opt.ask(1).shape == (1, DIM)
+
+
+@pytest.mark.parametrize("method", OPTIMIZERS)
+def test_a_start_from_given_designs_asks_them_first_and_resumes(method: str) -> None:
+    given = np.full((3, DIM), 0.5)
+    opt = StartFrom(_make(method), given)
+    X = opt.ask(2)
+    np.testing.assert_array_equal(X, given[:2])
+    opt.tell(X, PROBLEM(X), PROBLEM.labels(X))
+    mixed = opt.ask(2)
+    np.testing.assert_array_equal(mixed[0], given[2])
+    assert not np.array_equal(mixed[1], given[2])
+    opt.tell(mixed, PROBLEM(mixed), PROBLEM.labels(mixed))
+    fresh = StartFrom(_make(method), given)
+    fresh.load_state_dict(opt.state_dict())
+    np.testing.assert_array_equal(fresh.ask(2), opt.ask(2))
+    with pytest.raises(ValueError, match="other start designs"):
+        StartFrom(_make(method), given[:1]).load_state_dict(opt.state_dict())
+    with pytest.raises(ValueError, match=r"start designs must have shape \(m, 185\)"):
+        StartFrom(_make(method), given[:, :3])

@@ -4,6 +4,7 @@ import logging
 
 import numpy as np
 import torch
+from pytorch_lightning.loggers import Logger
 from torch import nn
 
 from codesign.optim.vae import RepresentationModel, Source, train
@@ -67,15 +68,8 @@ def test_training_alternates_sources_is_seeded_and_quiet(capfd, caplog) -> None:
     assert torch.rand(1) == expected_next  # the caller's generator is untouched
     assert not torch.are_deterministic_algorithms_enabled()
     assert model.total_steps == 121
-    assert model._counts == {
-        "rep/recon": 61,
-        "rep/kl": 61,
-        "rep/loss": 61,
-        "pre/recon": 60,
-        "pre/kl": 60,
-        "pre/loss": 60,
-    }
-    assert set(losses) == set(model._counts)
+    assert set(losses) == {f"{s}/{t}" for s in ("rep", "pre") for t in ("recon", "kl", "loss")}
+    assert all(np.isfinite(v) for v in losses.values())
     twin = fresh()
     train(twin, [a, b], steps=121, batch_size=4, seed=3)
     for p, q in zip(model.parameters(), twin.parameters(), strict=True):
@@ -92,4 +86,41 @@ def test_adam_moments_persist_across_phases() -> None:
     train(model, data, steps=7, batch_size=4, seed=1)
     state = next(iter(model.adam.state.values()))
     assert int(state["step"]) == 17 and model.total_steps == 17
-    assert np.isfinite(list(model.phase_losses().values())).all()
+
+
+class _Recorder(Logger):
+    """A Lightning logger that keeps what it receives."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[tuple[int | None, dict[str, float]]] = []
+        self.finalized = False
+
+    @property
+    def name(self) -> str:
+        return "recorder"
+
+    @property
+    def version(self) -> int:
+        return 0
+
+    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None:
+        self.rows.append((step, dict(metrics)))
+
+    def log_hyperparams(self, params, *args, **kwargs) -> None:
+        pass
+
+    def finalize(self, status: str) -> None:
+        self.finalized = True
+
+
+def test_losses_reach_the_trainers_logger_at_cumulative_steps_and_it_stays_open() -> None:
+    model = RepresentationModel(4, 2, lr=1e-3, kl_weight=1.0, log_every=5)
+    data = [Source("pre", torch.rand(20, 4))]
+    recorder = _Recorder()
+    train(model, data, steps=10, batch_size=4, seed=0, logger=recorder)
+    train(model, data, steps=10, batch_size=4, seed=1, logger=recorder)
+    steps = [step for step, metrics in recorder.rows if "pre/recon_step" in metrics]
+    assert steps == [5, 10, 15, 20]  # the module's step count, not the Trainer's
+    assert not recorder.finalized  # a run logged into stays open between phases
+

@@ -136,7 +136,7 @@ class BOOptimizer(Optimizer):
         self.gp = fit_gp(Z, y, config.kernel, seed, warm)
         self._warm = hyperparameters(self.gp)
         fitted = time.perf_counter()
-        bounds = None
+        bounds = center = None
         if self.region is not None:
             best = int(np.nanargmax(scores))
             center = self.space.encode(X[best : best + 1])[0]
@@ -152,6 +152,7 @@ class BOOptimizer(Optimizer):
             seed,
             pending,
             bounds,
+            center,
         )
         X = np.clip(self.space.decode(candidates), 0.0, 1.0)
         self.last_timings = {

@@ -32,6 +32,7 @@ from botorch.models.utils.gpytorch_modules import (
     get_matern_kernel_with_gamma_prior,
 )
 from botorch.optim import optimize_acqf
+from botorch.optim.initializers import initialize_q_batch
 from botorch.sampling import SobolQMCNormalSampler
 from gpytorch.mlls import ExactMarginalLogLikelihood
 
@@ -57,6 +58,9 @@ FIT_MAXITER = 200
 WARM_MAXITER = 50
 #: L-BFGS iterations of one acquisition optimization.
 ACQ_MAXITER = 50
+#: Expected number of coordinates a raw sample around a trust region's centre changes
+#: (TuRBO's perturbation mask: each coordinate with probability min(1, 20 / k)).
+PERTURBED = 20
 
 
 @contextmanager
@@ -148,6 +152,7 @@ def propose(
     seed: int,
     pending: np.ndarray | None = None,
     bounds: np.ndarray | None = None,
+    center: np.ndarray | None = None,
 ) -> np.ndarray:
     """Maximize a batch acquisition over a box.
 
@@ -164,6 +169,10 @@ def propose(
         pending: Points proposed but not yet told, shape (p, k), or None; the acquisition
             counts them as already sampled.
         bounds: The box, shape (2, k) (lower, upper), inside [0, 1]; None is the unit cube.
+        center: With ``bounds``: the trust region's centre, shape (k,). The raw samples
+            are then TuRBO's: the centre with about ``PERTURBED`` coordinates redrawn
+            uniformly in the box (in high dimensions, points that differ from the best
+            in every coordinate all look alike to the GP).
 
     Returns:
         Proposals, shape (q, k), inside the box.
@@ -190,13 +199,31 @@ def propose(
             )
             # within a trust region the box already lies around the best
             options["sample_around_best"] = bounds is None
+        starts = None
+        if bounds is not None and center is not None:
+            raw = _perturbed(center, box, raw_samples * q, seed).reshape(raw_samples, q, k)
+            with torch.no_grad():
+                values = acqf(raw)
+            starts, _ = initialize_q_batch(raw, values, min(num_restarts, raw_samples))
         candidates, _ = optimize_acqf(
             acqf,
             bounds=box_t,
             q=q,
             num_restarts=num_restarts,
-            raw_samples=raw_samples,
+            raw_samples=None if starts is not None else raw_samples,
             options=options,
+            batch_initial_conditions=starts,
             retry_on_optimization_warning=False,
         )
     return np.clip(candidates.detach().numpy(), box[0], box[1])
+
+
+def _perturbed(center: np.ndarray, box: np.ndarray, n: int, seed: int) -> torch.Tensor:
+    """``n`` copies of ``center`` (k,) with a random subset of about ``PERTURBED``
+    coordinates (at least one) redrawn uniformly in ``box`` (2, k); shape (n, k)."""
+    rng = np.random.default_rng(seed)
+    k = len(center)
+    mask = rng.random((n, k)) < min(1.0, PERTURBED / k)
+    mask[np.arange(n), rng.integers(k, size=n)] = True
+    uniform = box[0] + (box[1] - box[0]) * rng.random((n, k))
+    return torch.as_tensor(np.where(mask, uniform, center), dtype=torch.float64)
