@@ -284,7 +284,8 @@ def run_one(
     config = optimizer.config.to_dict()
     n_given = min(initial_design_size(optimizer), budget)
     designs = initial_designs(seed, budget, dim)
-    started, load_start, clock = time.time(), os.getloadavg()[0], time.perf_counter()
+    started, load_start = time.time(), os.getloadavg()[0]
+    clock, cpu_clock = time.perf_counter(), time.process_time()
 
     scores: list[float] = []
     best: list[float] = []
@@ -307,9 +308,9 @@ def run_one(
     while len(scores) < budget:
         n_told = len(scores)
         timings_before = getattr(optimizer, "last_timings", None)
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         X = optimizer.ask(min(batch, budget - n_told))
-        ask_s = time.perf_counter() - start
+        ask_s, ask_cpu_s = time.perf_counter() - start, time.process_time() - cpu_start
         timings = getattr(optimizer, "last_timings", None)
         phases = dict(timings) if timings is not timings_before and timings else {}
         if len(first_asks) < 5:
@@ -319,7 +320,15 @@ def run_one(
             if snapshot is not None:
                 lengthscales[str(n_told + len(X))] = {"n_told": n_told, **snapshot}
         tell_s = tell(X)
-        iterations.append({"n_told": n_told, "ask_s": ask_s, "tell_s": tell_s, "phases": phases})
+        iterations.append(
+            {
+                "n_told": n_told,
+                "ask_s": ask_s,
+                "ask_cpu_s": ask_cpu_s,
+                "tell_s": tell_s,
+                "phases": phases,
+            }
+        )
 
     asked = np.concatenate(first_asks)
     own_draws_match = bool(np.array_equal(asked, designs[n_given : n_given + len(asked)]))
@@ -351,6 +360,7 @@ def run_one(
         "lengthscales": lengthscales,
         "extra": extra,
         "seconds": time.perf_counter() - clock,
+        "cpu_seconds": time.process_time() - cpu_clock,
         "started": datetime.datetime.fromtimestamp(started, datetime.UTC).isoformat(),
         "loadavg": [load_start, os.getloadavg()[0]],
         "host": {"name": platform.node(), "cpus": os.cpu_count(), "cpu": platform.processor()},
@@ -636,8 +646,8 @@ def timing_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str
     lines = [
         "| method | problem | runs | "
         + " | ".join(f"{h} s" for h in header)
-        + " | ask s at the last iteration | minutes per run |",
-        "|---|---|---|" + "---|" * (len(header) + 2),
+        + " | ask CPU s | ask s at the last iteration | minutes per run (CPU) |",
+        "|---|---|---|" + "---|" * (len(header) + 3),
     ]
     for method in _ordered({m for _, m in cells}):
         for problem in _problems(cells):
@@ -650,12 +660,15 @@ def timing_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str
             for phase in phases:
                 values = [it["phases"].get(phase, 0.0) for it in modelled]
                 cols.append(np.mean(values) if values else np.nan)
+            cpu = [it["ask_cpu_s"] for it in its if "ask_cpu_s" in it]
+            cols.append(np.mean(cpu) if cpu else np.nan)
             last = np.mean([r["iterations"][-1]["ask_s"] for r in runs])
             minutes = np.mean([r["seconds"] for r in runs]) / 60
+            cpu_minutes = np.mean([_cpu_seconds(r) for r in runs]) / 60
             lines.append(
                 f"| {method} | {problem} | {len(runs)} | "
                 + " | ".join("" if np.isnan(c) else f"{c:.3f}" for c in cols)
-                + f" | {last:.2f} | {minutes:.1f} |"
+                + f" | {last:.2f} | {minutes:.1f} ({cpu_minutes:.1f}) |"
             )
     return lines
 
@@ -703,10 +716,16 @@ def lengthscale_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> lis
     return lines
 
 
+def _cpu_seconds(record: dict[str, Any]) -> float:
+    """CPU seconds of a run (wall seconds for records from before CPU time was kept)."""
+    return float(record.get("cpu_seconds", record["seconds"]))
+
+
 def cost_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> tuple[list[str], float]:
-    """Core-hours run and left to reach ``TARGET_SEEDS`` seeds per cell, per method."""
+    """Core-hours (CPU hours of the single-threaded runs) spent, and left to reach
+    ``TARGET_SEEDS`` seeds per cell, per method."""
     lines = [
-        "| method | runs | mean minutes per run | core-hours spent | core-hours left |",
+        "| method | runs | mean CPU minutes per run | core-hours spent | core-hours left |",
         "|---|---|---|---|---|",
     ]
     total_left = 0.0
@@ -715,9 +734,9 @@ def cost_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> tuple[list
         runs = [r for p in problems for r in cells.get((p, method), [])]
         if not runs:
             continue
-        per_run = np.mean([r["seconds"] for r in runs])
+        per_run = np.mean([_cpu_seconds(r) for r in runs])
         missing = sum(max(0, TARGET_SEEDS - len(cells.get((p, method), []))) for p in problems)
-        spent = sum(r["seconds"] for r in runs) / 3600
+        spent = sum(_cpu_seconds(r) for r in runs) / 3600
         left = missing * per_run / 3600
         total_left += left
         lines.append(f"| {method} | {len(runs)} | {per_run / 60:.1f} | {spent:.2f} | {left:.2f} |")
@@ -860,7 +879,8 @@ def aggregate(
         "",
         *cost,
         "",
-        f"In all {left:.1f} core-hours left at the measured speeds (one core per run).",
+        f"In all {left:.1f} core-hours left at the measured CPU time per run (one core per "
+        "run; CPU time, unlike wall time, hardly depends on the machine's load).",
         "",
         "## Provenance",
         "",
