@@ -450,9 +450,9 @@ def select_cells(
     """Per (problem, method) the runs combined in the report, and notes on the others.
 
     A cell combines only runs of one tag (same resolved config, code fingerprint, budget
-    and batch). Per method the newest tag (latest start) is taken wherever it has runs;
-    a cell without runs of it takes its own newest tag and is flagged. Runs of other tags
-    are listed in the notes, never combined.
+    and batch): per method its newest tag (the latest start), so the tables show each
+    method's current code and config. Runs of other tags are never combined: the notes
+    list them with their median best value.
     """
     by_cell: dict[tuple[str, str], dict[str, list[dict[str, Any]]]] = defaultdict(
         lambda: defaultdict(list)
@@ -465,21 +465,17 @@ def select_cells(
     cells, notes = {}, []
     for (problem, method), tags in sorted(by_cell.items()):
         tag = newest[method][1]
-        if tag not in tags:
-            tag = max(tags, key=lambda t: max(r["started"] for r in tags[t]))
-            notes.append(
-                f"{problem} / {method}: no runs of the method's newest tag "
-                f"{newest[method][1]}; shows tag {tag} (other code or config)"
-            )
-        cells[(problem, method)] = sorted(tags[tag], key=lambda r: r["seed"])
+        if tag in tags:
+            cells[(problem, method)] = sorted(tags[tag], key=lambda r: r["seed"])
         for other, runs in tags.items():
             if other != tag:
                 seeds = ", ".join(str(r["seed"]) for r in sorted(runs, key=lambda r: r["seed"]))
                 median = np.median([best_at(r, BUDGETS[-1]) for r in runs])
                 notes.append(
-                    f"{problem} / {method}: {len(runs)} run(s) of tag {other} not combined "
-                    f"(seeds {seeds}; commit {_commits(runs)}; median best @ {BUDGETS[-1]}: "
-                    f"{median:.3f})"
+                    f"{problem} / {method}: {len(runs)} run(s) of an older tag {other} not "
+                    f"combined (seeds {seeds}; commit {_commits(runs)}; config "
+                    f"`{json.dumps(runs[0]['config'], separators=(',', ':'))}`; median best @ "
+                    f"{BUDGETS[-1]}: {median:.3f})"
                 )
     return cells, notes
 

@@ -87,19 +87,24 @@ def test_targets_need_medians_and_eight_wins_of_ten_on_every_problem() -> None:
 
 
 def test_cells_never_mix_configs_or_code() -> None:
-    def rec(tag: str, seed: int, started: str) -> dict:
+    def rec(tag: str, seed: int, started: str, problem: str = "p") -> dict:
         return {
-            **_record("bo", seed, 1.0),
+            **_record("bo", seed, 1.0, problem),
             "tag": tag,
             "started": started,
+            "config": {"beta": 2.0},
             "git": {"commit": "abc1234", "dirty": False},
         }
 
-    cells, notes = bench.select_cells([rec("old", 0, "1"), rec("old", 1, "2"), rec("new", 0, "3")])
+    runs = [rec("old", 0, "1"), rec("old", 1, "2"), rec("new", 0, "3"), rec("old", 0, "2", "q")]
+    cells, notes = bench.select_cells(runs)
+    assert list(cells) == [("p", "bo")]
     assert [r["tag"] for r in cells[("p", "bo")]] == ["new"]
     assert notes == [
-        "p / bo: 2 run(s) of tag old not combined (seeds 0, 1; commit abc1234; "
-        "median best @ 200: 1.000)"
+        "p / bo: 2 run(s) of an older tag old not combined (seeds 0, 1; commit abc1234; "
+        'config `{"beta":2.0}`; median best @ 200: 1.000)',
+        "q / bo: 1 run(s) of an older tag old not combined (seeds 0; commit abc1234; "
+        'config `{"beta":2.0}`; median best @ 200: 1.000)',
     ]
 
 
