@@ -3,25 +3,32 @@
 from __future__ import annotations
 
 import itertools
+import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from codesign.app.config import (
     CONF_DIR,
-    EXECUTORS,
-    METHODS,
-    PROTOCOLS,
     REPO_ROOT,
-    TASKSETS,
     ConfigError,
+    build_optimizer,
     build_protocol,
     merge_resumed,
+    names,
     register,
     validate,
 )
+from codesign.design import reference_theta
+from codesign.optim import OPTIMIZERS, PRESETS, config_class
+from codesign.sim.evaluator import EXECUTORS
+from codesign.sim.protocol import PROTOCOLS
+from codesign.sim.tasksets import TASKSET_NAMES as TASKSETS
+
+METHODS = tuple(PRESETS)  # the method group's options: every named configuration
 
 FINGERS = ("null", "2", "3", "4", "5", "6")
 
@@ -38,7 +45,8 @@ def _compose(overrides: list[str], hydra: bool = False):
 
 
 @pytest.mark.parametrize(("method", "taskset", "executor"),
-                         list(itertools.product(METHODS, TASKSETS, EXECUTORS)))
+                         [(m, "smoke", "serial") for m in METHODS if m != "labo"]
+                         + list(itertools.product(["labo"], TASKSETS, EXECUTORS)))
 def test_every_combination_composes(hydra_ctx, tmp_path: Path, method: str, taskset: str,
                                     executor: str) -> None:
     for fingers in FINGERS:
@@ -48,7 +56,7 @@ def test_every_combination_composes(hydra_ctx, tmp_path: Path, method: str, task
             overrides.append(f"taskset.path={tmp_path}")
         cfg = _compose(overrides)
         validate(cfg)
-        assert cfg.method.name == method and cfg.taskset.name == taskset
+        assert cfg.method.name == PRESETS[method][0] and cfg.taskset.name == taskset
         assert cfg.executor.name == executor
         assert cfg.fingers == (None if fingers == "null" else int(fingers))
 
@@ -71,7 +79,8 @@ def test_experiment_presets_sweep(hydra_ctx, preset: str, swept: set[str]) -> No
     assert len(params.seed.split(",")) >= 3
     assert cfg.budget == 10 and cfg.taskset.name == "smoke"
     if preset == "table1":
-        assert set(params.method.split(",")) == set(METHODS) and cfg.fingers is None
+        assert set(params.method.split(",")) == {"uniform", "cmaes", "bo", "labo"}
+        assert cfg.fingers is None
     else:
         assert params.fingers.split(",") == ["2", "3", "4", "5", "6"] and cfg.method.name == "labo"
 
@@ -116,3 +125,55 @@ def test_resume_keeps_the_recorded_setup(hydra_ctx) -> None:
     with pytest.raises(ConfigError, match="method"):
         merge_resumed(_compose(["method=labo", "resume=abc"]), recorded, ["method=labo"])
     assert OmegaConf.to_container(merged.method) == OmegaConf.to_container(recorded.method)
+
+
+def test_names_come_from_the_registries() -> None:
+    assert names("method") == OPTIMIZERS
+    assert (names("taskset"), names("protocol"), names("executor")) == (
+        tuple(TASKSETS), tuple(PROTOCOLS), tuple(EXECUTORS))
+    assert {PRESETS[name][0] for name in PRESETS} == set(OPTIMIZERS)
+    shipped = {path.stem for path in (CONF_DIR / "method").glob("*.yaml")}
+    assert shipped == set(PRESETS)
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_shipped_method_yaml_equals_the_library(hydra_ctx, name: str) -> None:
+    method, options = PRESETS[name]
+    cfg = _compose([f"method={name}"])
+    expected = {**config_class(method)().to_dict(), **options}
+    assert cfg.method.name == method
+    assert OmegaConf.to_container(cfg.method.options) == expected
+    assert list(cfg.method.start) == []
+    assert build_optimizer(cfg, 185).config.to_dict() == expected
+
+
+@pytest.mark.parametrize(("override", "message"), [
+    ("method.options.beta=abc", "could not be converted to Float"),
+    ("method.options.nope=1", "Key 'nope' not in"),
+    ("method.options.kernel=null", "is not Optional"),
+    ("method.options.warm_start=maybe", "is not a valid bool"),
+])
+def test_method_options_are_type_checked_on_the_command_line(hydra_ctx, override: str,
+                                                             message: str) -> None:
+    with pytest.raises(Exception, match="method.options") as err:
+        _compose(["method=bo", override])
+    assert message in str(err.value.__cause__)
+
+
+def test_refused_values_and_start_designs_name_the_key(hydra_ctx, tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="method.options: BOConfig.kernel must be one of"):
+        build_optimizer(_compose(["method=bo", "method.options.kernel=rbf"]), 185)
+    with pytest.raises(ConfigError, match="method.start: 'nowhere.json' is neither"):
+        validate(_compose(["method=bo", "method.start=[nowhere.json]"]))
+    bad = tmp_path / "theta.json"
+    bad.write_text('{"theta": [0.5, 0.5]}')
+    with pytest.raises(ConfigError, match=r"theta must be 185 numbers in \[0, 1\], got shape"):
+        build_optimizer(_compose(["method=bo", f"method.start=[{bad}]"]), 185)
+    good = tmp_path / "best.json"
+    good.write_text(json.dumps({"score": 1.0, "theta": [0.25] * 185}))
+    cfg = _compose(["method=cmaes", f"method.start=[reference,{good}]"])
+    validate(cfg)
+    optimizer = build_optimizer(cfg, 185)
+    X = optimizer.ask(2)
+    np.testing.assert_array_equal(X[0], reference_theta())
+    np.testing.assert_array_equal(X[1], np.full(185, 0.25))

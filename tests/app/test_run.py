@@ -12,9 +12,9 @@ import pytest
 from PIL import Image
 
 from codesign.app.config import REPO_ROOT
-from codesign.design import GRASP_TYPES
+from codesign.design import GRASP_TYPES, reference_theta
 
-from .conftest import Store
+from .conftest import SMOKE, Store
 
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
              "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.pkl",
@@ -88,3 +88,27 @@ def test_bad_value_as_typed_on_the_command_line() -> None:
     assert done.returncode == 2
     assert done.stderr.strip() == ("codesign: error: fingers: 7 is not allowed; "
                                    "use null (free) or an integer 2..6")
+
+
+@pytest.mark.slow
+def test_turbo_from_the_reference_design_runs_and_is_tracked(store: Store) -> None:
+    assert store.app(*SMOKE, "method=turbo", "method.options.n_init=2",
+                     "method.options.num_restarts=2", "method.options.raw_samples=32",
+                     "method.start=[reference]", "budget=4", out="turbo") == 0
+    run = store.client.get_run(store.run_id("turbo"))
+    assert run.info.status == "FINISHED" and run.data.tags["method"] == "turbo"
+    assert run.data.params["method.start"] == "['reference']"
+    steps = sorted(m.step for m in store.client.get_metric_history(run.info.run_id, "train/cost"))
+    assert steps == [1, 2, 3, 4]
+    rows = list(csv.DictReader(open(store.client.download_artifacts(
+        run.info.run_id, "evaluations.csv", str(store.root / "turbo-artifacts")))))
+    assert [float(rows[0][f"theta_{i:03d}"]) for i in range(185)] == pytest.approx(
+        reference_theta().tolist())
+
+
+def test_a_mistyped_method_option_fails_with_one_line(store: Store,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    fresh = Store(store.root / "bad-option")
+    assert fresh.app("method=bo", "method.options.beta=abc") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("codesign: error: method.options.beta")

@@ -53,19 +53,21 @@ def test_default_cache_dir_follows_codesign_cache(monkeypatch, tmp_path) -> None
 
 
 def test_pretraining_lowers_the_loss_and_is_cached(tmp_path) -> None:
-    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
+    # with the paper's KL weight, whose term drops fast (at 1e-4, 300 steps leave the
+    # reconstruction at the designs' variance)
+    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY, kl_weight=1.0)
     held_out = torch.rand(256, 185, generator=torch.Generator().manual_seed(9))
     before = _fixed_loss(opt.space.model, held_out)
     opt.space.pretrain()
     assert opt.space.pretrained_from_cache is False and opt.space.cache_path.exists()
     assert _fixed_loss(opt.space.model, held_out) < before - 0.01
     assert set(opt.last_losses) == {"pre/recon", "pre/kl", "pre/loss"}
-    twin = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
+    twin = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY, kl_weight=1.0)
     twin.space.pretrain()
     assert twin.space.pretrained_from_cache is True
     for p, q in zip(opt.space.model.parameters(), twin.space.model.parameters(), strict=True):
         assert torch.equal(p, q)
-    other = make_optimizer("labo", 185, 1, cache_dir=str(tmp_path), **TINY)
+    other = make_optimizer("labo", 185, 1, cache_dir=str(tmp_path), **TINY, kl_weight=1.0)
     assert other.space.cache_path != opt.space.cache_path
 
 
