@@ -2,7 +2,7 @@
 # The schema (codesign.app.config.method_schema) types every option; the values below
 # are the library's (tested): docs/optimizers.md explains each.
 defaults:
-  - bo_schema
+  - /method_schema/bo@_here_
   - _self_
 name: bo
 options:

@@ -2,7 +2,7 @@
 # The schema (codesign.app.config.method_schema) types every option; the values below
 # are the library's (tested): docs/optimizers.md explains each.
 defaults:
-  - cmaes_schema
+  - /method_schema/cmaes@_here_
   - _self_
 name: cmaes
 options:

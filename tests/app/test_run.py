@@ -112,3 +112,7 @@ def test_a_mistyped_method_option_fails_with_one_line(store: Store,
     assert fresh.app("method=bo", "method.options.beta=abc") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("codesign: error: method.options.beta")
+    assert fresh.app("method=foo") == 2
+    assert capsys.readouterr().err.strip() == (
+        "codesign: error: method=foo: no such option; use one of bo, bo_paper, cmaes, "
+        "cmaes_paper, labo, labo_paper, turbo, uniform")

@@ -3,11 +3,11 @@
 The dataclasses below are stored in Hydra's ConfigStore and listed first in
 ``conf/config.yaml``, so composition rejects unknown keys and wrong types. The options of
 each method are typed by that method's own config dataclass (``codesign.optim.configs``):
-``register`` stores one schema per method in the ``method`` group (``bo_schema``, ...),
-which every ``conf/method/*.yaml`` lists first, so ``method.options.beta=abc`` or an
-unknown option fails at composition, and a null option is allowed only where the method
-allows None. ``validate`` adds what a schema cannot say (ranges, required paths, known
-names) and raises ``ConfigError``, which the command line prints as one line. The known
+``register`` stores one schema per method in the ``method_schema`` group, which every
+``conf/method/*.yaml`` extends (``- /method_schema/bo@_here_``), so
+``method.options.beta=abc`` or an unknown option fails at composition, and a null option
+is allowed only where the method allows None. ``validate`` adds what a schema cannot say
+(ranges, required paths, known names) and raises ``ConfigError``, which the command line prints as one line. The known
 method, task set, protocol and executor names come from their modules' registries.
 """
 
@@ -34,6 +34,8 @@ if TYPE_CHECKING:
 REPO_ROOT = Path(__file__).resolve().parents[3]
 CONF_DIR = REPO_ROOT / "conf"
 SCHEMA_NAME = "codesign_schema"
+#: The ConfigStore group of the method schemas (``conf/method/*.yaml`` extend them).
+SCHEMA_GROUP = "method_schema"
 
 METHODS = OPTIMIZERS
 FINGER_RANGE = (2, 6)
@@ -174,7 +176,7 @@ def register() -> None:
     store = ConfigStore.instance()
     store.store(name=SCHEMA_NAME, node=Config)
     for method in METHODS:
-        store.store(group="method", name=f"{method}_schema", node=method_schema(method))
+        store.store(group=SCHEMA_GROUP, name=method, node=method_schema(method))
     OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
 
 
