@@ -7,8 +7,9 @@ each method are typed by that method's own config dataclass (``codesign.optim.co
 ``conf/method/*.yaml`` extends (``- /method_schema/bo@_here_``), so
 ``method.options.beta=abc`` or an unknown option fails at composition, and a null option
 is allowed only where the method allows None. ``validate`` adds what a schema cannot say
-(ranges, required paths, known names) and raises ``ConfigError``, which the command line prints as one line. The known
-method, task set, protocol and executor names come from their modules' registries.
+(ranges, required paths, known names) and raises ``ConfigError``, which the command line
+prints as one line. The known method, task set, protocol and executor names come from
+their modules' registries.
 """
 
 from __future__ import annotations
