@@ -20,7 +20,7 @@ from codesign.report.collect import RunResult
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
 HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": "Overall",
            "cost": "Cost"}
-METHODS = {"uniform": "Uniform", "cmaes": "CMA-ES", "bo": "BO", "labo": "LABO"}
+METHODS = {"uniform": "Uniform", "cmaes": "CMA-ES", "bo": "BO", "turbo": "TuRBO", "labo": "LABO"}
 
 Stat = tuple[float, float]  # mean, std
 
