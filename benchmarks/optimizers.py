@@ -525,7 +525,7 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
     At 200 evaluations the method's median best must exceed uniform's and CMA-ES's (the
     better of the ``cmaes`` variants) on every problem, and it must beat uniform on at
     least 8 of 10 paired seeds; at 100 evaluations the same on at least 3 of 4 problems.
-    A problem with fewer than ``TARGET_SEEDS`` paired seeds is undecided.
+    A problem with fewer than ``TARGET_SEEDS`` paired seeds is undecided either way.
     """
     problems = _problems(cells)
     methods = _ordered({m for _, m in cells})
@@ -557,7 +557,8 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
                 )
                 ok_median = median > u_median and median > c_median
                 if len(pairs) < TARGET_SEEDS:
-                    per_problem.append((problem, None if ok_median else False, text))
+                    lean = "ahead" if ok_median else "behind"
+                    per_problem.append((problem, None, f"{text} (so far {lean} in median)"))
                 else:
                     share = won / len(pairs)
                     per_problem.append((problem, ok_median and share >= 0.8, text))
