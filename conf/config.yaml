@@ -14,6 +14,8 @@ seed: 0
 budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores
 batch: 2        # designs per iteration (the paper's 2)
 resume: null    # an MLflow run id: continue that run
+resume_finished: false      # true: resume a FINISHED run anyway (its final evaluation runs again)
+resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since
 tracking:
   uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
   experiment: codesign

@@ -28,6 +28,9 @@ TASKSETS = ("smoke", "quick", "paper", "folder")
 PROTOCOLS = ("fast", "paper", "rapid")
 EXECUTORS = ("serial", "process", "ray")
 FINGER_RANGE = (2, 6)
+MAX_BUDGET = 10_000  # evaluations: 50 times the paper's 200
+MAX_BATCH = 256  # designs per iteration
+MAX_WORKERS = 1024  # evaluation workers (processes or Ray actors)
 
 
 class ConfigError(ValueError):
@@ -95,6 +98,9 @@ class Config:
         budget: number of designs evaluated (the paper's 200).
         batch: designs asked per iteration (the paper's 2).
         resume: an MLflow run id to continue instead of starting a new run.
+        resume_finished: allow resuming a FINISHED run (its final evaluation runs again).
+        resume_changed_code: allow resuming a run made with other code (``design``,
+            ``sim``, ``optim``), whose evaluations may then score differently.
     """
 
     method: MethodConfig = MISSING
@@ -107,6 +113,8 @@ class Config:
     budget: int = 200
     batch: int = 2
     resume: str | None = None
+    resume_finished: bool = False
+    resume_changed_code: bool = False
 
 
 def register() -> None:
@@ -133,8 +141,10 @@ def validate(cfg: DictConfig) -> None:
     fingers = cfg.fingers
     _require(fingers is None or lo <= fingers <= hi, "fingers",
              f"{fingers} is not allowed; use null (free) or an integer {lo}..{hi}")
-    _require(cfg.budget >= 1, "budget", f"{cfg.budget} is not allowed; use an integer >= 1")
-    _require(cfg.batch >= 1, "batch", f"{cfg.batch} is not allowed; use an integer >= 1")
+    _require(1 <= cfg.budget <= MAX_BUDGET, "budget",
+             f"{cfg.budget} is not allowed; use an integer 1..{MAX_BUDGET}")
+    _require(1 <= cfg.batch <= MAX_BATCH, "batch",
+             f"{cfg.batch} is not allowed; use an integer 1..{MAX_BATCH}")
     _require(cfg.seed >= 0, "seed", f"{cfg.seed} is not allowed; use an integer >= 0")
     _require(cfg.method.name in METHODS, "method.name",
              f"{cfg.method.name!r} is not a method; use one of {', '.join(METHODS)}")
@@ -149,8 +159,10 @@ def validate(cfg: DictConfig) -> None:
              f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(PROTOCOLS)}")
     _require(cfg.executor.name in EXECUTORS, "executor.name",
              f"{cfg.executor.name!r} is not an executor; use one of {', '.join(EXECUTORS)}")
-    _require(cfg.executor.workers >= 1, "executor.workers",
-             f"{cfg.executor.workers} is not allowed; use an integer >= 1")
+    _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
+             f"{cfg.executor.workers} is not allowed; use an integer 1..{MAX_WORKERS}")
+    _require(cfg.resume is None or bool(str(cfg.resume).strip()), "resume",
+             "must be an MLflow run id, or null for a new run")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
 
 
@@ -216,6 +228,8 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
             raise ConfigError(key, f"the run {current.resume} was made with {key}={shown}; "
                                    "drop the override or start a new run")
     merged = OmegaConf.merge(recorded, {"executor": current.executor, "tracking": current.tracking,
-                                        "resume": current.resume})
+                                        "resume": current.resume,
+                                        "resume_finished": current.resume_finished,
+                                        "resume_changed_code": current.resume_changed_code})
     assert isinstance(merged, DictConfig)
     return merged

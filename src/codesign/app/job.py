@@ -4,17 +4,19 @@ design on the novel objects, leave the artifacts, print the summary.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from codesign.app import artifacts
+from codesign.app import artifacts, inputs
 from codesign.app.config import (
     ConfigError,
     build_optimizer,
@@ -22,8 +24,9 @@ from codesign.app.config import (
     merge_resumed,
     validate,
 )
+from codesign.app.lease import Lease, RunHeld, Stopped, StopSignals
 from codesign.app.ledger import Ledger, Record, success_summary
-from codesign.app.loop import optimize, restore
+from codesign.app.loop import Optimizer, optimize, restore, write_atomic
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.design import DIM, GRASP_TYPES, decode
@@ -41,8 +44,9 @@ from codesign.sim import (
 log = logging.getLogger(__name__)
 
 CONFIG_ARTIFACT = "config.yaml"
-RUN_FILE = "run.json"  # in the job's output folder: where its MLflow run lives (for the report)
-SUMMARY_FILE = "summary.txt"  # the printed summary, in the job's folder and as an artifact
+RUNS_DIR = "runs"  # in the job's output folder: one folder per MLflow run id
+RUN_FILE = "run.json"  # in the run's folder: where its MLflow run lives (for the report)
+SUMMARY_FILE = "summary.txt"  # the printed summary, in the run's folder and as an artifact
 
 
 @dataclass(frozen=True)
@@ -91,13 +95,56 @@ def resumed_config(cfg: DictConfig, run: Run, explicit: Sequence[str], staging: 
     return resumed
 
 
-def start_run(cfg: DictConfig, extra_tags: dict[str, str]) -> Run:
-    """A new run with its tags, its configuration as params and as ``config.yaml``."""
+def run_folder(output_dir: Path, run_id: str) -> Path:
+    """The run's own local folder (staging, ``run.json``, summary) in the job's folder;
+    two runs sharing a job folder (started in the same second) never share files."""
+    folder = output_dir / RUNS_DIR / run_id
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def start_run(cfg: DictConfig, extra_tags: dict[str, str],
+              recorded: dict[str, dict[str, str]]) -> Run:
+    """A new run with its tags, its configuration as params and as ``config.yaml``, and the
+    digests of its inputs (``inputs.json``)."""
     run = Run.start(resolve_uri(cfg.tracking.uri), cfg.tracking.experiment, run_name(cfg),
-                    {**run_tags(cfg), **extra_tags})
+                    {**run_tags(cfg), **inputs.tags(recorded), **extra_tags})
     run.log_text(OmegaConf.to_yaml(cfg), CONFIG_ARTIFACT)
+    run.log_text(json.dumps(recorded, indent=0, sort_keys=True), inputs.ARTIFACT)
     run.log_params(flatten(OmegaConf.to_container(cfg, resolve=True)))
     return run
+
+
+def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], folder: Path) -> None:
+    """Refuse to resume a run whose task set (or, unless allowed, code) has changed.
+
+    Raises:
+        ConfigError: one line naming what changed.
+    """
+    path = run.download(inputs.ARTIFACT, folder)
+    if path is None:
+        log.warning("run %s recorded no %s (made before it was recorded): its task set and "
+                    "code cannot be checked", run.run_id, inputs.ARTIFACT)
+        return
+    try:
+        then = json.loads(path.read_text())
+        then_tasks, then_code = dict(then["taskset"]), dict(then["code"])
+    except (ValueError, KeyError, TypeError) as err:
+        raise ConfigError("resume", f"run {run.run_id} has a broken {inputs.ARTIFACT} "
+                                    f"({err}); start a new run") from err
+    what = inputs.changes(then_tasks, now["taskset"])
+    if what:
+        raise ConfigError("taskset", f"{cfg.taskset.name} changed since run {run.run_id} was "
+                                     f"made: {what}; start a new run for the new tasks")
+    what = inputs.changes(then_code, now["code"])
+    if what and not cfg.resume_changed_code:
+        commit = run.tags.get("git_commit", "unknown")
+        raise ConfigError("resume_changed_code",
+                          f"the code changed since run {run.run_id} was made (at {commit}): "
+                          f"{what}; check out that code, or add resume_changed_code=true")
+    if what:
+        log.warning("resuming run %s with changed code: %s", run.run_id, what)
+        run.set_tags({"resumed_with_code": run_tags(cfg)["git_commit"]})
 
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
@@ -172,13 +219,34 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
     return "\n".join(lines)
 
 
+def _reopen(cfg: DictConfig, output_dir: Path, explicit: Sequence[str]) -> tuple[Run, DictConfig]:
+    """The run ``cfg.resume`` names and its recorded configuration.
+
+    Raises:
+        ConfigError: no such run, or a FINISHED run without ``resume_finished=true``.
+    """
+    try:
+        run = Run(resolve_uri(cfg.tracking.uri), cfg.resume)
+    except LookupError as err:
+        raise ConfigError("resume", str(err)) from err
+    if run.status == "FINISHED" and not cfg.resume_finished:
+        raise ConfigError("resume", f"run {run.run_id} is FINISHED; add resume_finished=true "
+                                    "to evaluate and log its best design again")
+    return run, resumed_config(cfg, run, explicit, run_folder(output_dir, run.run_id))
+
+
 def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
             extra_tags: dict[str, str] | None = None) -> float:
     """Optimize one configuration end to end.
 
+    The job holds the run's lease (``codesign.app.lease``) throughout; SIGTERM or
+    SIGINT abandon a batch being evaluated (or finish one being recorded), mark the
+    run KILLED, print how to resume it and raise ``Stopped``.
+
     Args:
         cfg: the composed configuration.
-        output_dir: the job's folder (Hydra's output dir): staging files and ``run.json``.
+        output_dir: the job's folder (Hydra's output dir); the run's files go to
+            ``runs/<run id>/`` in it.
         explicit: the command-line overrides (a resumed run refuses changes to its setup).
         extra_tags: more MLflow tags (the sweep folder).
 
@@ -187,30 +255,52 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
 
     Raises:
         ConfigError: a value that is not allowed, before any evaluation or new run.
+        Stopped: SIGTERM or SIGINT.
     """
     validate(cfg)
-    staging = output_dir / "run"
-    staging.mkdir(parents=True, exist_ok=True)
-    run = None
-    if cfg.resume is not None:
+    with StopSignals() as signals:
+        run = None
+        if cfg.resume is not None:
+            run, cfg = _reopen(cfg, output_dir, explicit)
+        protocol, ts, optimizer = build_protocol(cfg), _taskset(cfg), build_optimizer(cfg, DIM)
+        recorded_inputs = inputs.manifests(ts)
+        if run is None:
+            run = start_run(cfg, extra_tags or {}, recorded_inputs)
+        else:
+            check_inputs(cfg, run, recorded_inputs, run_folder(output_dir, run.run_id))
+        lease = Lease(run)
         try:
-            run = Run(resolve_uri(cfg.tracking.uri), cfg.resume)
-        except LookupError as err:
+            lease.claim()
+        except RunHeld as err:
             raise ConfigError("resume", str(err)) from err
-        cfg = resumed_config(cfg, run, explicit, staging)
-    protocol, ts, optimizer = build_protocol(cfg), _taskset(cfg), build_optimizer(cfg, DIM)
-    if run is None:
-        run = start_run(cfg, extra_tags or {})
-    else:
-        run.mark_running()
-    (output_dir / RUN_FILE).write_text(json.dumps(
+        try:
+            return _work(cfg, run, run_folder(output_dir, run.run_id), protocol, ts, optimizer,
+                         lease, signals)
+        finally:
+            lease.release()
+
+
+def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: TaskSet,
+          optimizer: Optimizer, lease: Lease, signals: StopSignals) -> float:
+    """The body of ``run_job`` once the run is ours."""
+    run.mark_running()
+    write_atomic(staging / RUN_FILE, json.dumps(
         {"run_id": run.run_id, "tracking_uri": run.uri, "experiment_id": run.experiment_id}))
     log.info("MLflow run %s; if stopped, continue it with: python -m codesign resume=%s",
              run.run_id, run.run_id)
+
+    @contextlib.contextmanager
+    def recording() -> Iterator[None]:
+        lease.check()
+        with signals.held():
+            yield
+
     started = time.monotonic()
     pool = WorkerPool(cfg.executor.workers) if cfg.executor.name == "process" else None
+    ledger = None
     try:
-        ledger = restore(run, optimizer, staging) if cfg.resume else Ledger(staging / "ledger")
+        ledger = restore(run, optimizer, staging) if cfg.resume else \
+            Ledger(staging / "ledger", run.run_id)
         recorded = len(ledger)
 
         def evaluator(X: np.ndarray) -> list[Evaluation]:
@@ -220,18 +310,26 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
 
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
-                     [t.grasp_type for t in ts.train], progress)
+                     [t.grasp_type for t in ts.train], progress, recording)
         outcome = finalize(cfg, run, ledger, ts, protocol, staging, pool)
-    except BaseException as err:
-        run.end("KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED")
+        text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
+                       time.monotonic() - started)
+        (staging / SUMMARY_FILE).write_text(text + "\n")
+        with signals.held():
+            run.log_artifact(staging / SUMMARY_FILE)
+            run.end("FINISHED")
+    except Stopped as stop:
+        run.end("KILLED")
+        done = "?" if ledger is None else str(len(ledger))
+        print(f"codesign: stopped by {stop}: run {run.run_id} keeps {done} of {cfg.budget} "
+              f"evaluations (a batch in progress is dropped); continue it with: "
+              f"python -m codesign resume={run.run_id}", file=sys.stderr, flush=True)
+        raise
+    except BaseException:
+        run.end("FAILED")
         raise
     finally:
         if pool is not None:
             pool.close()
-    text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
-                   time.monotonic() - started)
-    (output_dir / SUMMARY_FILE).write_text(text + "\n")
-    run.log_artifact(output_dir / SUMMARY_FILE)
-    run.end("FINISHED")
     print(text, flush=True)
     return float("-inf") if outcome.best is None else float(outcome.best.score)

@@ -1,16 +1,19 @@
 """The ledger: every completed evaluation, one JSON file per batch, written atomically.
 
-Each batch file (``batch-000007.json``) is written to a temporary name, flushed
-to disk and renamed, then uploaded as a run artifact under ``ledger/``; an
-upload cut short by a kill leaves a file that does not parse, and ``load``
-keeps only the unbroken run of valid batches before it. Files are never
-rewritten, so a kill can cost at most the batch being written.
+Each batch file (``batch-000007.json``) names the run it belongs to; it is
+written to a unique temporary name, flushed to disk and renamed, then uploaded
+as a run artifact under ``ledger/``; an upload cut short by a kill leaves a
+file that does not parse, and ``load`` keeps only the unbroken run of valid
+batches of its own run before it. Files are never rewritten, so a kill can
+cost at most the batch being written.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
+import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -18,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from codesign.design import GRASP_TYPES
+
+log = logging.getLogger(__name__)
 
 ARTIFACT_DIR = "ledger"
 _PATTERN = "batch-*.json"
@@ -64,14 +69,16 @@ def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[s
 
 
 class Ledger:
-    """Batches of records, appended in order and mirrored to a local folder.
+    """Batches of records of one run, appended in order and mirrored to a local folder.
 
     Args:
         folder: where batch files are written (created if needed).
+        run_id: the run the batches belong to (written into each batch file).
     """
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, run_id: str) -> None:
         self.folder = folder
+        self.run_id = run_id
         self.folder.mkdir(parents=True, exist_ok=True)
         self.batches: list[tuple[Record, ...]] = []
 
@@ -98,31 +105,43 @@ class Ledger:
             raise ValueError(f"a batch must continue the evaluations from {expected}")
         index = len(self.batches) + 1
         path = self.folder / f"batch-{index:06d}.json"
-        tmp = path.with_suffix(".tmp")
-        payload = {"batch": index, "records": [asdict(r) for r in batch]}
-        with open(tmp, "w") as f:
-            json.dump(payload, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+        payload = {"batch": index, "run_id": self.run_id, "records": [asdict(r) for r in batch]}
+        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{path.name}.", suffix=".tmp")
+        try:
+            with os.fdopen(fd, "w") as f:
+                json.dump(payload, f)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
         self.batches.append(tuple(batch))
         return path
 
     @classmethod
-    def load(cls, folder: Path) -> Ledger:
-        """Read the batch files in ``folder``: the valid, contiguous ones from the first."""
-        ledger = cls(folder)
+    def load(cls, folder: Path, run_id: str) -> Ledger:
+        """Read the batch files in ``folder``: the valid, contiguous ones of run ``run_id``
+        from the first (a batch without a run id, written before they had one, counts as
+        the run's); later files and leftover temporary files are deleted."""
+        ledger = cls(folder, run_id)
         for path in sorted(folder.glob(_PATTERN)):
             try:
                 payload = json.loads(path.read_text())
                 batch = tuple(Record.from_json(r) for r in payload["records"])
             except (ValueError, KeyError, TypeError):
                 break
+            owner = payload.get("run_id", run_id)
+            if owner != run_id:
+                log.warning("%s belongs to run %s, not %s: ignoring it and what follows",
+                            path.name, owner, run_id)
+                break
             first = len(ledger) + 1
             if payload["batch"] != len(ledger.batches) + 1 or not batch or \
                     [r.evaluation for r in batch] != list(range(first, first + len(batch))):
                 break
             ledger.batches.append(batch)
-        for stale in sorted(folder.glob(_PATTERN))[len(ledger.batches):]:
+        for stale in [*sorted(folder.glob(_PATTERN))[len(ledger.batches):],
+                      *folder.glob(".batch-*.tmp")]:
             stale.unlink()
         return ledger

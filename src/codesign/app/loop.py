@@ -2,21 +2,25 @@
 
 Per batch, in this order: the evaluations are appended to the ledger (a local
 file, then a run artifact), their metrics are logged, the optimizer is told,
-and its state is saved as a run artifact. A kill anywhere loses at most the
-batch being evaluated: ``restore`` re-logs metrics the kill cut off, loads the
-last saved optimizer state and re-tells the batches recorded after it.
+and its state is saved as a run artifact (strict JSON, ``codesign.app.state``:
+loading it runs no code). A kill anywhere loses at most the batch being
+evaluated: ``restore`` re-logs metrics the kill cut off, loads the last saved
+optimizer state and re-tells the batches recorded after it.
 """
 
 from __future__ import annotations
 
 import logging
-import pickle
+import os
+import tempfile
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from codesign.app import state as state_file
 from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, success_summary
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run
@@ -26,7 +30,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-STATE_ARTIFACT = "optimizer/state.pkl"
+STATE_ARTIFACT = "optimizer/state.json"
+PICKLED_STATE = "optimizer/state.pkl"  # written before state.json; never loaded (it could run code)
 CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
 
 
@@ -99,12 +104,51 @@ def _loss_rows(optimizer: Optimizer, step: int) -> list[tuple[str, float, int]]:
     return [(f"labo/{k}", float(v), step) for k, v in losses.items() if np.isfinite(v)]
 
 
+def write_atomic(path: Path, text: str) -> Path:
+    """Write ``text`` to ``path`` through a uniquely named temporary file, fsynced, renamed."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
 def _save_state(run: Run, optimizer: Optimizer, evaluations: int, staging: Path) -> None:
     path = staging / Path(STATE_ARTIFACT).name
-    tmp = path.with_suffix(".tmp")
-    tmp.write_bytes(pickle.dumps({"evaluations": evaluations, "state": optimizer.state_dict()}))
-    tmp.replace(path)
+    write_atomic(path, state_file.dumps(run.run_id, evaluations, optimizer.state_dict()))
     run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
+
+
+def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -> int:
+    """Load the run's saved optimizer state; return the evaluations it has been told (0: none).
+
+    A state is used only when it was saved at a batch boundary of ``ledger``.
+    """
+    if run.download(PICKLED_STATE, staging / "ignored") is not None:
+        log.warning("ignoring %s (pickle can run code when loaded); replaying the ledger instead",
+                    PICKLED_STATE)
+    path = run.download(STATE_ARTIFACT, staging)
+    if path is None:
+        return 0
+    try:
+        told, saved = state_file.loads(path.read_text(), run.run_id)
+        boundaries = {sum(len(b) for b in ledger.batches[:i])
+                      for i in range(len(ledger.batches) + 1)}
+        if told not in boundaries:
+            raise ValueError(f"it was saved after {told} evaluations, not at a batch boundary "
+                             f"of the {len(ledger)} recorded")
+        optimizer.load_state_dict(saved)
+    except (state_file.StateError, UnicodeDecodeError, KeyError, TypeError, ValueError) as err:
+        # an upload cut short by a kill, or a state this optimizer refuses
+        log.warning("optimizer state unreadable (%s); replaying all evaluations", err)
+        return 0
+    return told
 
 
 def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
@@ -113,28 +157,19 @@ def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
     Args:
         run: the reopened MLflow run.
         optimizer: a fresh optimizer built from the run's configuration.
-        staging: local folder for the downloaded ledger and state.
+        staging: this run's local folder for the downloaded ledger and state.
 
     Returns:
         The ledger of the evaluations recorded so far.
     """
     run.download(ARTIFACT_DIR, staging)
-    ledger = Ledger.load(staging / ARTIFACT_DIR)
+    ledger = Ledger.load(staging / ARTIFACT_DIR, run.run_id)
     logged = run.metric_steps(CHECK_METRIC)
     for i, batch in enumerate(ledger.batches):
         if any(r.evaluation not in logged for r in batch):
             before = [r for b in ledger.batches[:i] for r in b]
             run.log_metrics(metric_rows(batch, before))
-    told = 0
-    state_file = run.download(STATE_ARTIFACT, staging)
-    if state_file is not None:
-        try:
-            saved = pickle.loads(state_file.read_bytes())
-            optimizer.load_state_dict(saved["state"])
-            told = int(saved["evaluations"])
-        except (pickle.UnpicklingError, EOFError, KeyError, TypeError, ValueError) as err:
-            # a state upload cut short by the kill, or a state this optimizer refuses
-            log.warning("optimizer state unreadable (%s); replaying all evaluations", err)
+    told = _load_state(run, optimizer, staging, ledger)
     done = 0
     for batch in ledger.batches:
         if done >= told:
@@ -144,12 +179,13 @@ def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
             _tell(optimizer, batch)
         done += len(batch)
     log.info("resumed with %d recorded evaluations (%d restored from optimizer state)",
-             len(ledger), min(told, done))
+             len(ledger), told)
     return ledger
 
 
 def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Run, budget: int,
-             batch: int, task_types: Sequence[str], progress: Progress) -> Ledger:
+             batch: int, task_types: Sequence[str], progress: Progress,
+             recording: Callable[[], AbstractContextManager[object]] = nullcontext) -> Ledger:
     """Ask, evaluate, record and tell until the ledger holds ``budget`` evaluations.
 
     Args:
@@ -161,6 +197,9 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         batch: designs per iteration (the last one may be smaller).
         task_types: grasp type of each training task, in task order.
         progress: the progress display.
+        recording: a context entered around the recording of each evaluated batch (the
+            job's: check the run is still ours, and hold SIGTERM/SIGINT until the batch,
+            the optimizer's tell and its state are all saved).
 
     Returns:
         The ledger, now of ``budget`` evaluations.
@@ -170,11 +209,12 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         evals = evaluator(X)
         before = ledger.records
         records = to_records(X, evals, len(before) + 1, task_types)
-        run.log_artifact(ledger.append(records), ARTIFACT_DIR)
-        run.log_metrics(metric_rows(records, before))
-        _tell(optimizer, records)
-        run.log_metrics(_loss_rows(optimizer, len(ledger)))
-        _save_state(run, optimizer, len(ledger), ledger.folder.parent)
+        with recording():
+            run.log_artifact(ledger.append(records), ARTIFACT_DIR)
+            run.log_metrics(metric_rows(records, before))
+            _tell(optimizer, records)
+            run.log_metrics(_loss_rows(optimizer, len(ledger)))
+            _save_state(run, optimizer, len(ledger), ledger.folder.parent)
         best = ledger.best()
         progress.update(len(records), None if best is None else best.score, records[-1].score)
     return ledger

@@ -14,6 +14,7 @@ from omegaconf import DictConfig
 from omegaconf.errors import OmegaConfBaseException
 
 from codesign.app.config import CONF_DIR, ConfigError, register, validate
+from codesign.app.lease import Stopped
 from codesign.app.preflight import preflight
 
 register()
@@ -50,12 +51,15 @@ def error_line(err: BaseException) -> str | None:
 
 
 def cli() -> int:
-    """Run the app; print configuration errors as one line and return 2 for them."""
+    """Run the app; print configuration errors as one line and return 2 for them;
+    return 128 + the signal's number when SIGTERM or SIGINT stopped it."""
     previous = os.environ.get("HYDRA_FULL_ERROR")
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's report
     try:
         preflight(sys.argv[1:])
         main()
+    except Stopped as stop:  # the job has said what it kept and how to continue
+        return 128 + stop.signum
     except Exception as err:
         line = error_line(err)
         if line is None:

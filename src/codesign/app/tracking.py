@@ -7,12 +7,14 @@ launchers) cannot leak an active run into each other.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 import random
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, TypeVar
 from urllib.parse import urlparse
@@ -47,6 +49,27 @@ def artifact_location(uri: str) -> str | None:
     return None
 
 
+@contextlib.contextmanager
+def store_lock(uri: str) -> Iterator[None]:
+    """Hold ``<db>.lock`` beside a SQLite store (an exclusive ``flock``), for its creation.
+
+    MLflow creates a fresh SQLite store's schema on first use; processes doing that
+    at once race (``table ... already exists``, ``CircularDependencyError``).
+    Other stores need no lock.
+    """
+    if not uri.startswith("sqlite:///"):
+        yield
+        return
+    db = Path(uri.removeprefix("sqlite:///"))
+    db.parent.mkdir(parents=True, exist_ok=True)
+    with open(db.with_name(db.name + ".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def _retry_race(fn: Callable[[], T], attempts: int = 6) -> T:
     """Run ``fn``, retrying on the SQLite creation race of parallel fresh jobs."""
     for attempt in range(attempts):
@@ -78,7 +101,8 @@ def ensure_experiment(uri: str, name: str) -> str:
                 raise
             return client.get_experiment_by_name(name).experiment_id
 
-    return _retry_race(get_or_create)
+    with store_lock(uri):
+        return _retry_race(get_or_create)
 
 
 def git_commit() -> str:
@@ -137,7 +161,8 @@ class Run:
         self.uri = uri
         self.client = MlflowClient(tracking_uri=uri)
         try:
-            info = self.client.get_run(run_id).info
+            with store_lock(uri):  # a first call may create the store
+                info = self.client.get_run(run_id).info
         except MlflowException as exc:
             raise LookupError(f"no MLflow run {run_id!r} in {uri}") from exc
         self.run_id = info.run_id
@@ -155,6 +180,19 @@ class Run:
     def mark_running(self) -> None:
         """Set the status of a reopened run back to RUNNING."""
         self.client.update_run(self.run_id, status="RUNNING")
+
+    @property
+    def status(self) -> str:
+        """``RUNNING``, ``FINISHED``, ``FAILED``, ``KILLED`` or ``SCHEDULED``."""
+        return self.client.get_run(self.run_id).info.status
+
+    @property
+    def tags(self) -> dict[str, str]:
+        return dict(self.client.get_run(self.run_id).data.tags)
+
+    def delete_tag(self, key: str) -> None:
+        with contextlib.suppress(MlflowException):
+            self.client.delete_tag(self.run_id, key)
 
     def log_params(self, params: Mapping[str, str]) -> None:
         items = [Param(k, v) for k, v in params.items()]
