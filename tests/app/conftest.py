@@ -43,8 +43,13 @@ class Store:
         with patch.object(sys, "argv", argv):
             return cli()
 
+    def run_folder(self, out: str) -> Path:
+        """The folder of the (one) run of job folder ``out``."""
+        (path,) = (self.root / out).glob("runs/*/run.json")
+        return path.parent
+
     def run_id(self, out: str) -> str:
-        return json.loads((self.root / out / "run.json").read_text())["run_id"]
+        return json.loads((self.run_folder(out) / "run.json").read_text())["run_id"]
 
 
 @pytest.fixture(scope="session")

@@ -10,6 +10,7 @@ from codesign.app.ledger import Ledger, Record, success_summary
 from codesign.app.loop import metric_rows
 
 TYPES = ("power", "power", "pinch", "lateral")
+RUN = "run-a"
 
 
 def _record(n: int, score: float | None, successes: tuple[int, ...] = (1, 0, 0, 1)) -> Record:
@@ -24,10 +25,10 @@ def test_success_summary_per_type_and_overall() -> None:
 
 
 def test_round_trip_and_best(tmp_path: Path) -> None:
-    ledger = Ledger(tmp_path)
+    ledger = Ledger(tmp_path, RUN)
     ledger.append([_record(1, 0.2), _record(2, None, (0, 0, 0, 0))])
     ledger.append([_record(3, 0.7), _record(4, 0.7)])
-    loaded = Ledger.load(tmp_path)
+    loaded = Ledger.load(tmp_path, RUN)
     assert loaded.records == ledger.records and len(loaded.batches) == 2
     assert loaded.best().evaluation == 3  # the earliest of equal scores
     with pytest.raises(ValueError, match="continue"):
@@ -35,16 +36,16 @@ def test_round_trip_and_best(tmp_path: Path) -> None:
 
 
 def test_a_truncated_batch_and_what_follows_are_dropped(tmp_path: Path) -> None:
-    ledger = Ledger(tmp_path)
+    ledger = Ledger(tmp_path, RUN)
     for n in (1, 3, 5):
         ledger.append([_record(n, 0.1), _record(n + 1, 0.2)])
     second = tmp_path / "batch-000002.json"
     second.write_text(second.read_text()[:40])  # an upload cut short by SIGKILL
-    loaded = Ledger.load(tmp_path)
+    loaded = Ledger.load(tmp_path, RUN)
     assert [r.evaluation for r in loaded] == [1, 2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["batch-000001.json"]
     loaded.append([_record(3, 0.3)])
-    assert [r.evaluation for r in Ledger.load(tmp_path)] == [1, 2, 3]
+    assert [r.evaluation for r in Ledger.load(tmp_path, RUN)] == [1, 2, 3]
 
 
 def test_metric_rows_track_the_best_so_far() -> None:

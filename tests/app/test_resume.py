@@ -1,87 +1,101 @@
-"""A real run killed with SIGKILL mid-way, then resumed: nothing lost, nothing recomputed."""
+"""Restoring a run's ledger and optimizer: what a resume trusts and what it refuses."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
-import time
+import pickle
 from pathlib import Path
 
-import pytest
+import numpy as np
 
-from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import Ledger
-from codesign.app.loop import STATE_ARTIFACT, restore, to_records
+from codesign.app.loop import PICKLED_STATE, STATE_ARTIFACT, _save_state, restore, to_records
 from codesign.app.tracking import Run
 from codesign.optim import make_optimizer
 from codesign.sim import Evaluation
 
-from .conftest import SMOKE, Store
-
-BUDGET, KILL_AFTER = 10, 4
+from .conftest import Store
 
 
-def _ledger(store: Store, run_id: str, tmp: Path) -> list[dict]:
-    """The run's recorded evaluations, from its ledger artifacts."""
-    folder = Path(store.client.download_artifacts(run_id, "ledger", str(tmp)))
-    records = []
-    for path in sorted(folder.glob("batch-*.json")):
-        records += json.loads(path.read_text())["records"]
-    return records
+class _Planted:
+    """Unpickling this runs ``Path.touch`` on a marker: code run by loading a state."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self) -> tuple:
+        return (Path.touch, (self.marker,))
 
 
-@pytest.mark.slow
-def test_sigkill_then_resume_continues_the_same_run(store: Store, tmp_path: Path) -> None:
-    out = store.root / "killed"
-    command = [sys.executable, "-m", "codesign", *SMOKE, "method=cmaes", f"budget={BUDGET}",
-               "tracking.experiment=resume", f"tracking.uri={store.uri}", f"hydra.run.dir={out}"]
-    job = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.DEVNULL,
-                           stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 120
-        while not (out / "run.json").exists() and time.monotonic() < deadline:
-            time.sleep(0.2)
-        run_id = json.loads((out / "run.json").read_text())["run_id"]
-        while time.monotonic() < deadline and job.poll() is None:
-            if len(store.client.get_metric_history(run_id, "train/cost")) >= KILL_AFTER:
-                break
-            time.sleep(0.1)
-        job.kill()  # SIGKILL: no handler runs
-    finally:
-        job.kill()
-        job.wait()
-    assert job.returncode == -9, "the run was killed before it finished"
-    assert store.client.get_run(run_id).info.status == "RUNNING"
-    before = _ledger(store, run_id, tmp_path / "before")
-    assert KILL_AFTER <= len(before) < BUDGET
-
-    assert store.app(f"resume={run_id}", out="resumed") == 0
-    run = store.client.get_run(run_id)
-    assert run.info.status == "FINISHED" and run.data.tags["method"] == "cmaes"
-    steps = [m.step for m in store.client.get_metric_history(run_id, "train/cost")]
-    assert sorted(steps) == list(range(1, BUDGET + 1)), "each evaluation logged exactly once"
-    after = _ledger(store, run_id, tmp_path / "after")
-    assert [r["evaluation"] for r in after] == list(range(1, BUDGET + 1))
-    assert after[:len(before)] == before, "recorded evaluations are kept, not recomputed"
-    assert "test/success" in run.data.metrics
-
-
-def test_restore_without_optimizer_state_replays_the_ledger(store: Store, tmp_path: Path) -> None:
-    """No state saved (or an unreadable one): the recorded batches are re-told in order,
-    missing metrics are logged, and a seeded optimizer ends where it was."""
-    run = Run.start(store.uri, "restore", "replay", {})
-    original, ledger = make_optimizer("uniform", 185, 3), Ledger(tmp_path / "written")
+def _two_batches(run: Run, folder: Path) -> tuple:
+    """A seeded uniform optimizer told two recorded batches (its run's ledger artifacts)."""
+    original, ledger = make_optimizer("uniform", 185, 3), Ledger(folder, run.run_id)
     for first in (1, 3):
         X = original.ask(2)
         evals = [Evaluation(x, None, 1.0, 3, (2, 2, 2), "rejected", ()) for x in X]
         run.log_artifact(ledger.append(to_records(X, evals, first, ["power", "pinch"])), "ledger")
         original.tell(X, [None, None])
-    (tmp_path / "state.pkl").write_bytes(b"\x80truncated")
-    run.log_artifact(tmp_path / "state.pkl", str(Path(STATE_ARTIFACT).parent))
+    return original, ledger
+
+
+def test_a_pickled_state_is_never_loaded(store: Store, tmp_path: Path) -> None:
+    """A state.pkl planted in the artifact store (as runs before JSON state had) runs no
+    code: the resume replays the ledger instead, and a seeded optimizer ends where it was."""
+    run = Run.start(store.uri, "restore", "planted", {})
+    original, ledger = _two_batches(run, tmp_path / "written")
+    marker = tmp_path / "pwned"
+    planted = tmp_path / "state.pkl"
+    planted.write_bytes(pickle.dumps({"evaluations": 4, "state": _Planted(marker)}))
+    run.log_artifact(planted, str(Path(PICKLED_STATE).parent))
+
+    fresh = make_optimizer("uniform", 185, 3)
+    restored = restore(run, fresh, tmp_path / "staging")
+    assert not marker.exists(), "loading the state ran code"
+    assert restored.records == ledger.records
+    assert (fresh.ask(2) == original.ask(2)).all()
+
+
+def test_restore_replays_after_a_truncated_state(store: Store, tmp_path: Path) -> None:
+    """A state upload cut short: the batches are re-told in order, missing metrics logged."""
+    run = Run.start(store.uri, "restore", "replay", {})
+    original, ledger = _two_batches(run, tmp_path / "written")
+    _save_state(run, original, 4, tmp_path)
+    state_file = tmp_path / Path(STATE_ARTIFACT).name
+    state_file.write_text(state_file.read_text()[:50])
+    run.log_artifact(state_file, str(Path(STATE_ARTIFACT).parent))
 
     fresh = make_optimizer("uniform", 185, 3)
     restored = restore(run, fresh, tmp_path / "staging")
     assert restored.records == ledger.records
     assert sorted(run.metric_steps("train/cost")) == [1, 2, 3, 4]
     assert (fresh.ask(2) == original.ask(2)).all()
+
+
+def test_state_of_another_run_or_off_a_batch_boundary_is_not_used(store: Store,
+                                                                    tmp_path: Path) -> None:
+    """Either would put the optimizer somewhere the ledger does not lead: it is replayed."""
+    run = Run.start(store.uri, "restore", "foreign", {})
+    original, _ = _two_batches(run, tmp_path / "written")
+    elsewhere = make_optimizer("uniform", 185, 3)
+    elsewhere.load_state_dict(original.state_dict())
+    elsewhere.ask(5)  # a state that would ask other designs next
+    expected = original.ask(2)
+    other = Run.start(store.uri, "restore", "other", {})
+    for owner, told in ((other, 4), (run, 3)):
+        _save_state(owner, elsewhere, told, tmp_path)
+        run.log_artifact(tmp_path / Path(STATE_ARTIFACT).name, str(Path(STATE_ARTIFACT).parent))
+        fresh = make_optimizer("uniform", 185, 3)
+        restore(run, fresh, tmp_path / f"staging-{told}")
+        assert (fresh.ask(2) == expected).all(), "replayed, not loaded"
+
+
+def test_a_batch_of_another_run_ends_the_ledger(tmp_path: Path) -> None:
+    ours, theirs = Ledger(tmp_path, "run-a"), Ledger(tmp_path / "b", "run-b")
+    evals = [Evaluation(np.zeros(185), None, 1.0, 3, (2, 2, 2), "rejected", ())]
+    ours.append(to_records(np.zeros((1, 185)), evals, 1, ["power"]))
+    theirs.append(to_records(np.zeros((1, 185)), evals, 1, ["power"]))
+    crossed = theirs.append(to_records(np.ones((1, 185)), evals, 2, ["power"]))
+    crossed.replace(tmp_path / crossed.name)  # another run's file uploaded into ours
+    (tmp_path / ".batch-000003.json.x1.tmp").write_text("{")  # left by a kill
+    loaded = Ledger.load(tmp_path, "run-a")
+    assert [r.evaluation for r in loaded] == [1]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == ["batch-000001.json"]

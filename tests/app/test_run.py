@@ -17,7 +17,7 @@ from codesign.design import GRASP_TYPES
 from .conftest import Store
 
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
-             "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.pkl",
+             "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json", "inputs.json",
              "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
 
 
@@ -62,7 +62,7 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     gif = Image.open(local / "best/grasps.gif")
     assert gif.n_frames > 1
     summary = (local / "summary.txt").read_text()
-    assert summary == (store.root / "labo" / "summary.txt").read_text()
+    assert summary == (store.run_folder("labo") / "summary.txt").read_text()
     for text in ("best score", "novel objects", "cost", labo_run, "make ui",
                  "workflowType=machine_learning"):
         assert text in summary

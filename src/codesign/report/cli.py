@@ -23,10 +23,21 @@ from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
 from codesign.report.collect import Collection, from_experiments, from_sweep
 from codesign.report.plot import write_convergence
-from codesign.report.tables import Table, setup_line, table1, table2, to_csv, to_markdown, to_text
+from codesign.report.tables import (
+    Table,
+    for_setup,
+    setup_line,
+    split_setups,
+    table1,
+    table2,
+    to_csv,
+    to_markdown,
+    to_text,
+)
 
 NOTE = ("Ours: the best design of each run (highest training score) tried on the task set's "
-        "novel (test) objects; mean ± std over seeds; cost is its morphology cost. "
+        "novel (test) objects; mean ± std over seeds; cost is its morphology cost; runs of "
+        "different task sets, protocols or budgets get tables of their own. "
         "Paper: Pan et al., ICRA 2021 (Table 1, costs from its text; Table 2).")
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
@@ -111,7 +122,9 @@ def main(argv: list[str] | None = None) -> int:
     except LookupError as err:
         print(f"codesign.report: error: {err}", file=sys.stderr)
         return 1
-    tables = [t for t in (table1(collection.results), table2(collection.results)) if t]
+    groups = split_setups(collection.results)
+    tables = [t if len(groups) == 1 else for_setup(t, label)
+              for label, group in groups for t in (table1(group), table2(group)) if t]
     if not tables:
         print(f"codesign.report: error: no finished runs to report in {', '.join(args.sources)}"
               f" ({len(collection.skipped)} left out)", file=sys.stderr)

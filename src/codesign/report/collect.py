@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 from mlflow.entities import Run as MlflowRun
+from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from codesign.app.tracking import ROLE_TAG
@@ -108,7 +109,12 @@ def from_experiments(names: Sequence[str], uri: str, filter_string: str = "") ->
         ids.append(experiment.experiment_id)
     runs, token = [], None
     while True:
-        page = client.search_runs(ids, filter_string, max_results=1000, page_token=token)
+        try:
+            page = client.search_runs(ids, filter_string, max_results=1000, page_token=token)
+        except MlflowException as err:
+            reason = str(err.message).splitlines()[0]
+            raise LookupError(f"--filter {filter_string!r} is not an MLflow filter ({reason}); "
+                              "e.g. \"tags.taskset = 'quick' and tags.budget = '24'\"") from err
         runs += list(page)
         token = page.token
         if not token:
@@ -122,7 +128,15 @@ def from_sweep(folder: Path) -> Collection:
     Raises:
         LookupError: no job of the folder recorded a run, or they used several stores.
     """
-    records = [json.loads(p.read_text()) for p in sorted(folder.rglob("run.json"))]
+    records = []
+    for path in sorted(folder.rglob("run.json")):
+        try:
+            record = json.loads(path.read_text())
+            records.append({k: str(record[k]) for k in ("run_id", "tracking_uri")})
+        except (OSError, ValueError, KeyError, TypeError) as err:
+            raise LookupError(f"{path} is not a complete run file ({type(err).__name__}: "
+                              f"{err}); delete it or rerun its job") from err
+    records = list({r["run_id"]: r for r in records}.values())
     uris = {r["tracking_uri"] for r in records}
     if not records:
         raise LookupError(f"no run.json under {folder}: not a sweep folder of python -m codesign")
@@ -130,4 +144,8 @@ def from_sweep(folder: Path) -> Collection:
         raise LookupError(f"the jobs under {folder} used several tracking stores: {sorted(uris)}")
     uri = uris.pop()
     client = MlflowClient(tracking_uri=uri)
-    return _gather(client, [client.get_run(r["run_id"]) for r in records], uri)
+    try:
+        runs = [client.get_run(r["run_id"]) for r in records]
+    except MlflowException as err:
+        raise LookupError(f"a run of {folder} is not in {uri} ({err.message})") from err
+    return _gather(client, runs, uri)

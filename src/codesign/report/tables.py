@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import csv
 import io
+import re
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -90,7 +91,35 @@ def _stats(results: Sequence[RunResult]) -> dict[str, Stat]:
     return out
 
 
+SETUP_FIELDS = ("taskset", "protocol", "budget")
+
+
+def _setup(result: RunResult) -> tuple[str, str, int]:
+    return result.taskset, result.protocol, result.budget
+
+
+def split_setups(results: Sequence[RunResult]) -> list[tuple[str, list[RunResult]]]:
+    """The runs grouped by task set, protocol and budget, each group with its label
+    (``task set quick, protocol fast, budget 24``); a table cell never mixes groups."""
+    groups: dict[tuple[str, str, int], list[RunResult]] = {}
+    for r in results:
+        groups.setdefault(_setup(r), []).append(r)
+    return [(f"task set {t}, protocol {p}, budget {b}", groups[(t, p, b)])
+            for t, p, b in sorted(groups)]
+
+
+def for_setup(table: Table, label: str) -> Table:
+    """``table`` titled and named for one of several setups."""
+    slug = re.sub(r"[^A-Za-z0-9]+", "-", label.replace("task set ", "").replace("protocol ", "")
+                  .replace("budget ", "b")).strip("-")
+    return replace(table, name=f"{table.name}-{slug}", title=f"{table.title} ({label})")
+
+
 def _row(key: str | int, label: str, results: Sequence[RunResult], paper: dict[str, Stat]) -> Row:
+    setups = {_setup(r) for r in results}
+    if len(setups) > 1:
+        raise ValueError(f"row {label!r} would average runs of {len(setups)} setups "
+                         f"({', '.join(SETUP_FIELDS)}): split them with split_setups")
     return Row(key, label, tuple(sorted(r.seed for r in results)), _stats(results), paper,
                tuple(results))
 

@@ -1,0 +1,116 @@
+"""Who may write a run: the lease, refusing finished runs, and a clean stop on SIGTERM."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from codesign.app.config import REPO_ROOT
+from codesign.app.lease import HEARTBEAT_TAG, LEASE_S, OWNER_TAG, Lease, Owner, RunHeld, holder
+from codesign.app.tracking import Run
+
+from .conftest import Store
+
+FAST_UNIFORM = ("taskset=smoke", "protocol=rapid", "executor=serial", "method=uniform", "batch=1")
+
+
+def test_holder_is_a_live_process_or_a_fresh_heartbeat() -> None:
+    here = Owner.parse(f"{os.uname().nodename} {os.getpid()} t1")
+    now = time.time()
+    beat = {HEARTBEAT_TAG: str(now - 5)}
+    assert holder({OWNER_TAG: str(here), **beat}, now) == (here, 5)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    assert holder({OWNER_TAG: f"{here.host} {dead.pid} t2", **beat}, now) is None
+    elsewhere = {OWNER_TAG: "other-host 1 t3"}
+    assert holder({**elsewhere, **beat}, now) is not None
+    assert holder({**elsewhere, HEARTBEAT_TAG: str(now - LEASE_S - 1)}, now) is None
+    assert holder({**elsewhere}, now) is None and holder({}, now) is None
+
+
+def test_a_second_claim_is_refused_until_the_first_is_released(store: Store) -> None:
+    run = Run.start(store.uri, "lease", "claimed", {})
+    first, second = Lease(run, settle_s=0.0), Lease(run, settle_s=0.0)
+    with first:
+        with pytest.raises(RunHeld, match=f"held by process {os.getpid()} on this machine"):
+            second.claim()
+    assert OWNER_TAG not in run.tags
+    with second:
+        with pytest.raises(RunHeld):
+            first.check()  # the first can no longer record a batch
+        second.check()
+
+
+@pytest.fixture(scope="module")
+def uniform_run(store: Store) -> str:
+    """A finished 2-evaluation uniform run."""
+    assert store.app(*FAST_UNIFORM, "budget=2", "seed=5", "tracking.experiment=lease",
+                     out="lease-uniform") == 0
+    return store.run_id("lease-uniform")
+
+
+def test_a_finished_run_is_refused_unless_asked(store: Store, uniform_run: str,
+                                                capsys: pytest.CaptureFixture) -> None:
+    assert store.app(f"resume={uniform_run}", out="again") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"codesign: error: resume: run {uniform_run} is FINISHED; add "
+                   "resume_finished=true to evaluate and log its best design again"]
+    assert store.client.get_run(uniform_run).info.status == "FINISHED"
+
+
+def test_a_run_held_by_a_live_process_is_refused(store: Store, uniform_run: str,
+                                                 capsys: pytest.CaptureFixture) -> None:
+    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    run = Run(store.uri, uniform_run)
+    try:
+        run.set_tags({OWNER_TAG: f"{os.uname().nodename} {other.pid} abc",
+                      HEARTBEAT_TAG: str(time.time())})
+        assert store.app(f"resume={uniform_run}", "resume_finished=true", out="held") == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"is held by process {other.pid} on this machine" in err[0]
+        assert run.tags[OWNER_TAG].startswith(f"{os.uname().nodename} {other.pid} ")
+    finally:
+        other.kill()
+        other.wait()
+        run.delete_tag(OWNER_TAG)
+
+
+@pytest.mark.slow
+def test_sigterm_stops_between_batches_and_marks_the_run(store: Store, tmp_path: Path) -> None:
+    out = tmp_path / "job"
+    command = [sys.executable, "-m", "codesign", *FAST_UNIFORM, "budget=50", "seed=6",
+               "tracking.experiment=lease", f"tracking.uri={store.uri}", f"hydra.run.dir={out}"]
+    job = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 180
+        while not list(out.glob("runs/*/run.json")) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        run_id = json.loads(next(out.glob("runs/*/run.json")).read_text())["run_id"]
+        while time.monotonic() < deadline and job.poll() is None and \
+                len(store.client.get_metric_history(run_id, "train/cost")) < 2:
+            time.sleep(0.1)
+        job.send_signal(signal.SIGTERM)
+        _, stderr = job.communicate(timeout=120)
+    finally:
+        job.kill()
+        job.wait()
+    assert job.returncode == 128 + signal.SIGTERM
+    last = stderr.strip().splitlines()[-1]
+    assert last.startswith(f"codesign: stopped by SIGTERM: run {run_id} keeps ")
+    assert last.endswith(f"continue it with: python -m codesign resume={run_id}")
+    run = Run(store.uri, run_id)
+    assert run.status == "KILLED" and OWNER_TAG not in run.tags
+    kept = int(last.split(" keeps ")[1].split()[0])
+    steps = sorted(m.step for m in store.client.get_metric_history(run_id, "train/cost"))
+    assert kept >= 2 and steps == list(range(1, kept + 1)), "every kept batch fully recorded"
+    state = json.loads(Path(store.client.download_artifacts(
+        run_id, "optimizer/state.json", str(tmp_path))).read_text())
+    assert state["evaluations"] == kept, "the optimizer's state is that of the last batch"
