@@ -5,9 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from mlflow.tracking import MlflowClient
 
+from codesign.app.tracking import ROLE_TAG, ensure_experiment
+from codesign.design import GRASP_TYPES
 from codesign.report.cli import NOTES_MARKER
 from codesign.report.cli import main as report
+from codesign.report.collect import from_experiments
+from codesign.report.tables import split_setups, table1
 
 from .conftest import Store
 
@@ -59,3 +64,57 @@ def test_report_of_a_sweep_folder(sweep: Path, capsys: pytest.CaptureFixture) ->
 def test_report_of_nothing_fails_clearly(store: Store, capsys: pytest.CaptureFixture) -> None:
     assert report(["no-such-experiment", "--tracking-uri", store.uri]) == 1
     assert "no MLflow experiment 'no-such-experiment'" in capsys.readouterr().err
+
+
+def _finished_run(client: MlflowClient, experiment_id: str, budget: int, seed: int,
+                  success: float) -> None:
+    """A finished uniform run as the app leaves it, made directly in the store."""
+    tags = {ROLE_TAG: "optimization", "method": "uniform", "fingers": "free", "seed": str(seed),
+            "taskset": "smoke", "protocol": "fast", "budget": str(budget)}
+    run_id = client.create_run(experiment_id, tags=tags).info.run_id
+    for key in ("test/success", *(f"test/success_{g}" for g in GRASP_TYPES)):
+        client.log_metric(run_id, key, success)
+    client.log_metric(run_id, "best/cost", 2.0)
+    for step in range(1, budget + 1):
+        client.log_metric(run_id, "train/best_success", success, step=step)
+    client.set_terminated(run_id)
+
+
+def test_runs_of_different_budgets_are_never_averaged(store: Store, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    client = store.client
+    experiment_id = ensure_experiment(store.uri, "budgets")
+    for seed, (budget, success) in enumerate([(2, 0.0), (2, 0.2), (3, 1.0)]):
+        _finished_run(client, experiment_id, budget, seed, success)
+    out = tmp_path / "results.md"
+    assert report(["budgets", "--tracking-uri", store.uri, "--out", str(out),
+                   "--no-mlflow"]) == 0
+    text = out.read_text()
+    assert "(task set smoke, protocol fast, budget 2)" in text
+    assert "(task set smoke, protocol fast, budget 3)" in text
+    assert "| Uniform | ours | 0.10 ± 0.14 |" in text and "| Uniform | ours | 1.00 |" in text
+    assert "0.40" not in text, "no cell averages the two budgets"
+    mixed = [r for r in from_experiments(["budgets"], store.uri).results]
+    with pytest.raises(ValueError, match="would average runs of 2 setups"):
+        table1(mixed)
+    assert [label for label, _ in split_setups(mixed)] == [
+        "task set smoke, protocol fast, budget 2", "task set smoke, protocol fast, budget 3"]
+
+
+def test_a_bad_filter_gives_one_line(store: Store, capsys: pytest.CaptureFixture) -> None:
+    ensure_experiment(store.uri, "budgets")
+    assert report(["budgets", "--tracking-uri", store.uri, "--filter", "tags.x = = 'a'"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        "codesign.report: error: --filter \"tags.x = = 'a'\" is not an MLflow filter (")
+
+
+def test_a_half_written_run_file_gives_one_line(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture) -> None:
+    job = tmp_path / "sweep" / "0" / "runs" / "abc"
+    job.mkdir(parents=True)
+    (job / "run.json").write_text('{"run_id": "abc", "tracking_u')
+    assert report([str(tmp_path / "sweep")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        f"codesign.report: error: {job / 'run.json'} is not a complete run file (")

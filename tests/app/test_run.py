@@ -17,8 +17,8 @@ from codesign.design import GRASP_TYPES
 from .conftest import Store
 
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
-             "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json", "inputs.json",
-             "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
+             "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json",
+             "inputs.json", "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
 
 
 def _artifacts(store: Store, run_id: str, path: str | None = None) -> set[str]:

@@ -35,10 +35,12 @@ def test_every_optimizer_resumes_from_json_state(method: str) -> None:
 
 
 def test_values_json_lacks_round_trip_exactly() -> None:
-    value = {0: {"step": torch.tensor(3.0), "m": torch.arange(6, dtype=torch.float32).reshape(2, 3)},
+    matrix = torch.arange(6, dtype=torch.float32).reshape(2, 3)
+    value = {0: {"step": torch.tensor(3.0), "m": matrix},
              "betas": (0.9, 0.999), "nan": float("nan"), "inf": -float("inf"),
              "__tensor__": "a key that looks like a marker", "empty": torch.zeros(0, 4),
-             "array": np.array([[1, 2]], dtype=np.int64), "bf16": torch.ones(2, dtype=torch.bfloat16),
+             "array": np.array([[1, 2]], dtype=np.int64),
+             "bf16": torch.ones(2, dtype=torch.bfloat16),
              "np": np.float32(0.5), "nested": [None, True, "x", (1, [2.5])]}
     back = state.decode(json.loads(json.dumps(state.encode(value), allow_nan=False)))
     assert set(back) == set(value) and back["betas"] == (0.9, 0.999)

@@ -152,7 +152,8 @@ class Chain:
 
     Attributes:
         run_id: the run.
-        kills: per kill point, whether it was reached (the process died of SIGKILL).
+        kills: per kill point, whether it was reached (the process died of SIGKILL); a
+            process that finishes before its point ends the chain.
         lost: evaluations recorded at some kill and missing (or different) at the end.
         recomputed: recorded evaluations a resume did not start from (evaluated again).
         evaluated: evaluations each process simulated and recorded (budget in all, if none
@@ -220,6 +221,9 @@ def run_chain(overrides: Sequence[str], uri: str, kills: Sequence[str], root: Pa
             chain.kills.append((spec, returncode == -signal.SIGKILL))
         chain.lost += sum(1 for r in before if r not in now)
         before = now
+        if returncode == 0:  # finished before its kill point: the later ones are not reached
+            chain.kills += [(later, False) for later in kills[k + 1:]]
+            break
     return chain
 
 

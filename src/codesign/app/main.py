@@ -20,6 +20,14 @@ from codesign.app.preflight import preflight
 register()
 
 
+class _Refused(BaseException):  # noqa: N818 - carries a ConfigError past Hydra's job logging
+    """A job's ConfigError, raised past Hydra (which would log it as a failed job)."""
+
+    def __init__(self, error: ConfigError) -> None:
+        super().__init__(str(error))
+        self.error = error
+
+
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
     """One optimization run (one job of a sweep); returns its best score for sweepers."""
@@ -30,8 +38,11 @@ def main(cfg: DictConfig) -> float:
     tags = {}
     if hc.mode == RunMode.MULTIRUN:
         tags = {"sweep": str(Path(hc.sweep.dir).resolve()), "sweep_job": str(hc.job.num)}
-    return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
-                   extra_tags=tags)
+    try:
+        return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
+                       extra_tags=tags)
+    except ConfigError as err:
+        raise _Refused(err) from err
 
 
 def error_line(err: BaseException) -> str | None:
@@ -55,11 +66,16 @@ def cli() -> int:
     return 128 + the signal's number when SIGTERM or SIGINT stopped it."""
     previous = os.environ.get("HYDRA_FULL_ERROR")
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's report
+    # a resume's downloads would draw progress bars around the one-line messages
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     try:
         preflight(sys.argv[1:])
         main()
     except Stopped as stop:  # the job has said what it kept and how to continue
         return 128 + stop.signum
+    except _Refused as refused:
+        print(f"codesign: error: {refused.error}", file=sys.stderr)
+        return 2
     except Exception as err:
         line = error_line(err)
         if line is None:

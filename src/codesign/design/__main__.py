@@ -15,7 +15,6 @@ import numpy as np
 
 from codesign.design import DIM, LAYOUT, decode
 
-
 THETA_FORMAT = f"a JSON list of {DIM} numbers in [0, 1], or an object with such a 'theta' key"
 
 
