@@ -88,11 +88,18 @@ def test_every_protocol_builds_with_its_overrides(hydra_ctx, protocol: str) -> N
 
 
 @pytest.mark.parametrize(("override", "key"), [("fingers=7", "fingers"), ("budget=-1", "budget"),
-                                               ("batch=0", "batch"), ("fingers=1", "fingers")])
+                                               ("batch=0", "batch"), ("fingers=1", "fingers"),
+                                               ("budget=10001", "budget"), ("batch=257", "batch"),
+                                               ("executor.workers=1025", "executor.workers"),
+                                               ("executor.workers=0", "executor.workers"),
+                                               ("resume=' '", "resume")])
 def test_out_of_range_values_are_refused(hydra_ctx, override: str, key: str) -> None:
     with pytest.raises(ConfigError) as err:
         validate(_compose([override]))
     assert err.value.key == key and "\n" not in str(err.value)
+    value = override.split("=", 1)[1]
+    if key not in ("resume", "fingers"):
+        assert f"{value} is not allowed; use an integer " in str(err.value)
 
 
 def test_folder_needs_an_existing_path(hydra_ctx, tmp_path: Path) -> None:
@@ -104,8 +111,10 @@ def test_folder_needs_an_existing_path(hydra_ctx, tmp_path: Path) -> None:
 
 def test_resume_keeps_the_recorded_setup(hydra_ctx) -> None:
     recorded = _compose(["method=bo", "fingers=4", "seed=3", "budget=8"])
-    current = _compose(["resume=abc", "executor=process"])
-    merged = merge_resumed(current, recorded, ["resume=abc", "executor=process"])
+    current = _compose(["resume=abc", "executor=process", "resume_finished=true"])
+    merged = merge_resumed(current, recorded, ["resume=abc", "executor=process",
+                                               "resume_finished=true"])
+    assert merged.resume_finished and not merged.resume_changed_code
     assert (merged.method.name, merged.fingers, merged.seed, merged.budget) == ("bo", 4, 3, 8)
     assert merged.executor.name == "process" and merged.resume == "abc"
     explicit = ["method=bo", "resume=abc"]

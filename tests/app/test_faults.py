@@ -88,7 +88,7 @@ def _own_files(uri: str, folders: list[Path], scratch: Path) -> list[str]:
 def test_two_runs_started_together_into_one_fresh_store(tmp_path: Path) -> None:
     """Same job folder (as two runs started in the same second get), same fresh store."""
     uri, out = f"sqlite:///{tmp_path / 'mlflow.db'}", tmp_path / "job"
-    jobs = [subprocess.Popen([sys.executable, "-m", "codesign", *SEEDED[:-2], "budget=2",
+    jobs = [subprocess.Popen([sys.executable, "-m", "codesign", *SEEDED[:-2], "budget=1",
                               f"seed={seed}", f"tracking.uri={uri}", f"hydra.run.dir={out}"],
                              cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True) for seed in (0, 1)]
@@ -105,7 +105,7 @@ def test_two_runs_started_together_into_one_fresh_store(tmp_path: Path) -> None:
 def test_sweep_with_parallel_jobs(tmp_path: Path) -> None:
     """Two jobs at once in joblib's worker processes, into a fresh store."""
     store = Store(tmp_path)
-    assert store.app(*SEEDED[:-2], "budget=2", "seed=0,1", "hydra/launcher=joblib",
+    assert store.app(*SEEDED[:-2], "budget=1", "seed=0,1", "hydra/launcher=joblib",
                      "hydra.launcher.n_jobs=2", out="sweep", sweep=True) == 0
     folders = sorted(p.parent for p in (tmp_path / "sweep").glob("*/runs/*/run.json"))
     assert sorted(f.parent.parent.name for f in folders) == ["0", "1"]

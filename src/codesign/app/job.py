@@ -324,6 +324,7 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         print(f"codesign: stopped by {stop}: run {run.run_id} keeps {done} of {cfg.budget} "
               f"evaluations (a batch in progress is dropped); continue it with: "
               f"python -m codesign resume={run.run_id}", file=sys.stderr, flush=True)
+        stop.reported = True
         raise
     except BaseException:
         run.end("FAILED")

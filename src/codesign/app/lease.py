@@ -166,6 +166,7 @@ class Stopped(BaseException):  # noqa: N818 - like KeyboardInterrupt, not an err
     def __init__(self, signum: int) -> None:
         super().__init__(signal.Signals(signum).name)
         self.signum = signum
+        self.reported = False  # whether the job has said what it kept
 
 
 class StopSignals:

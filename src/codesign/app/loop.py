@@ -130,7 +130,7 @@ def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -
 
     A state is used only when it was saved at a batch boundary of ``ledger``.
     """
-    if run.download(PICKLED_STATE, staging / "ignored") is not None:
+    if run.has_artifact(PICKLED_STATE):
         log.warning("ignoring %s (pickle can run code when loaded); replaying the ledger instead",
                     PICKLED_STATE)
     path = run.download(STATE_ARTIFACT, staging)

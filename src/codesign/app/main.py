@@ -71,7 +71,9 @@ def cli() -> int:
     try:
         preflight(sys.argv[1:])
         main()
-    except Stopped as stop:  # the job has said what it kept and how to continue
+    except Stopped as stop:
+        if not stop.reported:
+            print(f"codesign: stopped by {stop} before any evaluation", file=sys.stderr)
         return 128 + stop.signum
     except _Refused as refused:
         print(f"codesign: error: {refused.error}", file=sys.stderr)

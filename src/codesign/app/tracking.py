@@ -219,10 +219,14 @@ class Run:
     def log_text(self, text: str, artifact_file: str) -> None:
         self.client.log_text(self.run_id, text, artifact_file)
 
+    def has_artifact(self, path: str) -> bool:
+        """Whether artifact file or folder ``path`` exists."""
+        parent = str(Path(path).parent) if "/" in path else None
+        return any(f.path == path for f in self.client.list_artifacts(self.run_id, parent))
+
     def download(self, path: str, dst: Path) -> Path | None:
         """Download artifact file or folder ``path`` into ``dst``; None when it is absent."""
-        parent = str(Path(path).parent) if "/" in path else None
-        if not any(f.path == path for f in self.client.list_artifacts(self.run_id, parent)):
+        if not self.has_artifact(path):
             return None
         dst.mkdir(parents=True, exist_ok=True)
         return Path(self.client.download_artifacts(self.run_id, path, str(dst)))
