@@ -13,7 +13,17 @@ from pathlib import Path
 import pytest
 
 from codesign.app.config import REPO_ROOT
-from codesign.app.lease import HEARTBEAT_TAG, LEASE_S, OWNER_TAG, Lease, Owner, RunHeld, holder
+from codesign.app.lease import (
+    HEARTBEAT_TAG,
+    LEASE_S,
+    OWNER_TAG,
+    Lease,
+    Owner,
+    RunHeld,
+    Stopped,
+    StopSignals,
+    holder,
+)
 from codesign.app.tracking import Run
 
 from .conftest import Store
@@ -114,3 +124,21 @@ def test_sigterm_stops_between_batches_and_marks_the_run(store: Store, tmp_path:
     state = json.loads(Path(store.client.download_artifacts(
         run_id, "optimizer/state.json", str(tmp_path))).read_text())
     assert state["evaluations"] == kept, "the optimizer's state is that of the last batch"
+
+
+def test_signals_are_held_while_a_batch_is_recorded() -> None:
+    """SIGTERM inside ``held`` waits for the block's end; outside it stops at once; in the
+    job's last block it is dropped (the run is already finished)."""
+    recorded = []
+    with StopSignals() as signals:
+        with pytest.raises(Stopped) as stop:
+            with signals.held():
+                os.kill(os.getpid(), signal.SIGTERM)
+                recorded.append("batch")
+        assert stop.value.signum == signal.SIGTERM and recorded == ["batch"]
+        with signals.held(last=True):
+            os.kill(os.getpid(), signal.SIGINT)
+        with pytest.raises(Stopped):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(1)
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL

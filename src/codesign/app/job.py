@@ -315,7 +315,7 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
                        time.monotonic() - started)
         (staging / SUMMARY_FILE).write_text(text + "\n")
-        with signals.held():
+        with signals.held(last=True):
             run.log_artifact(staging / SUMMARY_FILE)
             run.end("FINISHED")
     except Stopped as stop:
@@ -326,6 +326,8 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
               f"python -m codesign resume={run.run_id}", file=sys.stderr, flush=True)
         stop.reported = True
         raise
+    except RunHeld as err:  # another process took the run over: it is theirs to mark
+        raise ConfigError("run", f"{err}; this process stops without touching it") from err
     except BaseException:
         run.end("FAILED")
         raise

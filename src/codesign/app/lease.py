@@ -191,14 +191,18 @@ class StopSignals:
             raise Stopped(signum)
 
     @contextlib.contextmanager
-    def held(self) -> Iterator[None]:
+    def held(self, last: bool = False) -> Iterator[None]:
+        """Defer SIGTERM/SIGINT to the end of the block, then raise ``Stopped``; with
+        ``last`` (the block that ends the job) a signal that came during it is dropped."""
         self._holding += 1
         try:
             yield
         finally:
             self._holding -= 1
         if not self._holding and self._pending is not None:
-            raise Stopped(self._pending)
+            signum, self._pending = self._pending, None
+            if not last:
+                raise Stopped(signum)
 
     def __enter__(self) -> StopSignals:
         if threading.current_thread() is threading.main_thread():

@@ -73,7 +73,7 @@ def cli() -> int:
         main()
     except Stopped as stop:
         if not stop.reported:
-            print(f"codesign: stopped by {stop} before any evaluation", file=sys.stderr)
+            print(f"codesign: stopped by {stop}", file=sys.stderr)
         return 128 + stop.signum
     except _Refused as refused:
         print(f"codesign: error: {refused.error}", file=sys.stderr)
