@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -56,6 +57,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=3)
     parser.add_argument("--out", type=Path, default=None, help="append a JSON line per chain")
     args = parser.parse_args()
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
     overrides = ["taskset=smoke", "protocol=rapid", "executor=serial", f"method={args.method}",
                  f"budget={args.budget}", f"batch={args.batch}", f"seed={args.seed}"]
     root = Path(tempfile.mkdtemp(prefix="codesign-faults-"))
