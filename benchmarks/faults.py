@@ -55,6 +55,8 @@ def main() -> None:
     parser.add_argument("--budget", type=int, default=6)
     parser.add_argument("--batch", type=int, default=2)
     parser.add_argument("--seed", type=int, default=3)
+    parser.add_argument("--chains", type=int, nargs="*", default=None,
+                        help=f"which chains to run (default: all {len(CHAINS)})")
     parser.add_argument("--out", type=Path, default=None, help="append a JSON line per chain")
     args = parser.parse_args()
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
@@ -74,7 +76,9 @@ def main() -> None:
           flush=True)
     totals = {"kills": 0, "reached": 0, "lost": 0, "recomputed": 0, "duplicated": 0,
               "chains_equal": 0}
-    for i, kills in enumerate(CHAINS):
+    chosen = range(len(CHAINS)) if args.chains is None else args.chains
+    for i in chosen:
+        kills = CHAINS[i]
         began = time.monotonic()
         chain = run_chain(overrides, uri, kills, root / f"chain-{i}")
         fp = fingerprint(uri, chain.run_id, root / f"fp-{i}")
@@ -99,7 +103,7 @@ def main() -> None:
                 f.write(json.dumps(row) + "\n")
     print(f"total: {totals['reached']}/{totals['kills']} kill points reached, "
           f"{totals['lost']} lost, {totals['recomputed']} recomputed, "
-          f"{totals['duplicated']} duplicated; {totals['chains_equal']}/{len(CHAINS)} chains "
+          f"{totals['duplicated']} duplicated; {totals['chains_equal']}/{len(chosen)} chains "
           f"equal to the run left alone; {time.monotonic() - start:.0f} s in all")
 
 

@@ -213,7 +213,8 @@ def run_chain(overrides: Sequence[str], uri: str, kills: Sequence[str], root: Pa
         if k:
             log_file = out / "codesign.log"
             match = _RESUMED.search(log_file.read_text() if log_file.is_file() else "")
-            start = int(match.group(1)) if match else 0
+            # no such line: killed before its restore ended, so it evaluated nothing
+            start = int(match.group(1)) if match else len(before)
             chain.recomputed += max(len(before) - start, 0)
         now = recorded(uri, run_id, root / f"scratch-{k}")
         chain.evaluated.append(len(now) - start)
