@@ -27,13 +27,18 @@ from pathlib import Path
 from codesign.app.config import REPO_ROOT
 from codesign.app.faults import fingerprint, run_chain
 
-# With budget 6 and batch 2 (three batches): each list is one chain of processes.
+# With budget 6 and batch 2 (three batches): each list is one chain of processes. A point
+# is not reached when its process finishes first (``recorded``/``told`` count the tells
+# that replay the ledger too), which ends the chain: chains 4 and 5 reach the points
+# that chains 1 and 3 do not.
 CHAINS = (
     ("step:1", "evaluated:1", "recorded:1", "told:1", "ledger-upload:1", "state-upload:1",
      "step:2000"),
     ("ledger-upload:2", "recorded:2", "state-upload:2", "evaluated:2", "step:4000"),
     ("told:2", "step:300", "ledger-upload:1", "told:3"),
     ("state-upload:3", "recorded:4", "step:8000"),
+    ("state-upload:2", "evaluated:1", "told:3", "step:4000"),
+    ("step:8000", "state-upload:1", "recorded:3"),
 )
 COMPARED = ("status", "records", "metrics", "best_theta", "best_score")
 
