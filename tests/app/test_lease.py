@@ -71,7 +71,7 @@ def test_a_finished_run_is_refused_unless_asked(store: Store, uniform_run: str,
     assert store.app(f"resume={uniform_run}", out="again") == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"codesign: error: resume: run {uniform_run} is FINISHED; add "
-                   "resume_finished=true to evaluate and log its best design again"]
+                   "resume_finished=true to make its final artifacts again"]
     assert store.client.get_run(uniform_run).info.status == "FINISHED"
 
 
@@ -90,6 +90,18 @@ def test_a_run_held_by_a_live_process_is_refused(store: Store, uniform_run: str,
         other.kill()
         other.wait()
         run.delete_tag(OWNER_TAG)
+
+
+def test_resume_finished_makes_the_final_artifacts_again_without_duplicates(
+        store: Store, uniform_run: str) -> None:
+    """Asked explicitly, a FINISHED run is finalized again: no metric is logged twice."""
+    before = store.client.get_run(uniform_run).data.metrics
+    assert store.app(f"resume={uniform_run}", "resume_finished=true", out="refinalized") == 0
+    run = store.client.get_run(uniform_run)
+    assert run.info.status == "FINISHED" and run.data.metrics == before
+    for key in run.data.metrics:
+        steps = [m.step for m in store.client.get_metric_history(uniform_run, key)]
+        assert len(steps) == len(set(steps)), key
 
 
 @pytest.mark.slow

@@ -149,7 +149,11 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
              staging: Path, pool: WorkerPool | None = None) -> Outcome:
-    """Evaluate the best design on the novel objects; log its metrics and all artifacts."""
+    """Evaluate the best design on the novel objects; log its metrics and all artifacts.
+
+    Run again on a resume (a kill during it, or ``resume_finished=true``), it reuses the
+    novel-object results already logged and logs no metric twice.
+    """
     records = ledger.records
     step = len(records)
     plot = artifacts.write_convergence(records, staging / "convergence.png", run_name(cfg))
@@ -161,18 +165,24 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         log.warning("every design was rejected: no best design to test")
         return Outcome(None, {})
     theta = np.array(best.theta)
-    (test,) = evaluate([theta], ts.test, protocol, workers=cfg.executor.workers,
-                       executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
-                       address=cfg.executor.address, pool=pool)
-    test_success = success_summary(test.successes, [t.grasp_type for t in ts.test])
+    test_types = [t.grasp_type for t in ts.test]
+    names = {k: f"test/success_{k}" if k != "overall" else "test/success"
+             for k in success_summary(np.zeros(len(test_types)), test_types)}
+    logged = {key: run.metric_at(key, step) for key in names.values()}
+    if all(v is not None for v in logged.values()):  # a resume after the final evaluation
+        test_success = {k: float(logged[key]) for k, key in names.items()}
+    else:
+        (test,) = evaluate([theta], ts.test, protocol, workers=cfg.executor.workers,
+                           executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
+                           address=cfg.executor.address, pool=pool)
+        test_success = success_summary(test.successes, test_types)
     design = decode(theta, fingers=cfg.fingers)
-    rows = [(f"test/success_{k}" if k != "overall" else "test/success", v, step)
-            for k, v in test_success.items()]
+    rows = [(names[k], v, step) for k, v in test_success.items()]
     rows += [("best/score", best.score, step), ("best/evaluation", best.evaluation, step),
              ("best/train_success", best.success["overall"], step),
              ("best/cost", design.cost, step),
              ("best/fingers", design.n_fingers, step), ("best/segments", design.n_segments, step)]
-    run.log_metrics(rows)
+    run.log_metrics([row for row in rows if run.metric_at(row[0], step) is None])
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
     meta = {"fingers": design.n_fingers, "segments": list(design.segments),
             "fixed_fingers": cfg.fingers, "test_success": test_success, "run_id": run.run_id}
@@ -231,7 +241,7 @@ def _reopen(cfg: DictConfig, output_dir: Path, explicit: Sequence[str]) -> tuple
         raise ConfigError("resume", str(err)) from err
     if run.status == "FINISHED" and not cfg.resume_finished:
         raise ConfigError("resume", f"run {run.run_id} is FINISHED; add resume_finished=true "
-                                    "to evaluate and log its best design again")
+                                    "to make its final artifacts again")
     return run, resumed_config(cfg, run, explicit, run_folder(output_dir, run.run_id))
 
 

@@ -209,6 +209,12 @@ class Run:
         for i in range(0, len(metrics), _BATCH_LIMIT):
             self.client.log_batch(self.run_id, metrics=metrics[i:i + _BATCH_LIMIT])
 
+    def metric_at(self, key: str, step: int) -> float | None:
+        """The value of ``key`` logged at ``step`` (the last one), None if none was."""
+        values = [m.value for m in self.client.get_metric_history(self.run_id, key)
+                  if m.step == step]
+        return values[-1] if values else None
+
     def metric_steps(self, key: str) -> set[int]:
         """Steps at which ``key`` has been logged."""
         return {m.step for m in self.client.get_metric_history(self.run_id, key)}
