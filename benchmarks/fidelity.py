@@ -39,10 +39,11 @@ from scipy.stats import spearmanr
 
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.calibrate import random_feasible_thetas
-from codesign.sim.evaluator import TrialJob, run_jobs
+from codesign.sim.executors import TrialJob, make_executor
 from codesign.sim.protocol import PROTOCOLS, get_protocol
+from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
 from codesign.sim.tasksets import load_taskset
-from codesign.sim.trial import FELL_IN_GRASP_PHASE, OUT_WHEN_PERTURBED, SHAKEN_OUT
+from codesign.sim.termination import FELL_IN_GRASP_PHASE
 
 TOP_DESIGNS = 10  # the design-level table counts how many of paper 0's best designs a run shares
 
@@ -241,7 +242,8 @@ def main() -> None:
         else:
             jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
             start = time.perf_counter()
-            records = run_jobs(jobs, executor, args.workers)
+            with make_executor(executor, args.workers) as runner:
+                records = runner.run(jobs)
             run = {"success": [r.success for r in records], "steps": [r.steps for r in records],
                    "reward": [r.reward for r in records], "failure": [r.failure for r in records],
                    "seconds": time.perf_counter() - start}

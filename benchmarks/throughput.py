@@ -24,9 +24,9 @@ import pybullet as pb
 from codesign.design import DIM, LAYOUT, decode
 from codesign.sim import PROTOCOLS as sim_protocols
 from codesign.sim import evaluate, get_protocol, load_taskset
-from codesign.sim.evaluator import HandFiles, WorkerPool
+from codesign.sim.executors import ProcessExecutor
 from codesign.sim.rewards import perturb_directions
-from codesign.sim.scene import CONSTRAINT_FORCE, build_scene
+from codesign.sim.scene import build_scene
 from codesign.sim.trial import Simulator
 
 PROTOCOLS = tuple(sim_protocols)  # paper first: the baseline of the ratios
@@ -73,22 +73,17 @@ def bare_loop_seconds(theta: np.ndarray, task, protocol) -> float:
     design = decode(theta)
     with Simulator() as sim:
         c = sim.client
-        urdf = HandFiles().path(design.to_urdf())
         start = time.perf_counter()
-        scene = build_scene(c, design, urdf, task, protocol)
+        scene = build_scene(c, design, task, protocol)
         magnitudes = np.random.default_rng(0).uniform(*protocol.force_range,
                                                       size=protocol.perturb_directions)
         directions = perturb_directions(protocol.perturb_directions)
         for _ in range(protocol.close_steps):
             pb.stepSimulation(physicsClientId=c)
-        if scene.hold_constraint is not None:
-            pb.removeConstraint(scene.hold_constraint, physicsClientId=c)
-        rise = protocol.lift_height / max(protocol.transfer_steps, 1)
+        drive = task.grasp.transfer(c, scene, protocol)  # release the plate, lift the hand
         for k in range(protocol.transfer_steps):
-            if scene.hand_constraint is not None:
-                pivot = (scene.hand_position + [0.0, 0.0, rise * (k + 1)]).tolist()
-                pb.changeConstraint(scene.hand_constraint, jointChildPivot=pivot,
-                                    maxForce=CONSTRAINT_FORCE, physicsClientId=c)
+            if drive is not None:
+                drive(k)
             pb.stepSimulation(physicsClientId=c)
         for d in range(protocol.perturb_directions):
             force = (magnitudes[d] * directions[d]).tolist()
@@ -150,10 +145,10 @@ def main() -> None:
     fast = get_protocol("fast")
     times = {}
     for workers in (1, 2):
-        with WorkerPool(workers) as pool:  # as in a run: the workers outlive each batch
-            evaluate(thetas[:1], tasks[:workers], fast, executor="process", pool=pool)
+        with ProcessExecutor(workers) as pool:  # as in a run: the workers outlive each batch
+            evaluate(thetas[:1], tasks[:workers], fast, executor=pool)
             start = time.perf_counter()
-            evaluate(thetas, tasks, fast, executor="process", pool=pool)
+            evaluate(thetas, tasks, fast, executor=pool)
             times[workers] = time.perf_counter() - start
         lines.append(f"| {workers} | {times[workers]:.2f} | {times[1] / times[workers]:.2f}x |")
     text = "\n".join(lines)
@@ -168,9 +163,8 @@ def _timed_trial(theta: np.ndarray, task, protocol) -> float:
     """Seconds of one evaluator trial, scene building included (as in the bare loop)."""
     design = decode(theta)
     with Simulator() as sim:
-        urdf = HandFiles().path(design.to_urdf())
         start = time.perf_counter()
-        sim.run(design, urdf, task, protocol, 0)
+        sim.run(design, task, protocol, 0)
         return time.perf_counter() - start
 
 

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from codesign.sim.objects import ObjectAsset, generate_objects
+from codesign.sim.objects import ObjectAsset
+from codesign.sim.shapes import generate_objects
 
 
 @pytest.fixture(scope="session")

@@ -15,17 +15,15 @@ import pybullet as pb
 import pytest
 import trimesh
 
-from codesign.sim import objects
+from codesign.sim import objects, shapes
 from codesign.sim.objects import (
     COMPLEXITY_CLASSES,
     COMPLEXITY_THRESHOLDS,
     ObjectAsset,
-    build_shape,
     complexity_class,
     default_cache_dir,
-    generate_objects,
-    object_specs,
 )
+from codesign.sim.shapes import build_shape, generate_objects, object_specs
 
 FILES = ("visual.obj", "collision.obj", "object.urdf", "object_sim.urdf", "meta.json")
 
@@ -201,14 +199,14 @@ def test_second_call_loads_from_the_cache(paper_objects, object_cache, monkeypat
     def refuse(spec):
         raise AssertionError(f"rebuilt {spec.name}")
 
-    monkeypatch.setattr(objects, "build_shape", refuse)
+    monkeypatch.setattr(shapes, "build_shape", refuse)
     assert generate_objects(0, cache_dir=object_cache) == paper_objects
 
 
 def test_concurrent_generation_leaves_complete_objects(paper_objects, tmp_path):
     names = ["box_01", "mug_02", "plate_disc_01"]
     code = (
-        "import sys; from codesign.sim.objects import generate_objects; "
+        "import sys; from codesign.sim.shapes import generate_objects; "
         f"generate_objects(0, names={names!r}, cache_dir=sys.argv[1])"
     )
     runs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)]) for _ in range(2)]

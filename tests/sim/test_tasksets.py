@@ -11,7 +11,7 @@ import pybullet as pb
 import pytest
 import trimesh
 
-from codesign.sim.objects import object_specs
+from codesign.sim.shapes import object_specs
 from codesign.sim.tasksets import Task, TaskSet, load_taskset, split_objects
 
 

@@ -1,25 +1,23 @@
-"""Grasp trials on scripted scenes with known outcomes, determinism, executors, failures."""
+"""Grasp trials on scripted scenes with known outcomes, determinism, the termination rule,
+failures, pictures."""
 
 from __future__ import annotations
 
 import math
-import os
-import signal
-import threading
-import time
 from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
 import pytest
 
-import codesign.sim.evaluator as evaluate_module
 from codesign.design import DIM, GRASP_TYPES, Design, decode, reference_design, reference_theta
 from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, render_hand
-from codesign.sim.evaluator import HandFiles, TrialJob, WorkerPool, run_jobs
-from codesign.sim.rewards import OUT_OF_VICINITY_PENALTY, in_vicinity
+from codesign.sim.executors import SerialExecutor, TrialJob
+from codesign.sim.rewards import OUT_OF_VICINITY_PENALTY
+from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT, Rollout
 from codesign.sim.scene import build_scene
-from codesign.sim.trial import OUT_WHEN_PERTURBED, SHAKEN_OUT, Simulator, _Rollout
+from codesign.sim.termination import EarlyStopping, FullSchedule, Termination, certain_failure
+from codesign.sim.trial import Simulator
 
 FAST = get_protocol("fast")
 PAPER = get_protocol("paper")
@@ -52,15 +50,15 @@ def test_object_without_hand_fails(smoke, grasp: str) -> None:
     task = next(t for t in smoke.train if t.grasp_type == grasp)
     design = reference_design()
     with Simulator() as sim:
-        scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()), task, FAST)
+        scene = build_scene(sim.client, design, task, FAST)
+        if scene.constraint is not None:
+            pb.removeConstraint(scene.constraint, physicsClientId=sim.client)
         pb.removeBody(scene.hand, physicsClientId=sim.client)
-        if scene.hold_constraint is not None:
-            pb.removeConstraint(scene.hold_constraint, physicsClientId=sim.client)
         for _ in range(FAST.grasp_steps):
             pb.stepSimulation(physicsClientId=sim.client)
         pos, orn = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=sim.client)
         euler = pb.getEulerFromQuaternion(orn)
-        assert not in_vicinity(grasp, scene.start_position, pos, scene.start_euler, euler)
+        assert not task.grasp.in_vicinity(scene.start_position, pos, scene.start_euler, euler)
 
 
 def test_contact_terms_on_built_state(smoke) -> None:
@@ -71,24 +69,24 @@ def test_contact_terms_on_built_state(smoke) -> None:
     crowded = replace(ref, mount_angles=(0.0, 12.5, 180.0), segment_radii=((0.4, 0.4),) * 3)
     with Simulator() as sim:
         for design, collides in ((crowded, True), (ref, False)):
-            rollout = _Rollout(sim.client, design, "power", FAST, None, 0)
-            rollout.scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()),
-                                        task, FAST)
+            scene = build_scene(sim.client, design, task, FAST)
+            rollout = Rollout(sim.client, scene, task.grasp, FAST)
             pb.stepSimulation(physicsClientId=sim.client)
-            assert rollout._contact_terms()[0] is collides
+            assert rollout.contact_terms()[0] is collides
         tip = min(rollout.scene.tips)
         tip_pos = pb.getLinkState(rollout.scene.hand, tip, physicsClientId=sim.client)[0]
         pb.resetBasePositionAndOrientation(rollout.scene.obj, tip_pos, (0, 0, 0, 1),
                                            physicsClientId=sim.client)
         pb.stepSimulation(physicsClientId=sim.client)
-        assert rollout._contact_terms()[1] == pytest.approx(1 / 3)
+        assert rollout.contact_terms()[1] == pytest.approx(1 / 3)
 
 
 def test_fast_decides_as_paper(smoke) -> None:
     """The fast protocol keeps the paper's physics: the same outcomes, in fewer steps."""
     jobs = [TrialJob(theta, None, task, proto, 0) for proto in (PAPER, FAST)
             for theta in (reference_theta(), _random_feasible(1)) for task in smoke.train]
-    records = run_jobs(jobs, "serial")
+    with SerialExecutor() as executor:
+        records = executor.run(jobs)
     paper, fast = records[:len(jobs) // 2], records[len(jobs) // 2:]
     assert [r.success for r in fast] == [r.success for r in paper]
     assert all(f.steps <= p.steps == PAPER.total_steps for f, p in zip(fast, paper, strict=True))
@@ -109,7 +107,7 @@ def test_rapid_keeps_the_papers_schedule_and_reward_scale(smoke) -> None:
     task = next(t for t in smoke.train if t.grasp_type == "pinch")
     still = _still(reference_design())
     with Simulator() as sim:
-        record = sim.run(still, HandFiles().path(still.to_urdf()), task, RAPID, 0)
+        record = sim.run(still, task, RAPID, 0)
     assert not record.success and record.steps < RAPID.close_steps
     # no contact ever: every perturbation step of the paper's schedule out of the vicinity
     assert record.reward == pytest.approx(-OUT_OF_VICINITY_PENALTY * PAPER.perturb_total_steps)
@@ -123,10 +121,9 @@ def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:
     failed before the perturbations. The paper protocol agrees."""
     task = next(t for t in smoke.train if t.grasp_type == "pinch")
     design = _still(reference_design())
-    urdf = HandFiles().path(design.to_urdf())
     with Simulator() as sim:
-        fast = sim.run(design, urdf, task, FAST, 0)
-        paper = sim.run(design, urdf, task, PAPER, 0)
+        fast = sim.run(design, task, FAST, 0)
+        paper = sim.run(design, task, PAPER, 0)
     assert not paper.success and not fast.success
     assert fast.steps < FAST.close_steps and "grasp phase" in fast.failure
     assert paper.failure.startswith(OUT_WHEN_PERTURBED), paper.failure  # still on the ground
@@ -143,7 +140,7 @@ def test_force_beyond_any_grasp_shakes_the_object_out(smoke) -> None:
     design = reference_design()
     brutal = replace(FAST, force_range=(2e4, 2e4))
     with Simulator() as sim:
-        record = sim.run(design, HandFiles().path(design.to_urdf()), task, brutal, 0)
+        record = sim.run(design, task, brutal, 0)
     assert not record.success
     assert record.failure.startswith(f"{SHAKEN_OUT} 1/8 (20000 N"), record.failure
     assert record.steps < FAST.grasp_steps + FAST.perturb_steps
@@ -155,17 +152,16 @@ def test_certain_failure_needs_object_out_of_reach(smoke) -> None:
     task = next(t for t in smoke.train if t.grasp_type == "power")
     design = reference_design()
     with Simulator() as sim:
-        rollout = _Rollout(sim.client, design, "power", FAST, None, 0)
-        s = rollout.scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()),
-                                        task, FAST)
-        assert rollout._certain_failure(False, 0.0, 0.0, False, False) is None  # on the palm
+        s = build_scene(sim.client, design, task, FAST)
+        rollout = Rollout(sim.client, s, task.grasp, FAST)
+        assert certain_failure(rollout, False, 0.0, 0.0, False, False) is None  # on the palm
         drop = s.hand_reach + s.object_radius + 5.0
         pb.resetBasePositionAndOrientation(s.obj, s.start_position - [0, 0, drop], (0, 0, 0, 1),
                                            physicsClientId=sim.client)
-        assert "grasp phase" in rollout._certain_failure(False, 0.0, 0.0, False, False)
-        assert rollout._certain_failure(True, 0.0, 0.0, False, False) is None  # touching
+        assert "grasp phase" in certain_failure(rollout, False, 0.0, 0.0, False, False)
+        assert certain_failure(rollout, True, 0.0, 0.0, False, False) is None  # touching
         throw = math.sqrt(2 * 9.81 * drop)  # fast enough to come back up to the palm
-        assert rollout._certain_failure(False, throw, 0.0, False, False) is None
+        assert certain_failure(rollout, False, throw, 0.0, False, False) is None
 
 
 def test_same_seed_same_outcome(smoke) -> None:
@@ -174,24 +170,6 @@ def test_same_seed_same_outcome(smoke) -> None:
     b = evaluate(thetas, smoke.train, "fast", seed=3)
     assert [e.trials for e in a] == [e.trials for e in b]
     assert [e.score for e in a] == [e.score for e in b]
-
-
-def test_executors_agree(smoke) -> None:
-    thetas = [reference_theta(), _random_feasible(2), _random_feasible(3)]
-    serial = evaluate(thetas, smoke.train, "fast", executor="serial")
-    process = evaluate(thetas, smoke.train, "fast", executor="process", workers=2)
-    assert [e.trials for e in serial] == [e.trials for e in process]
-
-
-def test_ray_executor_agrees(smoke) -> None:
-    ray = pytest.importorskip("ray")
-    thetas = [reference_theta(), _random_feasible(4)]
-    serial = evaluate(thetas, smoke.train, "fast")
-    try:
-        remote = evaluate(thetas, smoke.train, "fast", executor="ray", workers=2)
-    finally:
-        ray.shutdown()
-    assert [e.trials for e in serial] == [e.trials for e in remote]
 
 
 def test_rejected_design_is_not_simulated(smoke) -> None:
@@ -210,52 +188,6 @@ def test_blow_up_is_a_failed_trial(smoke) -> None:
     [ev] = evaluate([reference_theta()], smoke.train, touchy)
     assert all(not t.success and t.failure.startswith("simulation blew up") for t in ev.trials)
     assert ev.score == pytest.approx(touchy.worst_reward - 0.1 * ev.cost)
-
-
-def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
-    """SIGKILL a pool worker while it runs: the trial is re-run and nothing is lost."""
-    thetas = [reference_theta()] * 2
-    expected = evaluate(thetas, smoke.train, "paper")
-    results = {}
-
-    def run() -> None:
-        results["evals"] = evaluate(thetas, smoke.train, "paper", executor="process", workers=2,
-                                    start_method="fork")
-
-    thread = threading.Thread(target=run)
-    thread.start()
-    import multiprocessing
-
-    deadline = time.time() + 30
-    while not multiprocessing.active_children() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(1.0)  # let the workers get into their first trials
-    victim = multiprocessing.active_children()[0]
-    os.kill(victim.pid, signal.SIGKILL)
-    thread.join(timeout=120)
-    assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
-
-
-def _crash_on_lateral(self, job):  # runs inside a forked worker
-    if job.task.grasp_type == "lateral":
-        os._exit(3)
-    return _ORIGINAL_RUN(self, job)
-
-
-_ORIGINAL_RUN = evaluate_module._Worker.run
-
-
-def test_trial_that_always_kills_its_worker_is_recorded(smoke, monkeypatch) -> None:
-    monkeypatch.setattr(evaluate_module._Worker, "run", _crash_on_lateral)
-    jobs = [TrialJob(reference_theta(), None, task, FAST, 0) for task in smoke.train]
-    records = run_jobs(jobs, "process", workers=2, start_method="fork")
-    assert len(records) == len(jobs)
-    for job, rec in zip(jobs, records, strict=True):
-        if job.task.grasp_type == "lateral":
-            assert not rec.success and rec.failure.startswith("worker process died")
-            assert rec.reward == FAST.worst_reward
-        else:
-            assert rec.failure is None and rec.success
 
 
 def test_bad_arguments(smoke) -> None:
@@ -280,15 +212,32 @@ def test_pictures(smoke) -> None:
     assert not np.array_equal(frames[0], frames[-1])  # something moved
 
 
-def test_worker_pool_is_kept_across_calls(smoke) -> None:
-    """A WorkerPool's processes run every call; the results match the serial executor."""
-    import multiprocessing
+def test_protocols_pick_their_termination_rule() -> None:
+    assert type(PAPER.termination) is FullSchedule and not PAPER.termination.stops_at_failure
+    fast = FAST.termination
+    assert isinstance(fast, EarlyStopping) and fast.stops_at_failure
+    assert (fast.rest_speed, fast.rest_steps) == (FAST.rest_speed, FAST.rest_steps)
+    assert FAST.termination is not FAST.termination  # one per trial: it counts steps
 
-    thetas = [reference_theta(), _random_feasible(5)]
-    serial = evaluate(thetas, smoke.train, "fast")
-    with WorkerPool(2) as pool:
-        first = evaluate(thetas[:1], smoke.train, "fast", executor="process", pool=pool)
-        workers = {p.pid for p in multiprocessing.active_children()}
-        second = evaluate(thetas[1:], smoke.train, "fast", executor="process", pool=pool)
-        assert workers and workers <= {p.pid for p in multiprocessing.active_children()}
-    assert [e.trials for e in first + second] == [e.trials for e in serial]
+
+class _StopAtFirstSample(Termination):
+    """A rule of one's own: every trial has failed at its first sample."""
+
+    def after_sample(self, rollout, chunk, touching, speed, spin, scheduled):
+        return "stopped by the rule", False
+
+
+def test_termination_is_pluggable_and_early_stopping_agrees_with_the_full_schedule(smoke):
+    """On the paper's physics the early-stopping rule decides a still pinch hand's trial as
+    the full schedule does, in fewer steps; a rule of one's own ends a trial where it says."""
+    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    still = _still(reference_design())
+    with Simulator() as sim:
+        full = sim.run(still, task, PAPER, 0, termination=FullSchedule())
+        paper = sim.run(still, task, PAPER, 0)
+        early = sim.run(still, task, PAPER, 0,
+                        termination=EarlyStopping(FAST.rest_speed, FAST.rest_steps, True, True))
+        stopped = sim.run(reference_design(), task, PAPER, 0, termination=_StopAtFirstSample())
+    assert full == paper and full.steps == PAPER.total_steps
+    assert early.success is full.success is False and early.steps < full.steps
+    assert stopped.failure == "stopped by the rule" and stopped.steps == PAPER.reward_stride

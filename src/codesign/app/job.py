@@ -28,11 +28,9 @@ from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.design import DIM, GRASP_TYPES, decode
 from codesign.sim import (
-    Evaluation,
+    Evaluator,
     Protocol,
     TaskSet,
-    WorkerPool,
-    evaluate,
     load_taskset,
     record_grasp,
     render_hand,
@@ -101,7 +99,7 @@ def start_run(cfg: DictConfig, extra_tags: dict[str, str]) -> Run:
 
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
-             staging: Path, pool: WorkerPool | None = None) -> Outcome:
+             staging: Path, evaluator: Evaluator) -> Outcome:
     """Evaluate the best design on the novel objects; log its metrics and all artifacts."""
     records = ledger.records
     step = len(records)
@@ -114,9 +112,7 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         log.warning("every design was rejected: no best design to test")
         return Outcome(None, {})
     theta = np.array(best.theta)
-    (test,) = evaluate([theta], ts.test, protocol, workers=cfg.executor.workers,
-                       executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
-                       address=cfg.executor.address, pool=pool)
+    (test,) = evaluator([theta], ts.test)
     test_success = success_summary(test.successes, [t.grasp_type for t in ts.test])
     design = decode(theta, fingers=cfg.fingers)
     rows = [(f"test/success_{k}" if k != "overall" else "test/success", v, step)
@@ -208,26 +204,20 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
     log.info("MLflow run %s; if stopped, continue it with: python -m codesign resume=%s",
              run.run_id, run.run_id)
     started = time.monotonic()
-    pool = WorkerPool(cfg.executor.workers) if cfg.executor.name == "process" else None
+    evaluator = Evaluator(ts.train, protocol, cfg.executor.name, cfg.executor.workers,
+                          seed=cfg.seed, fingers=cfg.fingers, address=cfg.executor.address)
     try:
         ledger = restore(run, optimizer, staging) if cfg.resume else Ledger(staging / "ledger")
         recorded = len(ledger)
-
-        def evaluator(X: np.ndarray) -> list[Evaluation]:
-            return evaluate(list(X), ts.train, protocol, workers=cfg.executor.workers,
-                            executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
-                            address=cfg.executor.address, pool=pool)
-
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
                      [t.grasp_type for t in ts.train], progress)
-        outcome = finalize(cfg, run, ledger, ts, protocol, staging, pool)
+        outcome = finalize(cfg, run, ledger, ts, protocol, staging, evaluator)
     except BaseException as err:
         run.end("KILLED" if isinstance(err, KeyboardInterrupt) else "FAILED")
         raise
     finally:
-        if pool is not None:
-            pool.close()
+        evaluator.close()
     text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
                    time.monotonic() - started)
     (output_dir / SUMMARY_FILE).write_text(text + "\n")

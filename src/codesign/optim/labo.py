@@ -28,9 +28,6 @@ seed, so the state dict stores the seed rather than the array.
 from __future__ import annotations
 
 import copy
-import hashlib
-import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -39,6 +36,7 @@ import numpy as np
 import torch
 from pytorch_lightning.loggers import Logger
 
+from codesign import cache
 from codesign.optim.base import require_positive
 from codesign.optim.bo import BOConfig, BOOptimizer
 from codesign.optim.gp import seeded_torch
@@ -67,8 +65,7 @@ _STREAMS = {"init": 0, "pretrain_data": 1, "pretrain": 2, "predictor": 3}
 
 def default_cache_dir() -> Path:
     """``$CODESIGN_CACHE/labo`` if that variable is set, else ``~/.cache/codesign/labo``."""
-    root = os.environ.get("CODESIGN_CACHE")
-    return Path(root) / "labo" if root else Path.home() / ".cache" / "codesign" / "labo"
+    return cache.cache_dir("labo")
 
 
 @dataclass(frozen=True)
@@ -185,7 +182,7 @@ class LABOOptimizer(BOOptimizer):
             "lr": cfg.lr,
             "kl_weight": cfg.kl_weight,
         }
-        digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:20]
+        digest = cache.key_digest(key)
         folder = Path(cfg.cache_dir) if cfg.cache_dir is not None else default_cache_dir()
         return folder / f"vae-{digest}.pt"
 
@@ -229,7 +226,6 @@ class LABOOptimizer(BOOptimizer):
 
     def _write_cache(self, path: Path) -> None:
         """Save the pretrained networks atomically (concurrent runs may race)."""
-        path.parent.mkdir(parents=True, exist_ok=True)
         payload = {
             "encoder": self.model.encoder.state_dict(),
             "decoder": self.model.decoder.state_dict(),
@@ -237,9 +233,7 @@ class LABOOptimizer(BOOptimizer):
             "total_steps": self.model.total_steps,
             "losses": self.last_losses,
         }
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
+        cache.write_atomic(path, lambda tmp: torch.save(payload, tmp))
 
     def _told_source(self) -> Source:
         """The told designs as training data; labels count for simulated, labeled rows."""

@@ -1,11 +1,14 @@
-"""The grasp world: objects and task sets, grasp trials, and the evaluator F(theta).
+"""The grasp world: objects and task sets, grasp tasks, trials, and the evaluator F(theta).
 
-Public API: ``load_taskset``, ``Task``, ``TaskSet``, ``get_protocol``, ``Protocol``,
-``evaluate``, ``Evaluation``, ``TrialRecord``, ``Simulator``, ``render_hand``,
-``record_grasp``, ``WorkerPool``, ``EXECUTORS``.
+Public API: ``load_taskset``, ``Task``, ``TaskSet``, ``GraspTask`` (and ``GRASPS``,
+``get_grasp``), ``get_protocol``, ``Protocol``, ``Evaluator``, ``evaluate``,
+``Evaluation``, ``TrialRecord``, ``Simulator``, ``make_executor``, ``Executor``,
+``EXECUTORS``, ``render_hand``, ``record_grasp``.
 """
 
-from codesign.sim.evaluator import EXECUTORS, Evaluation, WorkerPool, evaluate
+from codesign.sim.evaluator import Evaluation, Evaluator, evaluate
+from codesign.sim.executors import EXECUTORS, Executor, make_executor
+from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
 from codesign.sim.protocol import PROTOCOLS, Protocol, get_protocol
 from codesign.sim.render import record_grasp, render_hand
 from codesign.sim.tasksets import Task, TaskSet, load_taskset
@@ -13,17 +16,22 @@ from codesign.sim.trial import Simulator, TrialRecord
 
 __all__ = [
     "EXECUTORS",
+    "GRASPS",
     "PROTOCOLS",
     "Evaluation",
+    "Evaluator",
+    "Executor",
+    "GraspTask",
     "Protocol",
     "Simulator",
     "Task",
     "TaskSet",
     "TrialRecord",
-    "WorkerPool",
     "evaluate",
+    "get_grasp",
     "get_protocol",
     "load_taskset",
+    "make_executor",
     "record_grasp",
     "render_hand",
 ]

@@ -1,4 +1,4 @@
-"""Procedural shapes for the EGAD-like object set (private to :mod:`codesign.sim.objects`).
+"""Procedural shapes for the EGAD-like object set (private to :mod:`codesign.sim.shapes`).
 
 A family builder has the signature ``build(rng, n_vertices) -> Shape``. It draws all of its
 shape parameters from ``rng`` first, then makes
@@ -11,7 +11,7 @@ shape parameters from ``rng`` first, then makes
   tube, cones over patches of a star-shaped surface). That follows the shape closely,
   takes milliseconds and, unlike V-HACD, never merges a cavity away.
 
-Shapes come in arbitrary units; :mod:`codesign.sim.objects` normalises them.
+Shapes come in arbitrary units; :mod:`codesign.sim.shapes` normalises them.
 """
 
 from __future__ import annotations

@@ -83,8 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     evals = evaluate(list(thetas), taskset.train, protocol, workers=args.workers, executor=executor)
     elapsed = time.perf_counter() - start
     table, ok = report(evals[0], evals[1:])
-    world = {k: v for k, v in asdict(protocol).items()
-             if k.startswith(("object_", "nominal_gap", "lift_height"))}
+    world = {t.grasp_type: asdict(t.grasp) for t in taskset.train}
     text = (
         f"# Calibration: task set `{args.taskset}`, protocol `{args.protocol}`\n\n"
         f"Command: `python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "

@@ -1,4 +1,4 @@
-"""Trial protocols: how long and how finely a grasp trial is simulated, and the world it runs in.
+"""Trial protocols: how long and how finely a grasp trial is simulated, and when it ends.
 
 ``paper`` follows the supplementary exactly: 1/240 s steps, 200 solver
 iterations, 2,000 grasp steps, then 8 perturbation directions x 100 steps with
@@ -20,16 +20,18 @@ does (its success rate unbiased), against 93-98% for ``paper`` under the smalles
 change of its solver or its world (``docs/fidelity.md``); ``docs/throughput.md``
 has its speed.
 
-The world fields (object scale, mass, friction, standoffs) are shared by all
-protocols; they are what calibration tuned (``docs/calibration.md``).
+A protocol says how long and how finely a trial runs, and when it may end early
+(its termination rule, :mod:`codesign.sim.termination`); the world it runs in (object
+scale, mass, friction, the hand's start gap, the pinch lift) belongs to the grasp tasks
+(:mod:`codesign.sim.grasps`), what calibration tunes (``docs/calibration.md``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
-from codesign.design import GRASP_TYPES
 from codesign.sim.rewards import worst_reward
+from codesign.sim.termination import EarlyStopping, FullSchedule, Termination
 
 PAPER_TIME_STEP = 1.0 / 240.0  # s, the supplementary's step, which its rewards are counted in
 
@@ -56,12 +58,6 @@ class Protocol:
             only a phase in which the hand does not touch the object ends early).
         reward_stride: reward terms (contacts) are computed every this many steps.
         stop_when_decided: end the trial once its failure is certain.
-        object_scale: largest extent (m) of objects per grasp type.
-        object_mass: object mass (kg).
-        object_friction: object lateral friction.
-        object_spinning_friction: object spinning friction.
-        nominal_gap: palm-to-object gap (m) per grasp type before ``hand_height`` is added.
-        lift_height: how far the pinch hand rises during its transfer phase (m).
         max_speed: object or link speed (m/s) beyond which the trial has blown up.
     """
 
@@ -78,14 +74,6 @@ class Protocol:
     rest_when_held: bool = True
     reward_stride: int = 1
     stop_when_decided: bool = False
-    object_scale: dict[str, float] = field(
-        default_factory=lambda: {"power": 2.5, "pinch": 2.0, "lateral": 3.0})
-    object_mass: float = 1.0
-    object_friction: float = 0.25
-    object_spinning_friction: float = 0.1
-    nominal_gap: dict[str, float] = field(
-        default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 1.0})
-    lift_height: float = 1.0
     max_speed: float = 200.0
 
     def __post_init__(self) -> None:
@@ -101,14 +89,17 @@ class Protocol:
         if not 0 <= lo <= hi:
             raise ValueError("protocol.force_range must satisfy 0 <= low <= high, "
                              f"got {self.force_range}")
-        for name in ("object_scale", "nominal_gap"):
-            missing = set(GRASP_TYPES) - set(getattr(self, name))
-            if missing:
-                raise ValueError(f"protocol.{name} needs a value for {sorted(missing)}")
         if self.rest_speed < 0:
             raise ValueError(f"protocol.rest_speed must be >= 0, got {self.rest_speed}")
-        if self.object_mass <= 0:
-            raise ValueError(f"protocol.object_mass must be > 0 kg, got {self.object_mass}")
+
+    @property
+    def termination(self) -> Termination:
+        """The rule that ends phases and trials early: ``EarlyStopping`` with the fields
+        above when any of them is on, else ``FullSchedule`` (every step runs)."""
+        if self.rest_speed == 0 and not self.stop_when_decided:
+            return FullSchedule()
+        return EarlyStopping(self.rest_speed, self.rest_steps, self.rest_when_held,
+                             self.stop_when_decided)
 
     @property
     def grasp_steps(self) -> int:

@@ -10,9 +10,8 @@ import numpy as np
 import pybullet as pb
 
 from codesign.design import decode
-from codesign.sim.evaluator import HandFiles
 from codesign.sim.protocol import Protocol, get_protocol
-from codesign.sim.scene import Scene
+from codesign.sim.scene import Scene, load_hand
 from codesign.sim.tasksets import Task
 from codesign.sim.trial import Simulator
 
@@ -35,8 +34,7 @@ def render_hand(theta: np.ndarray, fingers: int | None = None) -> np.ndarray:
     """A still picture of the design's hand, palm up, fingers straight; (240, 320, 3) uint8."""
     design = decode(theta, fingers=fingers)
     with Simulator() as sim:
-        pb.loadURDF(HandFiles().path(design.to_urdf()), useFixedBase=True,
-                    physicsClientId=sim.client)
+        load_hand(sim.client, design)
         reach = max(sum(ls) for ls in design.segment_lengths)
         return _snapshot(sim.client, (0.0, 0.0, reach / 2), 4.0 + 1.2 * reach)
 
@@ -53,6 +51,5 @@ def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast
         frames.append(_snapshot(client, tuple(middle), GRASP_VIEW_DISTANCE))
 
     with Simulator() as sim:
-        sim.run(design, HandFiles().path(design.to_urdf()), task, proto, seed, observe, every,
-                visual=True)
+        sim.run(design, task, proto, seed, observe, every, visual=True)
     return frames

@@ -1,41 +1,28 @@
-"""Building one grasp scene: where the hand and the object go for each grasp type.
+"""Building one grasp scene: the object and the hand, placed as the task's grasp type says.
 
-Poses (world z up, gravity -9.81 m/s^2; ``gap`` = palm face to the object's near
-side along the palm normal, ``protocol.nominal_gap[g] + design.hand_height``,
-clamped so that nothing starts in contact):
-
-* power: palm up at ``HAND_HEIGHT``, fixed; the object is dropped from ``gap``
-  onto the palm centre (it starts in the hand); no ground.
-* pinch: palm down above an object resting on the ground (z = 0); the palm is
-  raised further when needed so that the straight fingers clear the ground.
-  The hand hangs from a stiff fixed constraint that lifts it during transfer.
-* lateral: palm facing +x at ``HAND_HEIGHT``, fixed; a thin plate stands in
-  front of it, its thin axis along y (so fingers mounted near 90 and 270 deg
-  squeeze its faces), held in place until the transfer phase releases it.
+The grasp type's task (:mod:`codesign.sim.grasps`) owns the poses, the constraint and
+the object's calibrated scale, mass and friction; this module does what every grasp
+type shares: reset the world, load the object and the hand, start the motors.
 """
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pybullet as pb
-from scipy.spatial.transform import Rotation
 
 from codesign.design import PALM_RADIUS, PALM_THICKNESS, Design
+from codesign.sim.grasps import MIN_GAP, finger_reach
 from codesign.sim.protocol import Protocol
 from codesign.sim.tasksets import Task
 
-HAND_HEIGHT = 10.0  # m, palm height for power and lateral (no ground below)
-MIN_GAP = 0.05  # m, smallest initial palm-to-object gap
-CONSTRAINT_FORCE = 1e7  # N, the pinch hand's mounting constraint
 SELF_COLLISION_FLAGS = pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-
-PALM_ORIENTATION = {  # quaternions (x, y, z, w) turning the palm normal (+z) to its task direction
-    "power": (0.0, 0.0, 0.0, 1.0),
-    "pinch": tuple(Rotation.from_euler("x", np.pi).as_quat()),
-    "lateral": tuple(Rotation.from_euler("y", np.pi / 2).as_quat()),
-}
 
 
 @dataclass
@@ -47,8 +34,8 @@ class Scene:
         joints: movable joint indices, in the design's joint order.
         targets: target velocity (rad/s) of each joint in ``joints``.
         tips: link indices of the fingertip spheres.
-        hand_constraint: the pinch hand's mounting constraint, or None.
-        hold_constraint: the lateral plate's holding constraint, or None.
+        constraint: the grasp task's constraint (the pinch hand's mounting, the lateral
+            plate's holding until its release), or None.
         hand_position: initial base position of the hand (m).
         start_position, start_euler: the object's initial pose.
         object_radius: radius (m) of a sphere about the object's centre of mass
@@ -63,8 +50,7 @@ class Scene:
     joints: list[int]
     targets: list[float]
     tips: frozenset[int]
-    hand_constraint: int | None
-    hold_constraint: int | None
+    constraint: int | None
     hand_position: np.ndarray
     start_position: np.ndarray
     start_euler: np.ndarray
@@ -73,85 +59,58 @@ class Scene:
     hand_reach: float
 
 
-def _plate_orientation(extents: np.ndarray) -> tuple[float, ...]:
-    """Rotate a plate so its thinnest axis lies along y and its longest along x."""
-    thin, middle, longest = np.argsort(extents)
-    matrix = np.zeros((3, 3))
-    matrix[0, longest] = 1.0
-    matrix[1, thin] = 1.0
-    matrix[2, middle] = 1.0
-    if np.linalg.det(matrix) < 0:
-        matrix[2, middle] = -1.0
-    return tuple(Rotation.from_matrix(matrix).as_quat())
+@contextlib.contextmanager
+def hand_file(urdf: str) -> Iterator[str]:
+    """A hand's URDF as a file that exists only inside the ``with`` block.
+
+    The file is named by its content (a cache that keys on names never serves another
+    hand) in a private temporary folder, removed on leaving the block.
+    """
+    with tempfile.TemporaryDirectory(prefix="codesign-hand-") as folder:
+        path = Path(folder) / f"{hashlib.sha1(urdf.encode()).hexdigest()[:16]}.urdf"
+        path.write_text(urdf)
+        yield str(path)
 
 
-def _finger_reach(design: Design) -> float:
-    """Length of the longest straight finger, tip included (m)."""
-    return max(sum(ls) + r for ls, r in zip(design.segment_lengths, design.tip_radii, strict=True))
+def load_hand(client: int, design: Design, position: np.ndarray | tuple[float, ...] = (0, 0, 0),
+              orientation: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0), fixed: bool = True) -> int:
+    """Load the design's hand (self-collision on, parents excluded); its body id."""
+    with hand_file(design.to_urdf()) as path:
+        return pb.loadURDF(path, position, orientation, useFixedBase=fixed,
+                           flags=SELF_COLLISION_FLAGS, physicsClientId=client)
 
 
-def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protocol: Protocol,
+def build_scene(client: int, design: Design, task: Task, protocol: Protocol,
                 visual: bool = False) -> Scene:
-    """Reset the world of ``client`` and set up one trial (see the module docstring).
+    """Reset the world of ``client`` and set up one trial of ``design`` on ``task``.
 
     ``visual`` loads the object's display mesh (for pictures) instead of its
     collision parts (faster to load, same physics).
     """
-    grasp_type = task.grasp_type
+    grasp = task.grasp
     pb.resetSimulation(physicsClientId=client)
     pb.setGravity(0, 0, -9.81, physicsClientId=client)
     pb.setPhysicsEngineParameter(fixedTimeStep=protocol.time_step,
                                  numSolverIterations=protocol.solver_iterations,
                                  physicsClientId=client)
-    scale = protocol.object_scale[grasp_type]
+    scale = grasp.object_scale
     obj = pb.loadURDF(task.urdf_path if visual else task.sim_urdf_path, globalScaling=scale,
                       physicsClientId=client)
-    inertia = [i * protocol.object_mass * scale**2 for i in task.inertia]
-    pb.changeDynamics(obj, -1, mass=protocol.object_mass, localInertiaDiagonal=inertia,
-                      lateralFriction=protocol.object_friction,
-                      spinningFriction=protocol.object_spinning_friction, physicsClientId=client)
+    inertia = [i * grasp.object_mass * scale**2 for i in task.inertia]
+    pb.changeDynamics(obj, -1, mass=grasp.object_mass, localInertiaDiagonal=inertia,
+                      lateralFriction=grasp.object_friction,
+                      spinningFriction=grasp.object_spinning_friction, physicsClientId=client)
 
-    orientation = (0.0, 0.0, 0.0, 1.0)
+    orientation = grasp.orient(client, obj)
     lo, hi = (np.asarray(v) for v in pb.getAABB(obj, -1, physicsClientId=client))
-    if grasp_type == "lateral":
-        orientation = _plate_orientation(hi - lo)
-        pb.resetBasePositionAndOrientation(obj, (0, 0, 0), orientation, physicsClientId=client)
-        lo, hi = (np.asarray(v) for v in pb.getAABB(obj, -1, physicsClientId=client))
     centre_offset = (lo + hi) / 2  # AABB centre relative to the base (CoM) position
     half = (hi - lo) / 2
-    gap = max(MIN_GAP, protocol.nominal_gap[grasp_type] + design.hand_height)
-
-    hand_constraint = hold_constraint = None
-    if grasp_type == "power":
-        hand_pos = np.array([0.0, 0.0, HAND_HEIGHT])
-        obj_centre = hand_pos + [0.0, 0.0, gap + half[2]]
-    elif grasp_type == "pinch":
-        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
-        ground = pb.createMultiBody(0, plane, physicsClientId=client)
-        pb.changeDynamics(ground, -1, lateralFriction=protocol.object_friction,
-                          physicsClientId=client)
-        obj_centre = np.array([0.0, 0.0, half[2] + 1e-3])
-        palm_z = max(obj_centre[2] + half[2] + gap, _finger_reach(design) + MIN_GAP)
-        hand_pos = np.array([0.0, 0.0, palm_z])
-    else:
-        obj_centre = np.array([0.0, 0.0, HAND_HEIGHT])
-        hand_pos = obj_centre - [half[0] + gap, 0.0, 0.0]
+    gap = max(MIN_GAP, grasp.nominal_gap + design.hand_height)
+    hand_pos, obj_centre = grasp.place(client, design, half, gap)
     obj_pos = obj_centre - centre_offset
     pb.resetBasePositionAndOrientation(obj, obj_pos, orientation, physicsClientId=client)
-
-    hand = pb.loadURDF(hand_urdf, hand_pos, PALM_ORIENTATION[grasp_type],
-                       useFixedBase=grasp_type != "pinch", flags=SELF_COLLISION_FLAGS,
-                       physicsClientId=client)
-    if grasp_type == "pinch":
-        hand_constraint = pb.createConstraint(
-            hand, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), hand_pos,
-            childFrameOrientation=PALM_ORIENTATION["pinch"], physicsClientId=client)
-        pb.changeConstraint(hand_constraint, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
-    elif grasp_type == "lateral":
-        hold_constraint = pb.createConstraint(
-            obj, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), obj_pos,
-            childFrameOrientation=orientation, physicsClientId=client)
-        pb.changeConstraint(hold_constraint, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
+    hand = load_hand(client, design, hand_pos, grasp.palm_orientation, grasp.fixed_hand)
+    constraint = grasp.mount(client, hand, obj, hand_pos, obj_pos, orientation)
 
     by_name = {}
     for j in range(pb.getNumJoints(hand, physicsClientId=client)):
@@ -159,17 +118,16 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
         by_name[info[1].decode()] = j
     joints = [by_name[f"finger{i + 1}_joint{k + 1}"]
               for i, n_seg in enumerate(design.segments) for k in range(n_seg)]
-    targets = list(design.joint_velocities(grasp_type))
+    targets = list(design.joint_velocities(grasp.name))
     pb.setJointMotorControlArray(hand, joints, pb.VELOCITY_CONTROL, targetVelocities=targets,
                                  forces=[design.max_effort] * len(joints), physicsClientId=client)
     tips = frozenset(by_name[f"finger{i + 1}_tip_joint"] for i in range(design.n_fingers))
     start_pos, start_orn = pb.getBasePositionAndOrientation(obj, physicsClientId=client)
     return Scene(
-        hand=hand, obj=obj, joints=joints, targets=targets, tips=tips,
-        hand_constraint=hand_constraint, hold_constraint=hold_constraint,
+        hand=hand, obj=obj, joints=joints, targets=targets, tips=tips, constraint=constraint,
         hand_position=hand_pos, start_position=np.asarray(start_pos),
         start_euler=np.asarray(pb.getEulerFromQuaternion(start_orn)),
         object_radius=float(np.linalg.norm(half) + np.linalg.norm(centre_offset)),
         object_max_inertia=max(inertia),
-        hand_reach=PALM_RADIUS + PALM_THICKNESS + _finger_reach(design),
+        hand_reach=PALM_RADIUS + PALM_THICKNESS + finger_reach(design),
     )

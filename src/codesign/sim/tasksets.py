@@ -14,7 +14,7 @@ and a ``test`` part whose objects never overlap (except ``smoke``, see below).
   for power, a cylinder for pinch, a rectangular plate for lateral; the next family of
   :data:`SMOKE_FAMILIES` if the split sent all of them to test); ``test`` is the same 3
   tasks as ``train``.
-- a folder: a user's meshes and URDFs (:func:`codesign.sim.objects.import_folder`);
+- a folder: a user's meshes and URDFs (:func:`codesign.sim.mesh_import.import_folder`);
   power and pinch on every object, lateral too on thin ones (smallest extent below 0.2 of
   the largest); split like ``paper``.
 
@@ -25,20 +25,16 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from codesign.design import GRASP_TYPES
-from codesign.sim.objects import (
-    COMPLEXITY_CLASSES,
-    ObjectAsset,
-    ObjectSpec,
-    generate_objects,
-    import_folder,
-    object_specs,
-)
+from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
+from codesign.sim.mesh_import import import_folder
+from codesign.sim.objects import COMPLEXITY_CLASSES, ObjectAsset
+from codesign.sim.shapes import ObjectSpec, generate_objects, object_specs
 
 TASKSET_NAMES = ("smoke", "quick", "paper", "folder")
 TEST_FRACTION = 0.25
@@ -63,7 +59,8 @@ class Task:
 
     Attributes:
         name: ``"<grasp_type>/<object_name>"``, e.g. ``"power/mug_03"``.
-        grasp_type: ``"power"``, ``"pinch"`` or ``"lateral"``.
+        grasp: the grasp type's task: placement, transfer, vicinity check and its world
+            (object scale, mass, friction, start gap; :mod:`codesign.sim.grasps`).
         object_name: the object's name.
         urdf_path: absolute path of the object's URDF (display mesh as visual).
         sim_urdf_path: the same body with its collision parts as visual; loads much
@@ -79,7 +76,7 @@ class Task:
     """
 
     name: str
-    grasp_type: str
+    grasp: GraspTask
     object_name: str
     urdf_path: str
     sim_urdf_path: str
@@ -90,12 +87,22 @@ class Task:
     extents: tuple[float, float, float]
     inertia: tuple[float, float, float]
 
+    @property
+    def grasp_type(self) -> str:
+        """``"power"``, ``"pinch"`` or ``"lateral"``."""
+        return self.grasp.name
+
+    def retuned(self, **world: float) -> Task:
+        """The same task in another world: grasp-task fields replaced, e.g.
+        ``task.retuned(object_scale=1.5)``."""
+        return replace(self, grasp=replace(self.grasp, **world))
+
     @classmethod
     def of(cls, grasp_type: str, asset: ObjectAsset) -> Task:
-        """The task of grasping ``asset`` with ``grasp_type``."""
+        """The task of grasping ``asset`` with ``grasp_type`` in its calibrated world."""
         return cls(
             name=f"{grasp_type}/{asset.name}",
-            grasp_type=grasp_type,
+            grasp=get_grasp(grasp_type),
             object_name=asset.name,
             urdf_path=asset.urdf_path,
             sim_urdf_path=asset.sim_urdf_path,
@@ -212,7 +219,8 @@ def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None
         chosen = _quick_choice(specs, solid_split, plate_split, seed)
     else:
         chosen = {
-            part: {"power": solid_split[i], "pinch": solid_split[i], "lateral": plate_split[i]}
+            part: {g: (plate_split if grasp.plates else solid_split)[i]
+                   for g, grasp in GRASPS.items()}
             for i, part in enumerate(("train", "test"))
         }
         if name == "smoke":
@@ -239,8 +247,9 @@ def _quick_choice(
 ) -> dict[str, dict[str, tuple[str, ...]]]:
     """Per part (train, test) and grasp type, ``QUICK_PER_TYPE`` objects of that part.
 
-    Power and pinch take one object of each complexity class, then one of a random class,
-    without sharing objects; lateral takes plates of different outline families first.
+    Grasp types on solids (power, pinch) take one object of each complexity class, then
+    one of a random class, without sharing objects; one on plates (lateral) takes plates of
+    different outline families first.
     """
     rng = np.random.default_rng([seed, _SPLIT_SALT, 1])
     by_name = {s.name: s for s in specs}
@@ -248,9 +257,13 @@ def _quick_choice(
     for i, part in enumerate(("train", "test")):
         solids = [solid_split[i][j] for j in rng.permutation(len(solid_split[i]))]
         pools = {c: [n for n in solids if by_name[n].complexity == c] for c in COMPLEXITY_CLASSES}
-        chosen[part] = {g: _spanning(pools, rng) for g in ("power", "pinch")}
-        plates = [plate_split[i][j] for j in rng.permutation(len(plate_split[i]))]
-        chosen[part]["lateral"] = _distinct_families(plates, [by_name[p].family for p in plates])
+        chosen[part] = {}
+        for g, grasp in GRASPS.items():  # solids first: the draws keep this order
+            if grasp.plates:
+                plates = [plate_split[i][j] for j in rng.permutation(len(plate_split[i]))]
+                chosen[part][g] = _distinct_families(plates, [by_name[p].family for p in plates])
+            else:
+                chosen[part][g] = _spanning(pools, rng)
     return chosen
 
 
@@ -288,7 +301,8 @@ def _folder_taskset(
 
     def tasks(names: Iterable[str]) -> tuple[Task, ...]:
         objs = [by_name[n] for n in names]
-        return tuple(Task.of(g, a) for g in GRASP_TYPES for a in objs if g != "lateral" or a.plate)
+        return tuple(Task.of(g, a) for g, grasp in GRASPS.items() for a in objs
+                     if a.plate or not grasp.plates)
 
     return TaskSet(
         f"folder:{folder.expanduser().resolve()}", seed, tasks(train), tasks(test), skipped
