@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/fidelity.py --designs 100 --workers 2 --out docs/fidelity.md
 
 ``--protocol rapid`` validates the ``rapid`` protocol instead of ``fast``;
-``--override field=value ...`` changes fields of the protocol under test.
+``--override field=value ...`` changes fields of the protocol under test, or of its world
+(a grasp task's field such as ``object_mass``, for every grasp type that has it).
 ``--paper-cache FILE`` keeps the paper runs (the expensive part) in a JSON
 file and reuses them when the sample is the same, to compare variants against
 one set of paper outcomes.
@@ -33,6 +34,7 @@ import argparse
 import json
 import os
 import time
+from dataclasses import fields
 
 import numpy as np
 from scipy.stats import spearmanr
@@ -40,6 +42,7 @@ from scipy.stats import spearmanr
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.calibrate import random_feasible_thetas
 from codesign.sim.executors import TrialJob, make_executor
+from codesign.sim.grasps import GRASPS
 from codesign.sim.protocol import PROTOCOLS, get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
 from codesign.sim.tasksets import load_taskset
@@ -70,12 +73,16 @@ def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
 
 
 def _override(item: str) -> tuple[str, object]:
-    """``field=value`` parsed with the type of the protocols' field; ValueError if not one."""
+    """``field=value`` parsed with the type of the field, of the protocols or of the grasp
+    tasks (the world: ``object_mass``, ...); ValueError if neither has it."""
     key, _, value = item.partition("=")
     paper = get_protocol("paper")
-    if not hasattr(paper, key) or not value:
-        raise ValueError(f"{item!r} is not FIELD=VALUE with a field of codesign.sim.Protocol")
-    kind = type(getattr(paper, key))
+    owner = paper if hasattr(paper, key) else next(
+        (g for g in GRASPS.values() if key in {f.name for f in fields(g)}), None)
+    if owner is None or not value:
+        raise ValueError(f"{item!r} is not FIELD=VALUE with a field of codesign.sim.Protocol "
+                         "or of a grasp task (codesign.sim.grasps)")
+    kind = type(getattr(owner, key))
     if kind is bool:
         return key, value.lower() in ("1", "true", "yes")
     if kind not in (int, float, str):
@@ -85,6 +92,19 @@ def _override(item: str) -> tuple[str, object]:
     except ValueError:
         what = {int: "an integer", float: "a number", str: "a string"}[kind]
         raise ValueError(f"{item!r}: {key} takes {what}") from None
+
+
+def _split(changes: dict[str, object]) -> tuple[dict[str, object], dict[str, object]]:
+    """(protocol fields, grasp-task fields) of parsed overrides."""
+    paper = get_protocol("paper")
+    return ({k: v for k, v in changes.items() if hasattr(paper, k)},
+            {k: v for k, v in changes.items() if not hasattr(paper, k)})
+
+
+def _retuned(task, world: dict[str, object]):
+    """The task with the grasp-task fields it has changed (``lift_height``: pinch only)."""
+    own = {f.name for f in fields(task.grasp)}
+    return task.retuned(**{k: v for k, v in world.items() if k in own})
 
 
 def steps_table(grasp: np.ndarray, success: np.ndarray, paper_steps: np.ndarray,
@@ -208,8 +228,10 @@ def main() -> None:
     parser.add_argument("--out")
     args = parser.parse_args()
     try:
-        candidate = get_protocol(args.protocol, **dict(map(_override, args.override)))
-        floor_protocol = get_protocol("paper", **dict(map(_override, args.physics_floor)))
+        tested_changes = _split(dict(map(_override, args.override)))
+        floor_changes = _split(dict(map(_override, args.physics_floor)))
+        candidate = get_protocol(args.protocol, **tested_changes[0])
+        floor_protocol = get_protocol("paper", **floor_changes[0])
     except (TypeError, ValueError) as err:
         parser.error(str(err))
     tested = candidate.name
@@ -231,16 +253,18 @@ def main() -> None:
             cached = json.load(f)
         if cached.get("sample") != sample:
             cached = {}
-    runs = [("paper0", paper, 0), ("paper1", paper, 1), ("tested0", candidate, 0)]
+    runs = [("paper0", paper, 0, {}), ("paper1", paper, 1, {}),
+            ("tested0", candidate, 0, tested_changes[1])]
     floor_label = None
     if args.physics_floor:
         floor_label = "paper0 " + " ".join(sorted(args.physics_floor))
-        runs.append((floor_label, floor_protocol, 0))
-    for label, proto, seed in runs:
+        runs.append((floor_label, floor_protocol, 0, floor_changes[1]))
+    for label, proto, seed, world in runs:
         if label in cached and "reward" in cached[label]:
             run = cached[label]
         else:
-            jobs = [TrialJob(theta, None, task, proto, seed) for theta, _, task in pairs]
+            jobs = [TrialJob(theta, None, _retuned(task, world), proto, seed)
+                    for theta, _, task in pairs]
             start = time.perf_counter()
             with make_executor(executor, args.workers) as runner:
                 records = runner.run(jobs)
