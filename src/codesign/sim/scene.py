@@ -8,7 +8,8 @@ clamped so that nothing starts in contact):
   onto the palm centre (it starts in the hand); no ground.
 * pinch: palm down above an object resting on the ground (z = 0); the palm is
   raised further when needed so that the straight fingers clear the ground.
-  The hand hangs from a stiff fixed constraint that lifts it during transfer.
+  The hand hangs from a stiff fixed constraint on its base link frame (the palm
+  face, where it was placed) that lifts it during transfer.
 * lateral: palm facing +x at ``HAND_HEIGHT``, fixed; a thin plate stands in
   front of it, its thin axis along y (so fingers mounted near 90 and 270 deg
   squeeze its faces), held in place until the transfer phase releases it.
@@ -85,6 +86,18 @@ def _plate_orientation(extents: np.ndarray) -> tuple[float, ...]:
     return tuple(Rotation.from_matrix(matrix).as_quat())
 
 
+def _base_frame_in_inertial(client: int, body: int) -> tuple[float, float, float]:
+    """Position (m) of a body's base link frame in its base inertial frame.
+
+    PyBullet's constraint frames are relative to the inertial frame (the centre of
+    mass); pivoting there would let the palm, whose centre of mass lies half its
+    thickness behind its face, drop by that much onto the pivot.
+    """
+    info = pb.getDynamicsInfo(body, -1, physicsClientId=client)
+    position, _ = pb.invertTransform(info[3], info[4])
+    return tuple(position)
+
+
 def _finger_reach(design: Design) -> float:
     """Length of the longest straight finger, tip included (m)."""
     return max(sum(ls) + r for ls, r in zip(design.segment_lengths, design.tip_radii, strict=True))
@@ -106,9 +119,10 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
     scale = protocol.object_scale[grasp_type]
     obj = pb.loadURDF(task.urdf_path if visual else task.sim_urdf_path, globalScaling=scale,
                       physicsClientId=client)
-    inertia = [i * protocol.object_mass * scale**2 for i in task.inertia]
-    pb.changeDynamics(obj, -1, mass=protocol.object_mass, localInertiaDiagonal=inertia,
-                      lateralFriction=protocol.object_friction,
+    mass = protocol.object_mass[grasp_type]
+    inertia = [i * mass * scale**2 for i in task.inertia]
+    pb.changeDynamics(obj, -1, mass=mass, localInertiaDiagonal=inertia,
+                      lateralFriction=protocol.object_friction[grasp_type],
                       spinningFriction=protocol.object_spinning_friction, physicsClientId=client)
 
     orientation = (0.0, 0.0, 0.0, 1.0)
@@ -128,7 +142,7 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
     elif grasp_type == "pinch":
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=client)
         ground = pb.createMultiBody(0, plane, physicsClientId=client)
-        pb.changeDynamics(ground, -1, lateralFriction=protocol.object_friction,
+        pb.changeDynamics(ground, -1, lateralFriction=protocol.object_friction[grasp_type],
                           physicsClientId=client)
         obj_centre = np.array([0.0, 0.0, half[2] + 1e-3])
         palm_z = max(obj_centre[2] + half[2] + gap, _finger_reach(design) + MIN_GAP)
@@ -144,8 +158,8 @@ def build_scene(client: int, design: Design, hand_urdf: str, task: Task, protoco
                        physicsClientId=client)
     if grasp_type == "pinch":
         hand_constraint = pb.createConstraint(
-            hand, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), hand_pos,
-            childFrameOrientation=PALM_ORIENTATION["pinch"], physicsClientId=client)
+            hand, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), _base_frame_in_inertial(client, hand),
+            hand_pos, childFrameOrientation=PALM_ORIENTATION["pinch"], physicsClientId=client)
         pb.changeConstraint(hand_constraint, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
     elif grasp_type == "lateral":
         hold_constraint = pb.createConstraint(
