@@ -83,7 +83,7 @@ def bare_loop_seconds(theta: np.ndarray, task, protocol) -> float:
             pb.stepSimulation(physicsClientId=c)
         if scene.hold_constraint is not None:
             pb.removeConstraint(scene.hold_constraint, physicsClientId=c)
-        rise = protocol.lift_height / max(protocol.transfer_steps, 1)
+        rise = protocol.lift_height[task.grasp_type] / max(protocol.transfer_steps, 1)
         for k in range(protocol.transfer_steps):
             if scene.hand_constraint is not None:
                 pivot = (scene.hand_position + [0.0, 0.0, rise * (k + 1)]).tolist()

@@ -32,6 +32,9 @@ from codesign.design import GRASP_TYPES
 from codesign.sim.rewards import worst_reward
 
 PAPER_TIME_STEP = 1.0 / 240.0  # s, the supplementary's step, which its rewards are counted in
+PER_GRASP_FIELDS = ("object_scale", "object_mass", "object_friction", "nominal_gap",
+                    "lift_height")
+"""World fields with one value per grasp type (what calibration tunes)."""
 
 
 @dataclass(frozen=True)
@@ -57,11 +60,16 @@ class Protocol:
         reward_stride: reward terms (contacts) are computed every this many steps.
         stop_when_decided: end the trial once its failure is certain.
         object_scale: largest extent (m) of objects per grasp type.
-        object_mass: object mass (kg).
-        object_friction: object lateral friction.
+        object_mass: object mass (kg) per grasp type.
+        object_friction: object lateral friction per grasp type (the pinch ground's too).
         object_spinning_friction: object spinning friction.
         nominal_gap: palm-to-object gap (m) per grasp type before ``hand_height`` is added.
-        lift_height: how far the pinch hand rises during its transfer phase (m).
+        lift_height: how far the hand rises during the transfer phase (m) per grasp
+            type; only the pinch hand moves (power and lateral stay 0).
+
+    The per-grasp-type fields (``PER_GRASP_FIELDS``) take a dict with a value for every
+    grasp type, or one number for all of them; ``get_protocol`` merges a partial dict
+    into the base protocol's.
         max_speed: object or link speed (m/s) beyond which the trial has blown up.
     """
 
@@ -80,12 +88,15 @@ class Protocol:
     stop_when_decided: bool = False
     object_scale: dict[str, float] = field(
         default_factory=lambda: {"power": 2.5, "pinch": 2.0, "lateral": 3.0})
-    object_mass: float = 1.0
-    object_friction: float = 0.25
+    object_mass: dict[str, float] = field(
+        default_factory=lambda: {"power": 1.0, "pinch": 1.0, "lateral": 1.0})
+    object_friction: dict[str, float] = field(
+        default_factory=lambda: {"power": 0.25, "pinch": 0.25, "lateral": 0.25})
     object_spinning_friction: float = 0.1
     nominal_gap: dict[str, float] = field(
         default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 1.0})
-    lift_height: float = 1.0
+    lift_height: dict[str, float] = field(
+        default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 0.0})
     max_speed: float = 200.0
 
     def __post_init__(self) -> None:
@@ -101,14 +112,28 @@ class Protocol:
         if not 0 <= lo <= hi:
             raise ValueError("protocol.force_range must satisfy 0 <= low <= high, "
                              f"got {self.force_range}")
-        for name in ("object_scale", "nominal_gap"):
-            missing = set(GRASP_TYPES) - set(getattr(self, name))
+        for name in PER_GRASP_FIELDS:
+            value = getattr(self, name)
+            if isinstance(value, int | float):
+                object.__setattr__(self, name, dict.fromkeys(GRASP_TYPES, float(value)))
+                continue
+            missing = set(GRASP_TYPES) - set(value)
             if missing:
                 raise ValueError(f"protocol.{name} needs a value for {sorted(missing)}")
+            unknown = set(value) - set(GRASP_TYPES)
+            if unknown:
+                raise ValueError(f"protocol.{name} has unknown grasp types {sorted(unknown)}; "
+                                 f"allowed: {list(GRASP_TYPES)}")
         if self.rest_speed < 0:
             raise ValueError(f"protocol.rest_speed must be >= 0, got {self.rest_speed}")
-        if self.object_mass <= 0:
-            raise ValueError(f"protocol.object_mass must be > 0 kg, got {self.object_mass}")
+        for name, low, unit in (("object_mass", 0.0, "kg"), ("object_scale", 0.0, "m")):
+            for g, v in getattr(self, name).items():
+                if not v > low:
+                    raise ValueError(f"protocol.{name}[{g!r}] must be > 0 {unit}, got {v}")
+        for name in ("object_friction", "lift_height"):
+            for g, v in getattr(self, name).items():
+                if not v >= 0:
+                    raise ValueError(f"protocol.{name}[{g!r}] must be >= 0, got {v}")
 
     @property
     def grasp_steps(self) -> int:
@@ -159,11 +184,17 @@ PROTOCOLS: dict[str, Protocol] = {p.name: p for p in (PAPER, FAST, RAPID)}
 
 
 def get_protocol(name: str | Protocol, **overrides: object) -> Protocol:
-    """A protocol by name (``paper``, ``fast`` or ``rapid``), with optional field overrides."""
+    """A protocol by name (``paper``, ``fast`` or ``rapid``), with optional field overrides.
+
+    A dict given for a per-grasp-type field (``PER_GRASP_FIELDS``) may name only some
+    grasp types: the others keep the base protocol's values.
+    """
     if isinstance(name, Protocol):
         base = name
     elif name in PROTOCOLS:
         base = PROTOCOLS[name]
     else:
         raise ValueError(f"unknown protocol {name!r}; allowed: {sorted(PROTOCOLS)}")
-    return replace(base, **overrides) if overrides else base
+    merged = {k: {**getattr(base, k), **v} if k in PER_GRASP_FIELDS and isinstance(v, dict) else v
+              for k, v in overrides.items()}
+    return replace(base, **merged) if merged else base

@@ -196,9 +196,10 @@ class _Rollout:
             return None
         s, p, c = self.scene, self.p, self.client
         pos = self._object_position()
-        energy = 0.5 * speed**2 + 0.5 * s.object_max_inertia * spin**2 / p.object_mass
+        mass = p.object_mass[self.grasp_type]
+        energy = 0.5 * speed**2 + 0.5 * s.object_max_inertia * spin**2 / mass
         rise = energy / GRAVITY
-        kick = p.force_range[1] / p.object_mass * p.time_step**2
+        kick = p.force_range[1] / mass * p.time_step**2
         floor = s.start_position[2] + rewards.vicinity_floor(self.grasp_type)
         if pos[2] + rise >= floor - DECISION_MARGIN - kick:
             return None
@@ -268,7 +269,7 @@ class _Rollout:
             s.hold_constraint = None
         if s.hand_constraint is None:
             return None
-        rise = self.p.lift_height / max(self.p.transfer_steps, 1)
+        rise = self.p.lift_height[self.grasp_type] / max(self.p.transfer_steps, 1)
 
         def lift(k: int) -> None:
             pivot = s.hand_position + [0.0, 0.0, rise * (k + 1)]
