@@ -63,6 +63,50 @@ def test_object_without_hand_fails(smoke, grasp: str) -> None:
         assert not in_vicinity(grasp, scene.start_position, pos, scene.start_euler, euler)
 
 
+def _palm_face(client: int, hand: int) -> np.ndarray:
+    """World position (m) of the hand's base link frame: the palm face's centre."""
+    pos, orn = pb.getBasePositionAndOrientation(hand, physicsClientId=client)  # inertial frame
+    info = pb.getDynamicsInfo(hand, -1, physicsClientId=client)
+    face, _ = pb.multiplyTransforms(pos, orn, *pb.invertTransform(info[3], info[4]))
+    return np.asarray(face)
+
+
+def test_pinch_palm_hangs_where_it_was_placed(smoke) -> None:
+    """The pinch hand's constraint holds the palm face at its start pose: no drop onto
+    the palm's centre of mass (0.1 m lower), through the closing phase."""
+    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    design = reference_design()
+    with Simulator() as sim:
+        scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()), task, PAPER)
+        assert np.allclose(_palm_face(sim.client, scene.hand), scene.hand_position, atol=1e-6)
+        for _ in range(240):
+            pb.stepSimulation(physicsClientId=sim.client)
+        drift = _palm_face(sim.client, scene.hand) - scene.hand_position
+        assert np.abs(drift).max() < 2e-3, drift
+
+
+def test_world_constants_per_grasp_type_take_overrides(smoke) -> None:
+    """Mass, friction and lift are per grasp type; a partial dict keeps the other types,
+    a number sets all; each reaches the simulated world."""
+    p = get_protocol("paper", object_mass={"power": 2.0}, object_friction=0.5,
+                     lift_height={"pinch": 0.3})
+    assert p.object_mass == {"power": 2.0, "pinch": PAPER.object_mass["pinch"],
+                             "lateral": PAPER.object_mass["lateral"]}
+    assert p.object_friction == {"power": 0.5, "pinch": 0.5, "lateral": 0.5}
+    assert p.lift_height["pinch"] == 0.3 and p.lift_height["power"] == PAPER.lift_height["power"]
+    design = reference_design()
+    with Simulator() as sim:
+        for task in smoke.train:
+            scene = build_scene(sim.client, design, HandFiles().path(design.to_urdf()), task, p)
+            info = pb.getDynamicsInfo(scene.obj, -1, physicsClientId=sim.client)
+            assert info[0] == pytest.approx(p.object_mass[task.grasp_type])
+            assert info[1] == pytest.approx(0.5)
+    with pytest.raises(ValueError, match=r"protocol.object_mass\['pinch'\] must be > 0 kg"):
+        get_protocol("paper", object_mass={"pinch": 0.0})
+    with pytest.raises(ValueError, match="unknown grasp types \\['grip'\\]"):
+        get_protocol("paper", lift_height={"grip": 1.0})
+
+
 def test_contact_terms_on_built_state(smoke) -> None:
     """Fingers mounted 12.5 degrees apart with thick segments touch: I_sc = 1;
     an object moved onto a fingertip gives r_to = 1/n_fingers."""
