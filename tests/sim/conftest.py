@@ -17,5 +17,6 @@ def object_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="session")
 def paper_objects(object_cache: Path) -> tuple[ObjectAsset, ...]:
-    """All 64 objects of seed 0, generated once per session (about 6 s)."""
+    """All 82 objects of seed 0 (the roster and the novel-only ones), generated once per
+    session (about 8 s)."""
     return generate_objects(0, cache_dir=object_cache)

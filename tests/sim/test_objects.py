@@ -52,12 +52,23 @@ def visual_meshes(paper_objects) -> dict[str, trimesh.Trimesh]:
 
 
 def test_roster_has_48_solids_and_16_plates_in_three_classes():
-    specs = object_specs(0)
+    specs = [s for s in object_specs(0) if not s.novel_only]
     solids = [s for s in specs if not s.plate]
     assert len(solids) == 48 and len(specs) - len(solids) == 16
     assert Counter(s.complexity for s in solids) == {"low": 16, "medium": 16, "high": 16}
     assert len({s.name for s in specs}) == len(specs)
     assert all(not s.convex for s in solids if s.complexity != "low")
+
+
+def test_novel_only_objects_come_after_the_roster_and_leave_it_unchanged():
+    specs = object_specs(0)
+    novel = [s for s in specs if s.novel_only]
+    assert specs[: len(specs) - len(novel)] == tuple(s for s in specs if not s.novel_only)
+    solids = [s for s in novel if not s.plate]
+    assert Counter(s.complexity for s in solids) == {"low": 2, "medium": 2, "high": 2}
+    assert len(novel) - len(solids) == 12
+    assert {"mug_04", "plate_rect_04", "plate_rect_05"} <= {s.name for s in novel}
+    assert len({s.name for s in specs}) == len(specs) == 82
 
 
 def test_complexity_thresholds_are_the_papers():

@@ -33,37 +33,30 @@ def quick(paper_objects, object_cache) -> TaskSet:
     return load_taskset("quick", cache_dir=object_cache)
 
 
-def test_paper_covers_every_object_split_75_25(paper):
+def test_paper_covers_every_object_split_75_25_plus_novel_only(paper):
     assert _per_type(paper.train) == {"power": 36, "pinch": 36, "lateral": 12}
-    assert _per_type(paper.test) == {"power": 12, "pinch": 12, "lateral": 4}
+    assert _per_type(paper.test) == {"power": 18, "pinch": 18, "lateral": 16}
     assert not _objects(paper.train) & _objects(paper.test)
-    assert len(_objects(paper.train) | _objects(paper.test)) == 64
+    assert len(_objects(paper.train) | _objects(paper.test)) == 82
+    novel_only = {s.name for s in object_specs(0) if s.novel_only}
+    assert not novel_only & _objects(paper.train) and novel_only <= _objects(paper.test)
     test_solids = [t for t in paper.test if t.grasp_type == "power"]
-    assert Counter(t.complexity for t in test_solids) == {"low": 4, "medium": 4, "high": 4}
+    assert Counter(t.complexity for t in test_solids) == {"low": 6, "medium": 6, "high": 6}
     assert all(t.extents[2] < 0.2 for t in paper.train + paper.test if t.grasp_type == "lateral")
 
 
-def test_quick_spans_the_classes_with_novel_test_objects(paper, quick):
-    assert (
-        _per_type(quick.train)
-        == _per_type(quick.test)
-        == {
-            "power": 4,
-            "pinch": 4,
-            "lateral": 4,
-        }
-    )
-    assert not _objects(quick.train) & _objects(quick.test)
+def test_quick_trains_small_and_tests_on_every_novel_object(paper, quick):
+    assert _per_type(quick.train) == {"power": 4, "pinch": 4, "lateral": 4}
+    assert quick.test == paper.test
+    assert min(_per_type(quick.test).values()) >= 16
     assert _objects(quick.train) <= _objects(paper.train)
-    assert _objects(quick.test) <= _objects(paper.test)
-    for part in (quick.train, quick.test):
-        for grasp in ("power", "pinch"):
-            classes = {t.complexity for t in part if t.grasp_type == grasp}
-            assert classes == {"low", "medium", "high"}
-        power = {t.object_name for t in part if t.grasp_type == "power"}
-        pinch = {t.object_name for t in part if t.grasp_type == "pinch"}
-        assert not power & pinch
-        assert len({t.family for t in part if t.grasp_type == "lateral"}) == 4
+    for grasp in ("power", "pinch"):
+        classes = {t.complexity for t in quick.train if t.grasp_type == grasp}
+        assert classes == {"low", "medium", "high"}
+    power = {t.object_name for t in quick.train if t.grasp_type == "power"}
+    pinch = {t.object_name for t in quick.train if t.grasp_type == "pinch"}
+    assert not power & pinch
+    assert len({t.family for t in quick.train if t.grasp_type == "lateral"}) == 4
 
 
 def test_smoke_is_one_simple_task_per_grasp_type(paper, object_cache):
@@ -87,7 +80,7 @@ def test_tasks_are_named_and_describe_their_object(paper):
 
 def test_same_seed_same_set_and_other_seed_other_split(paper, object_cache, tmp_path):
     assert load_taskset("paper", seed=0, cache_dir=object_cache) == paper
-    solids = [s for s in object_specs(0) if not s.plate]
+    solids = [s for s in object_specs(0) if not s.plate and not s.novel_only]
     names, strata = [s.name for s in solids], [(s.complexity, s.convex) for s in solids]
     assert split_objects(names, strata, 0) == split_objects(names, strata, 0)
     assert split_objects(names, strata, 0) != split_objects(names, strata, 1)

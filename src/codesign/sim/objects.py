@@ -3,7 +3,8 @@
 The paper grasps 48 objects of the EGAD set (power and pinch grasps) and thin procedurally
 made boxes (lateral grasps). EGAD cannot be downloaded here, so this module generates a
 stand-in from a fixed roster of shape families (:data:`ROSTER`): 48 solids spanning the
-paper's three geometric-complexity classes and 16 plates. The seed draws every shape's
+paper's three geometric-complexity classes and 16 plates, plus :data:`NOVEL_ROSTER`'s 6
+solids and 12 plates that are only ever novel test objects. The seed draws every shape's
 parameters and tessellation; the roster (names, families, intended classes) is the same
 for every seed.
 
@@ -110,6 +111,28 @@ ROSTER: tuple[tuple[str, str, int], ...] = (
 )
 """(family, vertex band, how many) for every generated object, in roster order."""
 
+NOVEL_ROSTER: tuple[tuple[str, str, int], ...] = (
+    ("ellipsoid", "low", 1),
+    ("polyhedron", "low", 1),
+    ("mug", "medium", 1),
+    ("torus", "medium", 1),
+    ("flower", "high", 1),
+    ("knobby", "high", 1),
+    ("plate_rect", "plate", 2),
+    ("plate_disc", "plate", 1),
+    ("plate_ellipse", "plate", 2),
+    ("plate_polygon", "plate", 2),
+    ("plate_rounded", "plate", 1),
+    ("plate_stadium", "plate", 1),
+    ("plate_notched", "plate", 2),
+    ("plate_scalloped", "plate", 1),
+)
+"""Objects that are only ever novel test objects (never split, never trained on): 6
+solids (2 per class) and 12 plates, so that the ``paper`` split's 12 novel solids and 4
+novel plates grow to 18 and 16 (a success rate resolves to 1/16 or finer). Numbered after
+the :data:`ROSTER` objects of their family, e.g. ``mug_04``; drawn after them, so the
+roster's objects do not change."""
+
 THIN_RATIO = 0.2
 """A user's object counts as a plate if its smallest extent is below this share of its
 largest."""
@@ -165,6 +188,7 @@ class ObjectSpec:
         target_vertices: vertex budget of the display mesh.
         seed: task-set seed.
         index: position in the roster (with ``seed``, seeds the shape's generator).
+        novel_only: from :data:`NOVEL_ROSTER`: only ever a novel test object.
     """
 
     name: str
@@ -175,6 +199,7 @@ class ObjectSpec:
     target_vertices: int
     seed: int
     index: int
+    novel_only: bool = False
 
 
 @dataclass(frozen=True)
@@ -223,7 +248,8 @@ def object_specs(seed: int = 0) -> tuple[ObjectSpec, ...]:
         seed: non-negative task-set seed.
 
     Returns:
-        One spec per object, in roster order: 48 solids, then 16 plates.
+        One spec per object, in roster order: 48 solids, 16 plates, then the
+        :data:`NOVEL_ROSTER`'s 6 solids and 12 plates.
 
     Raises:
         ValueError: if ``seed`` is negative.
@@ -231,9 +257,12 @@ def object_specs(seed: int = 0) -> tuple[ObjectSpec, ...]:
     if seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
     specs = []
-    for family, band, count in ROSTER:
-        for k in range(1, count + 1):
+    made: dict[str, int] = {}  # objects of each family so far
+    rosters = [(entry, False) for entry in ROSTER] + [(entry, True) for entry in NOVEL_ROSTER]
+    for (family, band, count), novel_only in rosters:
+        for _ in range(count):
             index = len(specs)
+            k = made[family] = made.get(family, 0) + 1
             lo, hi = VERTEX_BANDS[band]
             rng = np.random.default_rng([seed, index, 0])
             target = int(round(np.exp(rng.uniform(np.log(lo), np.log(hi)))))
@@ -248,6 +277,7 @@ def object_specs(seed: int = 0) -> tuple[ObjectSpec, ...]:
                     target_vertices=target,
                     seed=seed,
                     index=index,
+                    novel_only=novel_only,
                 )
             )
     return tuple(specs)
@@ -293,7 +323,7 @@ def generate_objects(
 ) -> tuple[ObjectAsset, ...]:
     """Generate (or load from the cache) the objects of a seed.
 
-    Building is fast (the whole set of 64 takes seconds), so it runs in-process.
+    Building is fast (the whole set of 82 takes seconds), so it runs in-process.
 
     Args:
         seed: non-negative task-set seed.

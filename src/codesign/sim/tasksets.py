@@ -5,11 +5,15 @@ objects and reports success on novel ones (Table 1), so every task set has a ``t
 and a ``test`` part whose objects never overlap (except ``smoke``, see below).
 
 - ``paper``: power and pinch on all 48 solids, lateral on all 16 plates; objects split
-  75 / 25 into training and novel, stratified (see :func:`split_objects`): 72 training
-  and 24 test power/pinch tasks, 12 training and 4 test lateral tasks.
-- ``quick``: minute-scale runs. Per grasp type 4 training and 4 novel objects drawn from
-  the ``paper`` split, spanning the complexity classes (power and pinch get different
-  objects; lateral plates are of different outline families): 12 + 12 tasks.
+  75 / 25 into training and novel, stratified (see :func:`split_objects`): 36 training
+  power and pinch tasks each and 12 lateral; the novel side adds the objects of
+  :data:`~codesign.sim.objects.NOVEL_ROSTER` (never trained on), so it holds 18 power,
+  18 pinch (6 per complexity class) and 16 lateral tasks.
+- ``quick``: minute-scale runs. Training: per grasp type 4 objects drawn from the
+  ``paper`` training split, spanning the complexity classes (power and pinch get
+  different objects; lateral plates are of different outline families): 12 tasks. Test:
+  the ``paper`` set's novel tasks (18 + 18 + 16), so a novel-object rate resolves to
+  1/16 or finer.
 - ``smoke``: for tests, one task per grasp type on simple convex training objects (a box
   for power, a cylinder for pinch, a rectangular plate for lateral; the next family of
   :data:`SMOKE_FAMILIES` if the split sent all of them to test); ``test`` is the same 3
@@ -202,26 +206,28 @@ def load_taskset(
 
 def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None) -> TaskSet:
     specs = object_specs(seed)
-    solids = [s for s in specs if not s.plate]
-    plates = [s for s in specs if s.plate]
+    solids = [s for s in specs if not s.plate and not s.novel_only]
+    plates = [s for s in specs if s.plate and not s.novel_only]
     solid_split, plate_split = (
         split_objects([s.name for s in group], [(s.complexity, s.convex) for s in group], seed)
         for group in (solids, plates)
     )
+    novel_solids, novel_plates = (tuple(s.name for s in specs if s.novel_only and s.plate == kind)
+                                  for kind in (False, True))
+    chosen = {
+        "train": {"power": solid_split[0], "pinch": solid_split[0], "lateral": plate_split[0]},
+        "test": {"power": solid_split[1] + novel_solids, "pinch": solid_split[1] + novel_solids,
+                 "lateral": plate_split[1] + novel_plates},
+    }
     if name == "quick":
-        chosen = _quick_choice(specs, solid_split, plate_split, seed)
-    else:
-        chosen = {
-            part: {"power": solid_split[i], "pinch": solid_split[i], "lateral": plate_split[i]}
-            for i, part in enumerate(("train", "test"))
+        chosen["train"] = _quick_train(specs, solid_split[0], plate_split[0], seed)
+    elif name == "smoke":
+        family = {s.name: s.family for s in specs}
+        first = {
+            g: next((n,) for f in SMOKE_FAMILIES[g] for n in names if family[n] == f)
+            for g, names in chosen["train"].items()
         }
-        if name == "smoke":
-            family = {s.name: s.family for s in specs}
-            first = {
-                g: next((n,) for f in SMOKE_FAMILIES[g] for n in names if family[n] == f)
-                for g, names in chosen["train"].items()
-            }
-            chosen = {"train": first, "test": first}
+        chosen = {"train": first, "test": first}
     wanted = {n for part in chosen.values() for names in part.values() for n in names}
     assets = {a.name: a for a in generate_objects(seed, wanted, cache_dir)}
 
@@ -231,26 +237,24 @@ def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None
     return TaskSet(name, seed, tasks("train"), tasks("test"))
 
 
-def _quick_choice(
+def _quick_train(
     specs: Sequence[ObjectSpec],
-    solid_split: tuple[tuple[str, ...], tuple[str, ...]],
-    plate_split: tuple[tuple[str, ...], tuple[str, ...]],
+    solids: Sequence[str],
+    plates: Sequence[str],
     seed: int,
-) -> dict[str, dict[str, tuple[str, ...]]]:
-    """Per part (train, test) and grasp type, ``QUICK_PER_TYPE`` objects of that part.
+) -> dict[str, tuple[str, ...]]:
+    """Per grasp type, ``QUICK_PER_TYPE`` of the training ``solids`` / ``plates``.
 
     Power and pinch take one object of each complexity class, then one of a random class,
     without sharing objects; lateral takes plates of different outline families first.
     """
     rng = np.random.default_rng([seed, _SPLIT_SALT, 1])
     by_name = {s.name: s for s in specs}
-    chosen: dict[str, dict[str, tuple[str, ...]]] = {}
-    for i, part in enumerate(("train", "test")):
-        solids = [solid_split[i][j] for j in rng.permutation(len(solid_split[i]))]
-        pools = {c: [n for n in solids if by_name[n].complexity == c] for c in COMPLEXITY_CLASSES}
-        chosen[part] = {g: _spanning(pools, rng) for g in ("power", "pinch")}
-        plates = [plate_split[i][j] for j in rng.permutation(len(plate_split[i]))]
-        chosen[part]["lateral"] = _distinct_families(plates, [by_name[p].family for p in plates])
+    shuffled = [solids[j] for j in rng.permutation(len(solids))]
+    pools = {c: [n for n in shuffled if by_name[n].complexity == c] for c in COMPLEXITY_CLASSES}
+    chosen = {g: _spanning(pools, rng) for g in ("power", "pinch")}
+    shuffled = [plates[j] for j in rng.permutation(len(plates))]
+    chosen["lateral"] = _distinct_families(shuffled, [by_name[p].family for p in shuffled])
     return chosen
 
 
