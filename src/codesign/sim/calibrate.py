@@ -1,29 +1,40 @@
-"""Calibration report: do good hands exist, and do random ones mostly fail?
+"""Calibration report: do good hands exist, and do random ones mostly fail, per grasp type?
 
-    python -m codesign.sim.calibrate --taskset quick --protocol paper --designs 50 \
+    python -m codesign.sim.calibrate --taskset quick --protocol paper --designs 100 \
         --workers 2 --out docs/calibration.md
 
 Evaluates the reference design and ``--designs`` uniform random feasible
 designs (rejection-sampled from a fixed seed) on the task set's training
 tasks, and reports per grasp type the reference's success and the random
-designs' mean success, spread and share with any success. The targets
-(issue "The grasp world"): the reference succeeds on at least half of the
-tasks of each grasp type; random designs succeed on at most 25% of tasks on
-average, and on more than 0%.
+designs' mean success, spread, best and share with any success. The targets
+(issue "World v2", per grasp type): the reference succeeds on at least half of
+the tasks; random designs' mean success lies in [0.02, 0.15]; at least 5% of
+them succeed at least once; the best of them stays below the reference.
+
+Designs run in batches of ``--batch`` on kept workers; the report (``--out``)
+is rewritten after every batch, marked partial until the last, so a run cut
+short still leaves its numbers. ``--world`` overrides world fields for tuning
+rounds (JSON, e.g. ``'{"object_mass": {"pinch": 2.0}}'``), ``--types`` keeps
+only some grasp types' tasks.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import asdict
 
 import numpy as np
 
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
-from codesign.sim.evaluator import Evaluation, evaluate
-from codesign.sim.protocol import get_protocol
+from codesign.sim.evaluator import Evaluation, WorkerPool, evaluate
+from codesign.sim.protocol import PER_GRASP_FIELDS, get_protocol
 from codesign.sim.tasksets import load_taskset
+
+REFERENCE_MIN = 0.5  # the reference's success on each grasp type, at least
+RANDOM_MEAN_RANGE = (0.02, 0.15)  # random designs' mean success per grasp type
+RANDOM_ANY_MIN = 0.05  # share of random designs with at least one success per type
 
 
 def random_feasible_thetas(n: int, seed: int) -> np.ndarray:
@@ -37,31 +48,43 @@ def random_feasible_thetas(n: int, seed: int) -> np.ndarray:
     return np.stack(out)
 
 
-def _row(label: str, values: dict[str, str]) -> str:
-    return f"| {label} | " + " | ".join(values[g] for g in (*GRASP_TYPES, "overall")) + " |"
+def _row(label: str, values: dict[str, str], columns: tuple[str, ...]) -> str:
+    return f"| {label} | " + " | ".join(values[g] for g in columns) + " |"
 
 
 def report(reference: Evaluation, randoms: list[Evaluation]) -> tuple[str, bool]:
-    """The markdown tables and whether both targets hold."""
+    """The markdown table, the per-type target checks and whether every check holds."""
     ref = reference.success_by_type()
+    types = tuple(g for g in GRASP_TYPES if g in ref)
+    columns = (*types, "overall")
     rates = {g: np.array([e.success_rate(None if g == "overall" else g) for e in randoms])
-             for g in (*GRASP_TYPES, "overall")}
+             for g in columns}
     lines = [
-        "| design | " + " | ".join((*GRASP_TYPES, "overall")) + " |",
-        "| --- | --- | --- | --- | --- |",
-        _row("reference", {g: f"{ref[g]:.2f}" for g in ref}),
+        "| design | " + " | ".join(columns) + " |",
+        "| --- |" + " --- |" * len(columns),
+        _row("reference", {g: f"{ref[g]:.2f}" for g in columns}, columns),
         _row(f"random, mean of {len(randoms)}",
-             {g: f"{r.mean():.3f} (sd {r.std():.3f})" for g, r in rates.items()}),
-        _row("random, best", {g: f"{r.max():.2f}" for g, r in rates.items()}),
+             {g: f"{r.mean():.3f} (sd {r.std():.3f})" for g, r in rates.items()}, columns),
+        _row("random, best", {g: f"{r.max():.2f}" for g, r in rates.items()}, columns),
         _row("random, share with any success",
-             {g: f"{(r > 0).mean():.2f}" for g, r in rates.items()}),
+             {g: f"{(r > 0).mean():.2f}" for g, r in rates.items()}, columns),
+        "",
+        "| check | " + " | ".join(types) + " |",
+        "| --- |" + " --- |" * len(types),
     ]
-    ref_ok = all(ref[g] >= 0.5 for g in GRASP_TYPES)
-    mean = rates["overall"].mean()
-    random_ok = 0 < mean <= 0.25
-    lines += ["", f"- reference >= 0.5 on every grasp type: {'yes' if ref_ok else 'NO'}",
-              f"- random mean success in (0, 0.25]: {'yes' if random_ok else 'NO'} ({mean:.3f})"]
-    return "\n".join(lines), ref_ok and random_ok
+    lo, hi = RANDOM_MEAN_RANGE
+    checks = {
+        f"reference >= {REFERENCE_MIN}": {g: ref[g] >= REFERENCE_MIN for g in types},
+        f"random mean in [{lo}, {hi}]": {g: lo <= rates[g].mean() <= hi for g in types},
+        f"share with any success >= {RANDOM_ANY_MIN}":
+            {g: (rates[g] > 0).mean() >= RANDOM_ANY_MIN for g in types},
+        "best random < reference": {g: rates[g].max() < ref[g] for g in types},
+    }
+    for name, by_type in checks.items():
+        lines.append(_row(name, {g: "yes" if ok else "NO" for g, ok in by_type.items()}, types))
+    ok = all(v for by_type in checks.values() for v in by_type.values())
+    lines += ["", f"All targets met: {'yes' if ok else 'NO'}"]
+    return "\n".join(lines), ok
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -69,38 +92,66 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.split("\n")[0])
     parser.add_argument("--taskset", default="quick")
     parser.add_argument("--protocol", default="paper")
-    parser.add_argument("--designs", type=int, default=50)
+    parser.add_argument("--designs", type=int, default=100)
     parser.add_argument("--seed", type=int, default=0, help="seed of the random designs")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--out", help="write the report (markdown) here")
+    parser.add_argument("--batch", type=int, default=10, help="designs per batch")
+    parser.add_argument("--types", nargs="+", choices=GRASP_TYPES, default=list(GRASP_TYPES),
+                        help="grasp types whose tasks are run")
+    parser.add_argument("--world", default="{}",
+                        help="JSON overrides of protocol world fields, e.g. "
+                             "'{\"object_mass\": {\"pinch\": 2.0}}'")
+    parser.add_argument("--out", help="write the report (markdown) here, after every batch")
     args = parser.parse_args(argv)
+    if args.designs < 1 or args.batch < 1:
+        parser.error(f"--designs and --batch must be >= 1, got {args.designs}, {args.batch}")
+    try:
+        world = json.loads(args.world)
+    except json.JSONDecodeError as err:
+        parser.error(f"--world must be a JSON object, got {args.world!r} ({err})")
+    if not isinstance(world, dict) or set(world) - set(PER_GRASP_FIELDS):
+        parser.error(f"--world may set only {list(PER_GRASP_FIELDS)}, got {args.world!r}")
 
     taskset = load_taskset(args.taskset)
-    protocol = get_protocol(args.protocol)
-    start = time.perf_counter()
+    tasks = [t for t in taskset.train if t.grasp_type in args.types]
+    protocol = get_protocol(args.protocol, **world)
     executor = "process" if args.workers > 1 else "serial"
     thetas = np.vstack([reference_theta()[None], random_feasible_thetas(args.designs, args.seed)])
-    evals = evaluate(list(thetas), taskset.train, protocol, workers=args.workers, executor=executor)
-    elapsed = time.perf_counter() - start
-    table, ok = report(evals[0], evals[1:])
-    world = {k: v for k, v in asdict(protocol).items()
-             if k.startswith(("object_", "nominal_gap", "lift_height"))}
-    text = (
-        f"# Calibration: task set `{args.taskset}`, protocol `{args.protocol}`\n\n"
-        f"Command: `python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "
-        f"{args.protocol} --designs {args.designs} --seed {args.seed} --workers {args.workers}`\n\n"
-        f"Training tasks: {len(taskset.train)} "
-        "("
-        f"{', '.join(f'{sum(t.grasp_type == g for t in taskset.train)} {g}' for g in GRASP_TYPES)}"
-        "); "
-        f"{len(evals) * len(taskset.train)} trials in {elapsed:.0f} s "
-        f"on {args.workers} worker(s).\n\n"
-        f"World: `{world}`\n\n{table}\n"
-    )
-    print(text)
-    if args.out:
-        with open(args.out, "w") as f:
-            f.write(text)
+    command = (f"python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "
+               f"{args.protocol} --designs {args.designs} --seed {args.seed} "
+               f"--workers {args.workers}")
+    if args.types != list(GRASP_TYPES):
+        command += " --types " + " ".join(args.types)
+    if world:
+        command += f" --world '{json.dumps(world)}'"
+    counts = ", ".join(f"{sum(t.grasp_type == g for t in tasks)} {g}" for g in args.types)
+    constants = {k: v for k, v in asdict(protocol).items()
+                 if k in PER_GRASP_FIELDS or k == "object_spinning_friction"}
+    start = time.perf_counter()
+    evals: list[Evaluation] = []
+    ok = False
+    with WorkerPool(args.workers) as pool:
+        for first in range(0, len(thetas), args.batch):
+            evals += evaluate(list(thetas[first:first + args.batch]), tasks, protocol,
+                              workers=args.workers, executor=executor,
+                              pool=pool if executor == "process" else None)
+            done = len(evals) - 1
+            if done < 1:
+                continue
+            table, ok = report(evals[0], evals[1:])
+            partial = "" if done == args.designs else (
+                f" **Partial: {done} of {args.designs} random designs so far.**")
+            text = (
+                f"# Calibration: task set `{args.taskset}`, protocol `{args.protocol}`\n\n"
+                f"Command: `{command}`\n\n"
+                f"Training tasks: {len(tasks)} ({counts}); {len(evals) * len(tasks)} trials in "
+                f"{time.perf_counter() - start:.0f} s on {args.workers} worker(s).{partial}\n\n"
+                f"World: `{constants}`\n\n{table}\n"
+            )
+            print(text, flush=True)
+            if args.out:
+                with open(args.out, "w") as f:
+                    f.write(text)
     return 0 if ok else 1
 
 
