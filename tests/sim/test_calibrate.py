@@ -1,0 +1,27 @@
+"""The calibration command on a tiny sample: its report, its checks, its input errors."""
+
+from __future__ import annotations
+
+import pytest
+
+from codesign.sim.calibrate import main
+
+
+def test_calibration_reports_per_type_checks(tmp_path) -> None:
+    out = tmp_path / "calibration.md"
+    code = main(["--taskset", "smoke", "--protocol", "fast", "--designs", "1", "--workers", "1",
+                 "--types", "lateral", "--world", '{"object_friction": {"lateral": 0.3}}',
+                 "--out", str(out)])
+    text = out.read_text()
+    assert "Training tasks: 1 (1 lateral); 2 trials" in text and "Partial" not in text
+    assert "'object_friction': {" in text and "'lateral': 0.3}" in text
+    assert "| reference >= 0.5 | yes |" in text  # the reference holds the smoke plate
+    assert "| random mean in [0.02, 0.15] |" in text and "| best random < reference |" in text
+    assert code == (0 if "All targets met: yes" in text else 1)
+
+
+@pytest.mark.parametrize("world", ['{"solver_iterations": 5}', "not json", "[1]"])
+def test_calibration_refuses_a_bad_world(world: str, capsys) -> None:
+    with pytest.raises(SystemExit):
+        main(["--taskset", "smoke", "--world", world])
+    assert "--world" in capsys.readouterr().err
