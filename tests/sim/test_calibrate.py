@@ -17,6 +17,7 @@ def test_calibration_reports_per_type_checks(tmp_path) -> None:
     assert "'object_friction': {" in text and "'lateral': 0.3}" in text
     assert "| reference >= 0.5 | yes |" in text  # the reference holds the smoke plate
     assert "| random mean in [0.02, 0.15] |" in text and "| best random < reference |" in text
+    assert "| lateral | " in text.split("How the random designs' trials ended")[1]
     assert code == (0 if "All targets met: yes" in text else 1)
 
 

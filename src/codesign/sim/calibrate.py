@@ -9,7 +9,9 @@ tasks, and reports per grasp type the reference's success and the random
 designs' mean success, spread, best and share with any success. The targets
 (issue "World v2", per grasp type): the reference succeeds on at least half of
 the tasks; random designs' mean success lies in [0.02, 0.15]; at least 5% of
-them succeed at least once; the best of them stays below the reference.
+them succeed at least once; the best of them stays below the reference. It
+also counts how the random designs' trials ended (held, out of the vicinity
+when the perturbations began, shaken out, ...), to say why a type is too hard.
 
 Designs run in batches of ``--batch`` on kept workers; the report (``--out``)
 is rewritten after every batch, marked partial until the last, so a run cut
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from dataclasses import asdict
 
 import numpy as np
@@ -31,6 +34,7 @@ from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.evaluator import Evaluation, WorkerPool, evaluate
 from codesign.sim.protocol import PER_GRASP_FIELDS, get_protocol
 from codesign.sim.tasksets import load_taskset
+from codesign.sim.trial import FELL_IN_GRASP_PHASE, OUT_WHEN_PERTURBED, SHAKEN_OUT
 
 REFERENCE_MIN = 0.5  # the reference's success on each grasp type, at least
 RANDOM_MEAN_RANGE = (0.02, 0.15)  # random designs' mean success per grasp type
@@ -83,8 +87,28 @@ def report(reference: Evaluation, randoms: list[Evaluation]) -> tuple[str, bool]
     for name, by_type in checks.items():
         lines.append(_row(name, {g: "yes" if ok else "NO" for g, ok in by_type.items()}, types))
     ok = all(v for by_type in checks.values() for v in by_type.values())
-    lines += ["", f"All targets met: {'yes' if ok else 'NO'}"]
+    lines += ["", f"All targets met: {'yes' if ok else 'NO'}", "",
+              "How the random designs' trials ended, per grasp type:", "",
+              "| grasp | " + " | ".join(OUTCOMES) + " |", "| --- |" + " --- |" * len(OUTCOMES)]
+    for g in types:
+        counts = Counter(_outcome(t.failure) for e in randoms for t in e.trials
+                         if t.grasp_type == g)
+        lines.append(f"| {g} | " + " | ".join(str(counts[o]) for o in OUTCOMES) + " |")
     return "\n".join(lines), ok
+
+
+OUTCOMES = ("held", "out when perturbed", "shaken out", "fell in grasp phase", "other")
+
+
+def _outcome(failure: str | None) -> str:
+    """The kind of a trial's ending (one of ``OUTCOMES``) from its failure reason."""
+    if failure is None:
+        return "held"
+    for phrase, kind in ((OUT_WHEN_PERTURBED, "out when perturbed"), (SHAKEN_OUT, "shaken out"),
+                         (FELL_IN_GRASP_PHASE, "fell in grasp phase")):
+        if failure.startswith(phrase):
+            return kind
+    return "other"
 
 
 def main(argv: list[str] | None = None) -> int:
