@@ -86,15 +86,16 @@ class Protocol:
     rest_when_held: bool = True
     reward_stride: int = 1
     stop_when_decided: bool = False
+    # The world, per grasp type: calibrated in docs/calibration.md (how: docs/sim.md).
     object_scale: dict[str, float] = field(
-        default_factory=lambda: {"power": 2.5, "pinch": 2.0, "lateral": 3.0})
+        default_factory=lambda: {"power": 2.5, "pinch": 3.2, "lateral": 3.0})
     object_mass: dict[str, float] = field(
-        default_factory=lambda: {"power": 1.0, "pinch": 1.0, "lateral": 1.0})
+        default_factory=lambda: {"power": 0.3, "pinch": 1.0, "lateral": 1.0})
     object_friction: dict[str, float] = field(
-        default_factory=lambda: {"power": 0.25, "pinch": 0.25, "lateral": 0.25})
+        default_factory=lambda: {"power": 0.25, "pinch": 3.0, "lateral": 0.35})
     object_spinning_friction: float = 0.1
     nominal_gap: dict[str, float] = field(
-        default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 1.0})
+        default_factory=lambda: {"power": 0.95, "pinch": 0.9, "lateral": 1.0})
     lift_height: dict[str, float] = field(
         default_factory=lambda: {"power": 0.0, "pinch": 1.0, "lateral": 0.0})
     max_speed: float = 200.0
