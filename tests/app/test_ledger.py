@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from codesign.app.ledger import Ledger, Record, success_summary
+from codesign.app.ledger import Ledger, Record, class_summary, success_summary
 from codesign.app.loop import metric_rows
 
 TYPES = ("power", "power", "pinch", "lateral")
@@ -21,6 +21,10 @@ def _record(n: int, score: float | None, successes: tuple[int, ...] = (1, 0, 0, 
 def test_success_summary_per_type_and_overall() -> None:
     assert success_summary((1, 0, 0, 1), TYPES) == {"power": 0.5, "pinch": 0.0, "lateral": 1.0,
                                                     "overall": 0.5}
+
+
+def test_class_summary_per_complexity_class_present() -> None:
+    assert class_summary((1, 0, 1, 1), ("high", "low", "low", "high")) == {"low": 0.5, "high": 1.0}
 
 
 def test_round_trip_and_best(tmp_path: Path) -> None:

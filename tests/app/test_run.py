@@ -47,7 +47,8 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     best = [m.value for m in client.get_metric_history(labo_run, "train/best_success")]
     assert best == sorted(best)
     assert any(k.startswith("labo/") for k in metrics), "LABO's losses are logged"
-    for key in ("test/success", *(f"test/success_{g}" for g in GRASP_TYPES)):
+    for key in ("test/success", *(f"test/success_{g}" for g in GRASP_TYPES),
+                "test/success_class_low"):  # smoke's objects are all of the low class
         assert 0.0 <= metrics[key] <= 1.0
     assert metrics["best/fingers"] == 3 and metrics["best/cost"] > 0
     assert metrics["best/score"] == max(m.value for m in
@@ -63,7 +64,7 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     assert gif.n_frames > 1
     summary = (local / "summary.txt").read_text()
     assert summary == (store.root / "labo" / "summary.txt").read_text()
-    for text in ("best score", "novel objects", "cost", labo_run, "make ui",
+    for text in ("best score", "novel objects", "by complexity   low", "cost", labo_run, "make ui",
                  "workflowType=machine_learning"):
         assert text in summary
     rows = list(csv.DictReader((local / "evaluations.csv").open()))

@@ -8,7 +8,7 @@ import json
 import logging
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from codesign.app.config import (
     merge_resumed,
     validate,
 )
-from codesign.app.ledger import Ledger, Record, success_summary
+from codesign.app.ledger import Ledger, Record, class_summary, success_summary
 from codesign.app.loop import optimize, restore
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
@@ -52,10 +52,12 @@ class Outcome:
     Attributes:
         best: the best training record, None if every design was rejected.
         test_success: the best design's success per grasp type and ``overall`` on novel objects.
+        test_by_class: its success per complexity class (low, medium, high) on novel objects.
     """
 
     best: Record | None
     test_success: dict[str, float]
+    test_by_class: dict[str, float] = field(default_factory=dict)
 
 
 def run_tags(cfg: DictConfig) -> dict[str, str]:
@@ -118,9 +120,11 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
                        executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
                        address=cfg.executor.address, pool=pool)
     test_success = success_summary(test.successes, [t.grasp_type for t in ts.test])
+    by_class = class_summary(test.successes, [t.complexity for t in ts.test])
     design = decode(theta, fingers=cfg.fingers)
     rows = [(f"test/success_{k}" if k != "overall" else "test/success", v, step)
             for k, v in test_success.items()]
+    rows += [(f"test/success_class_{k}", v, step) for k, v in by_class.items()]
     rows += [("best/score", best.score, step), ("best/evaluation", best.evaluation, step),
              ("best/train_success", best.success["overall"], step),
              ("best/cost", design.cost, step),
@@ -128,7 +132,8 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     run.log_metrics(rows)
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
     meta = {"fingers": design.n_fingers, "segments": list(design.segments),
-            "fixed_fingers": cfg.fingers, "test_success": test_success, "run_id": run.run_id}
+            "fixed_fingers": cfg.fingers, "test_success": test_success,
+            "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
     out.mkdir(exist_ok=True)
     (out / "hand.urdf").write_text(design.to_urdf())
@@ -141,7 +146,7 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     artifacts.write_grasp_gif(clips, out / "grasps.gif")
     for name in ("theta.json", "hand.urdf", "hand.png", "grasps.gif"):
         run.log_artifact(out / name, "best")
-    return Outcome(best, test_success)
+    return Outcome(best, test_success, by_class)
 
 
 def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: int,
@@ -160,7 +165,9 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
         per_type = "  ".join(f"{k} {v:.2f}" for k, v in outcome.test_success.items())
         lines += [f"  best score      {best.score:.4f} (evaluation {best.evaluation}, "
                   f"training success {best.success['overall']:.2f})",
-                  f"  novel objects   {per_type}",
+                  f"  novel objects   {per_type} ({n_test} tasks)",
+                  "  by complexity   " + "  ".join(f"{k} {v:.2f}"
+                                                   for k, v in outcome.test_by_class.items()),
                   f"  cost            {design.cost:.2f} ({design.n_fingers} fingers, segments "
                   f"{'-'.join(map(str, design.segments))})"]
     experiment = run.client.get_experiment(run.experiment_id).name

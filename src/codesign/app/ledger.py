@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from codesign.design import GRASP_TYPES
+from codesign.sim.objects import COMPLEXITY_CLASSES
 
 ARTIFACT_DIR = "ledger"
 _PATTERN = "batch-*.json"
@@ -61,6 +62,14 @@ def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[s
     out = {g: float(successes[kinds == g].mean()) for g in GRASP_TYPES if (kinds == g).any()}
     out["overall"] = float(successes.mean()) if successes.size else 0.0
     return out
+
+
+def class_summary(successes: np.ndarray, complexities: Sequence[str]) -> dict[str, float]:
+    """Success rate per complexity class present (low, medium, high) from 0/1 per task."""
+    successes = np.asarray(successes, dtype=float)
+    kinds = np.asarray(complexities)
+    return {c: float(successes[kinds == c].mean()) for c in COMPLEXITY_CLASSES
+            if (kinds == c).any()}
 
 
 class Ledger:
