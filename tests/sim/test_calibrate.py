@@ -11,13 +11,15 @@ def test_calibration_reports_per_type_checks(tmp_path) -> None:
     out = tmp_path / "calibration.md"
     code = main(["--taskset", "smoke", "--protocol", "fast", "--designs", "1", "--workers", "1",
                  "--types", "lateral", "--world", '{"object_friction": {"lateral": 0.3}}',
-                 "--out", str(out)])
+                 "--out", str(out), "--records", str(tmp_path / "records.csv")])
     text = out.read_text()
     assert "Training tasks: 1 (1 lateral); 2 trials" in text and "Partial" not in text
     assert "'object_friction': {" in text and "'lateral': 0.3}" in text
     assert "| reference >= 0.5 | yes |" in text  # the reference holds the smoke plate
     assert "| random mean in [0.02, 0.15] |" in text and "| best random < reference |" in text
     assert "| lateral | " in text.split("How the random designs' trials ended")[1]
+    rows = (tmp_path / "records.csv").read_text().splitlines()
+    assert rows[0].startswith("design,hand_height") and len(rows) == 3  # reference + 1 design
     assert code == (0 if "All targets met: yes" in text else 1)
 
 

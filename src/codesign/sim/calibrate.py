@@ -17,12 +17,13 @@ Designs run in batches of ``--batch`` on kept workers; the report (``--out``)
 is rewritten after every batch, marked partial until the last, so a run cut
 short still leaves its numbers. ``--world`` overrides world fields for tuning
 rounds (JSON, e.g. ``'{"object_mass": {"pinch": 2.0}}'``), ``--types`` keeps
-only some grasp types' tasks.
+only some grasp types' tasks; ``--records`` keeps every trial's outcome (CSV).
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import time
 from collections import Counter
@@ -111,6 +112,20 @@ def _outcome(failure: str | None) -> str:
     return "other"
 
 
+def write_records(evals: list[Evaluation], path: str) -> None:
+    """One CSV row per (design, task): design index, its hand height (m), finger count,
+    the task, success and failure reason; design 0 is the reference."""
+    with open(path, "w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(["design", "hand_height", "fingers", "task", "grasp_type", "success",
+                      "failure"])
+        for i, e in enumerate(evals):
+            height = decode(e.theta).hand_height
+            for t in e.trials:
+                out.writerow([i, f"{height:.3f}", e.n_fingers, t.task, t.grasp_type,
+                              int(t.success), t.failure or ""])
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m codesign.sim.calibrate",
                                      description=__doc__.split("\n")[0])
@@ -126,6 +141,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="JSON overrides of protocol world fields, e.g. "
                              "'{\"object_mass\": {\"pinch\": 2.0}}'")
     parser.add_argument("--out", help="write the report (markdown) here, after every batch")
+    parser.add_argument("--records", help="write one CSV row per design and task here (design "
+                                          "0 is the reference), after every batch")
     args = parser.parse_args(argv)
     if args.designs < 1 or args.batch < 1:
         parser.error(f"--designs and --batch must be >= 1, got {args.designs}, {args.batch}")
@@ -176,6 +193,8 @@ def main(argv: list[str] | None = None) -> int:
             if args.out:
                 with open(args.out, "w") as f:
                     f.write(text)
+            if args.records:
+                write_records(evals, args.records)
     return 0 if ok else 1
 
 
