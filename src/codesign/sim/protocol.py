@@ -66,11 +66,11 @@ class Protocol:
         nominal_gap: palm-to-object gap (m) per grasp type before ``hand_height`` is added.
         lift_height: how far the hand rises during the transfer phase (m) per grasp
             type; only the pinch hand moves (power and lateral stay 0).
+        max_speed: object or link speed (m/s) beyond which the trial has blown up.
 
     The per-grasp-type fields (``PER_GRASP_FIELDS``) take a dict with a value for every
     grasp type, or one number for all of them; ``get_protocol`` merges a partial dict
     into the base protocol's.
-        max_speed: object or link speed (m/s) beyond which the trial has blown up.
     """
 
     name: str
