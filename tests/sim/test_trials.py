@@ -61,6 +61,28 @@ def test_object_without_hand_fails(smoke, grasp: str) -> None:
         assert not task.grasp.in_vicinity(scene.start_position, pos, scene.start_euler, euler)
 
 
+def _palm_face(client: int, hand: int) -> np.ndarray:
+    """World position (m) of the hand's base link frame: the palm face's centre."""
+    pos, orn = pb.getBasePositionAndOrientation(hand, physicsClientId=client)  # inertial frame
+    info = pb.getDynamicsInfo(hand, -1, physicsClientId=client)
+    face, _ = pb.multiplyTransforms(pos, orn, *pb.invertTransform(info[3], info[4]))
+    return np.asarray(face)
+
+
+def test_pinch_palm_hangs_where_it_was_placed(smoke) -> None:
+    """The pinch hand's constraint holds the palm face at its start pose: no drop onto
+    the palm's centre of mass (0.1 m lower), through the closing phase."""
+    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    design = reference_design()
+    with Simulator() as sim:
+        scene = build_scene(sim.client, design, task, PAPER)
+        assert np.allclose(_palm_face(sim.client, scene.hand), scene.hand_position, atol=1e-6)
+        for _ in range(240):
+            pb.stepSimulation(physicsClientId=sim.client)
+        drift = _palm_face(sim.client, scene.hand) - scene.hand_position
+        assert np.abs(drift).max() < 2e-3, drift
+
+
 def test_contact_terms_on_built_state(smoke) -> None:
     """Fingers mounted 12.5 degrees apart with thick segments touch: I_sc = 1;
     an object moved onto a fingertip gives r_to = 1/n_fingers."""
@@ -118,8 +140,10 @@ def test_rapid_keeps_the_papers_schedule_and_reward_scale(smoke) -> None:
 def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:
     """A hand that never moves, over an object on the ground: everything rests, so the
     closing phase ends early; the hand rises without the object, so the trial has
-    failed before the perturbations. The paper protocol agrees."""
-    task = next(t for t in smoke.train if t.grasp_type == "pinch")
+    failed before the perturbations. The paper protocol agrees. The object is 2 m wide
+    at most, so the straight fingers at the palm's rim (2 m) stay outside its footprint
+    (at the calibrated 3.2 m they may not, and the rule rightly waits)."""
+    task = next(t for t in smoke.train if t.grasp_type == "pinch").retuned(object_scale=2.0)
     design = _still(reference_design())
     with Simulator() as sim:
         fast = sim.run(design, task, FAST, 0)

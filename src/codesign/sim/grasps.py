@@ -15,7 +15,8 @@ side along the palm normal, ``nominal_gap + design.hand_height``, at least
   onto the palm centre (it starts in the hand); no ground.
 * pinch: palm down above an object resting on the ground (z = 0); the palm is
   raised further when needed so that the straight fingers clear the ground.
-  The hand hangs from a stiff fixed constraint that lifts it during transfer.
+  The hand hangs from a stiff fixed constraint on its base link frame (the palm
+  face, where it was placed) that lifts it during transfer.
 * lateral: palm facing +x at ``HAND_HEIGHT``, fixed; a thin plate stands in
   front of it, its thin axis along y (so fingers mounted near 90 and 270 deg
   squeeze its faces), held in place until the transfer phase releases it.
@@ -55,6 +56,18 @@ def finger_reach(design: Design) -> float:
     return max(sum(ls) + r for ls, r in zip(design.segment_lengths, design.tip_radii, strict=True))
 
 
+def _base_frame_in_inertial(client: int, body: int) -> tuple[float, float, float]:
+    """Position (m) of a body's base link frame in its base inertial frame.
+
+    PyBullet's constraint frames are relative to the inertial frame (the centre of
+    mass); pivoting there would let the palm, whose centre of mass lies half its
+    thickness behind its face, drop by that much onto the pivot.
+    """
+    info = pb.getDynamicsInfo(body, -1, physicsClientId=client)
+    position, _ = pb.invertTransform(info[3], info[4])
+    return tuple(position)
+
+
 @dataclass(frozen=True)
 class GraspTask:
     """One grasp type: placement, transfer, vicinity check and calibration constants.
@@ -81,9 +94,9 @@ class GraspTask:
 
     object_scale: float
     nominal_gap: float
-    object_mass: float = 1.0
-    object_friction: float = 0.25
-    object_spinning_friction: float = 0.1
+    object_mass: float
+    object_friction: float
+    object_spinning_friction: float
 
     def __post_init__(self) -> None:
         for field, value in (("object_scale", self.object_scale),
@@ -130,8 +143,12 @@ class PowerGrasp(GraspTask):
     max_xy: ClassVar[float] = 3.0  # m
     max_dz: ClassVar[float] = 1.0  # m
 
+    # calibration constants (docs/calibration.md)
     object_scale: float = 2.5
-    nominal_gap: float = 0.0
+    nominal_gap: float = 0.95
+    object_mass: float = 0.3
+    object_friction: float = 0.25
+    object_spinning_friction: float = 0.1
 
     def place(self, client: int, design: Design, half: np.ndarray,
               gap: float) -> tuple[np.ndarray, np.ndarray]:
@@ -159,8 +176,12 @@ class PinchGrasp(GraspTask):
     max_xy: ClassVar[float] = 2.0  # m
     min_lift: ClassVar[float] = 0.05  # m
 
-    object_scale: float = 2.0
-    nominal_gap: float = 1.0
+    # calibration constants (docs/calibration.md)
+    object_scale: float = 3.2
+    nominal_gap: float = 0.9
+    object_mass: float = 1.0
+    object_friction: float = 3.0
+    object_spinning_friction: float = 0.1
     lift_height: float = 1.0
 
     def __post_init__(self) -> None:
@@ -181,8 +202,8 @@ class PinchGrasp(GraspTask):
     def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
               obj_position: np.ndarray, orientation: Vec) -> int | None:
         mount = pb.createConstraint(
-            hand, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), hand_position,
-            childFrameOrientation=self.palm_orientation, physicsClientId=client)
+            hand, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), _base_frame_in_inertial(client, hand),
+            hand_position, childFrameOrientation=self.palm_orientation, physicsClientId=client)
         pb.changeConstraint(mount, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
         return mount
 
@@ -216,8 +237,12 @@ class LateralGrasp(GraspTask):
     max_dz: ClassVar[float] = 0.3  # m
     max_turn: ClassVar[float] = 2.5  # rad, d_orn
 
+    # calibration constants (docs/calibration.md)
     object_scale: float = 3.0
     nominal_gap: float = 1.0
+    object_mass: float = 1.0
+    object_friction: float = 0.35
+    object_spinning_friction: float = 0.1
 
     def orient(self, client: int, obj: int) -> tuple[float, float, float, float]:
         """Thinnest axis along y, longest along x."""
