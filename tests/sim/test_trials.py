@@ -164,13 +164,16 @@ def test_rapid_keeps_the_papers_schedule_and_reward_scale(smoke) -> None:
 def test_fast_ends_still_phase_and_certain_failure_early(smoke) -> None:
     """A hand that never moves, over an object on the ground: everything rests, so the
     closing phase ends early; the hand rises without the object, so the trial has
-    failed before the perturbations. The paper protocol agrees."""
+    failed before the perturbations. The paper protocol agrees. The object is 2 m wide
+    at most, so the straight fingers at the palm's rim (2 m) stay outside its footprint
+    (at the calibrated 3.2 m they may not, and the rule rightly waits)."""
     task = next(t for t in smoke.train if t.grasp_type == "pinch")
     design = _still(reference_design())
     urdf = HandFiles().path(design.to_urdf())
+    small = {"object_scale": {"pinch": 2.0}}
     with Simulator() as sim:
-        fast = sim.run(design, urdf, task, FAST, 0)
-        paper = sim.run(design, urdf, task, PAPER, 0)
+        fast = sim.run(design, urdf, task, get_protocol(FAST, **small), 0)
+        paper = sim.run(design, urdf, task, get_protocol(PAPER, **small), 0)
     assert not paper.success and not fast.success
     assert fast.steps < FAST.close_steps and "grasp phase" in fast.failure
     assert paper.failure.startswith(OUT_WHEN_PERTURBED), paper.failure  # still on the ground
