@@ -15,17 +15,15 @@ import pybullet as pb
 import pytest
 import trimesh
 
-from codesign.sim import objects
+from codesign.sim import objects, shapes
 from codesign.sim.objects import (
     COMPLEXITY_CLASSES,
     COMPLEXITY_THRESHOLDS,
     ObjectAsset,
-    build_shape,
     complexity_class,
     default_cache_dir,
-    generate_objects,
-    object_specs,
 )
+from codesign.sim.shapes import build_shape, generate_objects, object_specs
 
 FILES = ("visual.obj", "collision.obj", "object.urdf", "object_sim.urdf", "meta.json")
 
@@ -52,12 +50,23 @@ def visual_meshes(paper_objects) -> dict[str, trimesh.Trimesh]:
 
 
 def test_roster_has_48_solids_and_16_plates_in_three_classes():
-    specs = object_specs(0)
+    specs = [s for s in object_specs(0) if not s.novel_only]
     solids = [s for s in specs if not s.plate]
     assert len(solids) == 48 and len(specs) - len(solids) == 16
     assert Counter(s.complexity for s in solids) == {"low": 16, "medium": 16, "high": 16}
     assert len({s.name for s in specs}) == len(specs)
     assert all(not s.convex for s in solids if s.complexity != "low")
+
+
+def test_novel_only_objects_come_after_the_roster_and_leave_it_unchanged():
+    specs = object_specs(0)
+    novel = [s for s in specs if s.novel_only]
+    assert specs[: len(specs) - len(novel)] == tuple(s for s in specs if not s.novel_only)
+    solids = [s for s in novel if not s.plate]
+    assert Counter(s.complexity for s in solids) == {"low": 2, "medium": 2, "high": 2}
+    assert len(novel) - len(solids) == 12
+    assert {"mug_04", "plate_rect_04", "plate_rect_05"} <= {s.name for s in novel}
+    assert len({s.name for s in specs}) == len(specs) == 82
 
 
 def test_complexity_thresholds_are_the_papers():
@@ -201,14 +210,14 @@ def test_second_call_loads_from_the_cache(paper_objects, object_cache, monkeypat
     def refuse(spec):
         raise AssertionError(f"rebuilt {spec.name}")
 
-    monkeypatch.setattr(objects, "build_shape", refuse)
+    monkeypatch.setattr(shapes, "build_shape", refuse)
     assert generate_objects(0, cache_dir=object_cache) == paper_objects
 
 
 def test_concurrent_generation_leaves_complete_objects(paper_objects, tmp_path):
     names = ["box_01", "mug_02", "plate_disc_01"]
     code = (
-        "import sys; from codesign.sim.objects import generate_objects; "
+        "import sys; from codesign.sim.shapes import generate_objects; "
         f"generate_objects(0, names={names!r}, cache_dir=sys.argv[1])"
     )
     runs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)]) for _ in range(2)]

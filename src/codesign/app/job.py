@@ -10,7 +10,7 @@ import logging
 import sys
 import time
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -25,17 +25,15 @@ from codesign.app.config import (
     validate,
 )
 from codesign.app.lease import Lease, RunHeld, Stopped, StopSignals
-from codesign.app.ledger import Ledger, Record, success_summary
+from codesign.app.ledger import Ledger, Record, class_summary, success_summary
 from codesign.app.loop import Optimizer, optimize, restore, write_atomic
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.design import DIM, GRASP_TYPES, decode
 from codesign.sim import (
-    Evaluation,
+    Evaluator,
     Protocol,
     TaskSet,
-    WorkerPool,
-    evaluate,
     load_taskset,
     record_grasp,
     render_hand,
@@ -56,10 +54,12 @@ class Outcome:
     Attributes:
         best: the best training record, None if every design was rejected.
         test_success: the best design's success per grasp type and ``overall`` on novel objects.
+        test_by_class: its success per complexity class (low, medium, high) on novel objects.
     """
 
     best: Record | None
     test_success: dict[str, float]
+    test_by_class: dict[str, float] = field(default_factory=dict)
 
 
 def run_tags(cfg: DictConfig) -> dict[str, str]:
@@ -148,7 +148,7 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
 
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
-             staging: Path, pool: WorkerPool | None = None) -> Outcome:
+             staging: Path, evaluator: Evaluator) -> Outcome:
     """Evaluate the best design on the novel objects; log its metrics and all artifacts.
 
     Run again on a resume (a kill during it, or ``resume_finished=true``), it reuses the
@@ -166,18 +166,22 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         return Outcome(None, {})
     theta = np.array(best.theta)
     test_types = [t.grasp_type for t in ts.test]
+    test_classes = [t.complexity for t in ts.test]
+    zeros = np.zeros(len(ts.test))
     names = {k: f"test/success_{k}" if k != "overall" else "test/success"
-             for k in success_summary(np.zeros(len(test_types)), test_types)}
-    logged = {key: run.metric_at(key, step) for key in names.values()}
+             for k in success_summary(zeros, test_types)}
+    class_names = {k: f"test/success_class_{k}" for k in class_summary(zeros, test_classes)}
+    logged = {key: run.metric_at(key, step) for key in [*names.values(), *class_names.values()]}
     if all(v is not None for v in logged.values()):  # a resume after the final evaluation
         test_success = {k: float(logged[key]) for k, key in names.items()}
+        by_class = {k: float(logged[key]) for k, key in class_names.items()}
     else:
-        (test,) = evaluate([theta], ts.test, protocol, workers=cfg.executor.workers,
-                           executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
-                           address=cfg.executor.address, pool=pool)
+        (test,) = evaluator([theta], ts.test)
         test_success = success_summary(test.successes, test_types)
+        by_class = class_summary(test.successes, test_classes)
     design = decode(theta, fingers=cfg.fingers)
     rows = [(names[k], v, step) for k, v in test_success.items()]
+    rows += [(class_names[k], v, step) for k, v in by_class.items()]
     rows += [("best/score", best.score, step), ("best/evaluation", best.evaluation, step),
              ("best/train_success", best.success["overall"], step),
              ("best/cost", design.cost, step),
@@ -185,7 +189,8 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     run.log_metrics([row for row in rows if run.metric_at(row[0], step) is None])
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
     meta = {"fingers": design.n_fingers, "segments": list(design.segments),
-            "fixed_fingers": cfg.fingers, "test_success": test_success, "run_id": run.run_id}
+            "fixed_fingers": cfg.fingers, "test_success": test_success,
+            "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
     out.mkdir(exist_ok=True)
     (out / "hand.urdf").write_text(design.to_urdf())
@@ -198,7 +203,7 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     artifacts.write_grasp_gif(clips, out / "grasps.gif")
     for name in ("theta.json", "hand.urdf", "hand.png", "grasps.gif"):
         run.log_artifact(out / name, "best")
-    return Outcome(best, test_success)
+    return Outcome(best, test_success, by_class)
 
 
 def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: int,
@@ -217,7 +222,9 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
         per_type = "  ".join(f"{k} {v:.2f}" for k, v in outcome.test_success.items())
         lines += [f"  best score      {best.score:.4f} (evaluation {best.evaluation}, "
                   f"training success {best.success['overall']:.2f})",
-                  f"  novel objects   {per_type}",
+                  f"  novel objects   {per_type} ({n_test} tasks)",
+                  "  by complexity   " + "  ".join(f"{k} {v:.2f}"
+                                                   for k, v in outcome.test_by_class.items()),
                   f"  cost            {design.cost:.2f} ({design.n_fingers} fingers, segments "
                   f"{'-'.join(map(str, design.segments))})"]
     experiment = run.client.get_experiment(run.experiment_id).name
@@ -306,22 +313,17 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
             yield
 
     started = time.monotonic()
-    pool = WorkerPool(cfg.executor.workers) if cfg.executor.name == "process" else None
+    evaluator = Evaluator(ts.train, protocol, cfg.executor.name, cfg.executor.workers,
+                          seed=cfg.seed, fingers=cfg.fingers, address=cfg.executor.address)
     ledger = None
     try:
         ledger = restore(run, optimizer, staging) if cfg.resume else \
             Ledger(staging / "ledger", run.run_id)
         recorded = len(ledger)
-
-        def evaluator(X: np.ndarray) -> list[Evaluation]:
-            return evaluate(list(X), ts.train, protocol, workers=cfg.executor.workers,
-                            executor=cfg.executor.name, seed=cfg.seed, fingers=cfg.fingers,
-                            address=cfg.executor.address, pool=pool)
-
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
                      [t.grasp_type for t in ts.train], progress, recording)
-        outcome = finalize(cfg, run, ledger, ts, protocol, staging, pool)
+        outcome = finalize(cfg, run, ledger, ts, protocol, staging, evaluator)
         text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
                        time.monotonic() - started)
         (staging / SUMMARY_FILE).write_text(text + "\n")
@@ -342,7 +344,6 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         run.end("FAILED")
         raise
     finally:
-        if pool is not None:
-            pool.close()
+        evaluator.close()
     print(text, flush=True)
     return float("-inf") if outcome.best is None else float(outcome.best.score)

@@ -5,16 +5,20 @@ objects and reports success on novel ones (Table 1), so every task set has a ``t
 and a ``test`` part whose objects never overlap (except ``smoke``, see below).
 
 - ``paper``: power and pinch on all 48 solids, lateral on all 16 plates; objects split
-  75 / 25 into training and novel, stratified (see :func:`split_objects`): 72 training
-  and 24 test power/pinch tasks, 12 training and 4 test lateral tasks.
-- ``quick``: minute-scale runs. Per grasp type 4 training and 4 novel objects drawn from
-  the ``paper`` split, spanning the complexity classes (power and pinch get different
-  objects; lateral plates are of different outline families): 12 + 12 tasks.
+  75 / 25 into training and novel, stratified (see :func:`split_objects`): 36 training
+  power and pinch tasks each and 12 lateral; the novel side adds the objects of
+  :data:`~codesign.sim.objects.NOVEL_ROSTER` (never trained on), so it holds 18 power,
+  18 pinch (6 per complexity class) and 16 lateral tasks.
+- ``quick``: minute-scale runs. Training: per grasp type 4 objects drawn from the
+  ``paper`` training split, spanning the complexity classes (power and pinch get
+  different objects; lateral plates are of different outline families): 12 tasks. Test:
+  the ``paper`` set's novel tasks (18 + 18 + 16), so a novel-object rate resolves to
+  1/16 or finer.
 - ``smoke``: for tests, one task per grasp type on simple convex training objects (a box
   for power, a cylinder for pinch, a rectangular plate for lateral; the next family of
   :data:`SMOKE_FAMILIES` if the split sent all of them to test); ``test`` is the same 3
   tasks as ``train``.
-- a folder: a user's meshes and URDFs (:func:`codesign.sim.objects.import_folder`);
+- a folder: a user's meshes and URDFs (:func:`codesign.sim.mesh_import.import_folder`);
   power and pinch on every object, lateral too on thin ones (smallest extent below 0.2 of
   the largest); split like ``paper``.
 
@@ -25,20 +29,16 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from codesign.design import GRASP_TYPES
-from codesign.sim.objects import (
-    COMPLEXITY_CLASSES,
-    ObjectAsset,
-    ObjectSpec,
-    generate_objects,
-    import_folder,
-    object_specs,
-)
+from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
+from codesign.sim.mesh_import import import_folder
+from codesign.sim.objects import COMPLEXITY_CLASSES, ObjectAsset
+from codesign.sim.shapes import ObjectSpec, generate_objects, object_specs
 
 TASKSET_NAMES = ("smoke", "quick", "paper", "folder")
 TEST_FRACTION = 0.25
@@ -63,7 +63,8 @@ class Task:
 
     Attributes:
         name: ``"<grasp_type>/<object_name>"``, e.g. ``"power/mug_03"``.
-        grasp_type: ``"power"``, ``"pinch"`` or ``"lateral"``.
+        grasp: the grasp type's task: placement, transfer, vicinity check and its world
+            (object scale, mass, friction, start gap; :mod:`codesign.sim.grasps`).
         object_name: the object's name.
         urdf_path: absolute path of the object's URDF (display mesh as visual).
         sim_urdf_path: the same body with its collision parts as visual; loads much
@@ -79,7 +80,7 @@ class Task:
     """
 
     name: str
-    grasp_type: str
+    grasp: GraspTask
     object_name: str
     urdf_path: str
     sim_urdf_path: str
@@ -90,12 +91,22 @@ class Task:
     extents: tuple[float, float, float]
     inertia: tuple[float, float, float]
 
+    @property
+    def grasp_type(self) -> str:
+        """``"power"``, ``"pinch"`` or ``"lateral"``."""
+        return self.grasp.name
+
+    def retuned(self, **world: float) -> Task:
+        """The same task in another world: grasp-task fields replaced, e.g.
+        ``task.retuned(object_scale=1.5)``."""
+        return replace(self, grasp=replace(self.grasp, **world))
+
     @classmethod
     def of(cls, grasp_type: str, asset: ObjectAsset) -> Task:
-        """The task of grasping ``asset`` with ``grasp_type``."""
+        """The task of grasping ``asset`` with ``grasp_type`` in its calibrated world."""
         return cls(
             name=f"{grasp_type}/{asset.name}",
-            grasp_type=grasp_type,
+            grasp=get_grasp(grasp_type),
             object_name=asset.name,
             urdf_path=asset.urdf_path,
             sim_urdf_path=asset.sim_urdf_path,
@@ -202,26 +213,30 @@ def load_taskset(
 
 def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None) -> TaskSet:
     specs = object_specs(seed)
-    solids = [s for s in specs if not s.plate]
-    plates = [s for s in specs if s.plate]
+    solids = [s for s in specs if not s.plate and not s.novel_only]
+    plates = [s for s in specs if s.plate and not s.novel_only]
     solid_split, plate_split = (
         split_objects([s.name for s in group], [(s.complexity, s.convex) for s in group], seed)
         for group in (solids, plates)
     )
+    novel_solids, novel_plates = (tuple(s.name for s in specs if s.novel_only and s.plate == kind)
+                                  for kind in (False, True))
+    novel = {False: novel_solids, True: novel_plates}
+    chosen = {
+        "train": {g: (plate_split if grasp.plates else solid_split)[0]
+                  for g, grasp in GRASPS.items()},
+        "test": {g: (plate_split if grasp.plates else solid_split)[1] + novel[grasp.plates]
+                 for g, grasp in GRASPS.items()},
+    }
     if name == "quick":
-        chosen = _quick_choice(specs, solid_split, plate_split, seed)
-    else:
-        chosen = {
-            part: {"power": solid_split[i], "pinch": solid_split[i], "lateral": plate_split[i]}
-            for i, part in enumerate(("train", "test"))
+        chosen["train"] = _quick_train(specs, solid_split[0], plate_split[0], seed)
+    elif name == "smoke":
+        family = {s.name: s.family for s in specs}
+        first = {
+            g: next((n,) for f in SMOKE_FAMILIES[g] for n in names if family[n] == f)
+            for g, names in chosen["train"].items()
         }
-        if name == "smoke":
-            family = {s.name: s.family for s in specs}
-            first = {
-                g: next((n,) for f in SMOKE_FAMILIES[g] for n in names if family[n] == f)
-                for g, names in chosen["train"].items()
-            }
-            chosen = {"train": first, "test": first}
+        chosen = {"train": first, "test": first}
     wanted = {n for part in chosen.values() for names in part.values() for n in names}
     assets = {a.name: a for a in generate_objects(seed, wanted, cache_dir)}
 
@@ -231,26 +246,29 @@ def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None
     return TaskSet(name, seed, tasks("train"), tasks("test"))
 
 
-def _quick_choice(
+def _quick_train(
     specs: Sequence[ObjectSpec],
-    solid_split: tuple[tuple[str, ...], tuple[str, ...]],
-    plate_split: tuple[tuple[str, ...], tuple[str, ...]],
+    solids: Sequence[str],
+    plates: Sequence[str],
     seed: int,
-) -> dict[str, dict[str, tuple[str, ...]]]:
-    """Per part (train, test) and grasp type, ``QUICK_PER_TYPE`` objects of that part.
+) -> dict[str, tuple[str, ...]]:
+    """Per grasp type, ``QUICK_PER_TYPE`` of the training ``solids`` / ``plates``.
 
-    Power and pinch take one object of each complexity class, then one of a random class,
-    without sharing objects; lateral takes plates of different outline families first.
+    Grasp types on solids (power, pinch) take one object of each complexity class, then
+    one of a random class, without sharing objects; one on plates (lateral) takes plates of
+    different outline families first.
     """
     rng = np.random.default_rng([seed, _SPLIT_SALT, 1])
     by_name = {s.name: s for s in specs}
-    chosen: dict[str, dict[str, tuple[str, ...]]] = {}
-    for i, part in enumerate(("train", "test")):
-        solids = [solid_split[i][j] for j in rng.permutation(len(solid_split[i]))]
-        pools = {c: [n for n in solids if by_name[n].complexity == c] for c in COMPLEXITY_CLASSES}
-        chosen[part] = {g: _spanning(pools, rng) for g in ("power", "pinch")}
-        plates = [plate_split[i][j] for j in rng.permutation(len(plate_split[i]))]
-        chosen[part]["lateral"] = _distinct_families(plates, [by_name[p].family for p in plates])
+    shuffled = [solids[j] for j in rng.permutation(len(solids))]
+    pools = {c: [n for n in shuffled if by_name[n].complexity == c] for c in COMPLEXITY_CLASSES}
+    chosen = {}
+    for g, grasp in GRASPS.items():  # solids first: the draws keep this order
+        if grasp.plates:
+            shuffled = [plates[j] for j in rng.permutation(len(plates))]
+            chosen[g] = _distinct_families(shuffled, [by_name[p].family for p in shuffled])
+        else:
+            chosen[g] = _spanning(pools, rng)
     return chosen
 
 
@@ -288,7 +306,8 @@ def _folder_taskset(
 
     def tasks(names: Iterable[str]) -> tuple[Task, ...]:
         objs = [by_name[n] for n in names]
-        return tuple(Task.of(g, a) for g in GRASP_TYPES for a in objs if g != "lateral" or a.plate)
+        return tuple(Task.of(g, a) for g, grasp in GRASPS.items() for a in objs
+                     if a.plate or not grasp.plates)
 
     return TaskSet(
         f"folder:{folder.expanduser().resolve()}", seed, tasks(train), tasks(test), skipped
