@@ -24,7 +24,7 @@ from codesign.app.config import (
 )
 from codesign.design import reference_theta
 from codesign.optim import OPTIMIZERS, PRESETS, config_class
-from codesign.sim.evaluator import EXECUTORS
+from codesign.sim.executors import EXECUTORS
 from codesign.sim.protocol import PROTOCOLS
 from codesign.sim.tasksets import TASKSET_NAMES as TASKSETS
 
@@ -186,3 +186,19 @@ def test_refused_values_and_start_designs_name_the_key(hydra_ctx, tmp_path: Path
     X = optimizer.ask(2)
     np.testing.assert_array_equal(X[0], reference_theta())
     np.testing.assert_array_equal(X[1], np.full(185, 0.25))
+
+
+def test_taskset_world_retunes_the_grasp_tasks(hydra_ctx) -> None:
+    """``taskset.world`` sets a world field for every grasp type or for one; an unknown
+    field is one line naming the allowed ones."""
+    from codesign.app.job import _taskset
+
+    cfg = _compose(["taskset=smoke", "+taskset.world.object_friction=0.5",
+                    "+taskset.world.object_mass.pinch=2.0"])
+    tasks = {t.grasp_type: t for t in _taskset(cfg).train}
+    assert {t.grasp.object_friction for t in tasks.values()} == {0.5}
+    assert tasks["pinch"].grasp.object_mass == 2.0
+    assert tasks["power"].grasp.object_mass == _taskset(_compose(["taskset=smoke"])).train[
+        0].grasp.object_mass
+    with pytest.raises(ConfigError, match=r"taskset.world: world fields are .*object_scale"):
+        _taskset(_compose(["taskset=smoke", "+taskset.world.gravity=1.0"]))

@@ -271,6 +271,6 @@ def test_export_command(tmp_path) -> None:
                          capture_output=True, text=True)
     assert (
         bad.returncode == 2
-        and "shape (185,)" in bad.stderr
+        and "theta has 2 values" in bad.stderr
         and len(bad.stderr.strip().splitlines()) == 1
     )

@@ -34,7 +34,7 @@ def test_world_overrides_per_grasp_type_or_for_all() -> None:
     """A dict sets the grasp types it names, a number every type; fields a grasp task
     lacks (``lift_height`` off pinch) are left out; the calibrated tasks stay as they are."""
     from codesign.sim import load_taskset
-    from codesign.sim.calibrate import retune
+    from codesign.sim.tasksets import retune
 
     tasks = {t.grasp_type: t for t in load_taskset("smoke").train}
     world = {"object_mass": {"power": 2.0}, "object_friction": 0.5, "lift_height": 0.3}

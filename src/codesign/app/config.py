@@ -77,7 +77,7 @@ def names(kind: str) -> tuple[str, ...]:
 
         return tuple(PROTOCOLS)
     if kind == "executor":
-        from codesign.sim.evaluator import EXECUTORS
+        from codesign.sim.executors import EXECUTORS
 
         return tuple(EXECUTORS)
     raise ValueError(f"unknown kind {kind!r}; use method, taskset, protocol or executor")
@@ -119,11 +119,15 @@ class MethodConfig:
 
 @dataclass
 class TasksetConfig:
-    """The grasp tasks: a named set, or ``folder`` with ``path``; ``seed`` fixes the split."""
+    """The grasp tasks: a named set, or ``folder`` with ``path``; ``seed`` fixes the split;
+    ``world`` retunes the grasp tasks' calibrated world (``codesign.sim.WORLD_FIELDS``: one
+    number for every grasp type or one per type, e.g. ``+taskset.world.object_mass=0.5`` or
+    ``+taskset.world.object_friction.pinch=2.0``)."""
 
     name: str = MISSING
     path: str | None = None
     seed: int = 0
+    world: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass

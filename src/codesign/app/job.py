@@ -37,6 +37,7 @@ from codesign.sim import (
     load_taskset,
     record_grasp,
     render_hand,
+    retuned_taskset,
 )
 
 log = logging.getLogger(__name__)
@@ -80,9 +81,14 @@ def run_name(cfg: DictConfig) -> str:
 def _taskset(cfg: DictConfig) -> TaskSet:
     source = cfg.taskset.path if cfg.taskset.name == "folder" else cfg.taskset.name
     try:
-        return load_taskset(source, seed=cfg.taskset.seed)
+        taskset = load_taskset(source, seed=cfg.taskset.seed)
     except (OSError, ValueError) as err:
         raise ConfigError("taskset", str(err)) from err
+    world = OmegaConf.to_container(cfg.taskset.world)
+    try:
+        return retuned_taskset(taskset, world) if world else taskset
+    except (TypeError, ValueError) as err:
+        raise ConfigError("taskset.world", str(err)) from err
 
 
 def resumed_config(cfg: DictConfig, run: Run, explicit: Sequence[str], staging: Path) -> DictConfig:

@@ -11,10 +11,12 @@ from codesign.sim.executors import EXECUTORS, Executor, make_executor
 from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
 from codesign.sim.protocol import PROTOCOLS, Protocol, get_protocol
 from codesign.sim.render import record_grasp, render_hand
-from codesign.sim.tasksets import Task, TaskSet, load_taskset
+from codesign.sim.tasksets import WORLD_FIELDS, Task, TaskSet, load_taskset, retuned_taskset
 from codesign.sim.trial import Simulator, TrialRecord
 
 __all__ = [
+    "WORLD_FIELDS",
+    "retuned_taskset",
     "EXECUTORS",
     "GRASPS",
     "PROTOCOLS",

@@ -28,16 +28,15 @@ import csv
 import json
 import time
 from collections import Counter
-from dataclasses import asdict, fields
+from dataclasses import asdict
 
 import numpy as np
 
 from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.sim.evaluator import Evaluation, Evaluator
-from codesign.sim.grasps import GRASPS
 from codesign.sim.protocol import get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
-from codesign.sim.tasksets import Task, load_taskset
+from codesign.sim.tasksets import check_world, load_taskset, retune
 from codesign.sim.termination import FELL_IN_GRASP_PHASE
 
 REFERENCE_MIN = 0.5  # the reference's success on each grasp type, at least
@@ -115,19 +114,6 @@ def _outcome(failure: str | None) -> str:
     return "other"
 
 
-WORLD_FIELDS = tuple(dict.fromkeys(f.name for g in GRASPS.values() for f in fields(g)))
-"""The grasp tasks' fields ``--world`` may set (``lift_height``: pinch only)."""
-
-
-def retune(task: Task, world: dict[str, object]) -> Task:
-    """``task`` with the ``--world`` values for its grasp type (a dict per grasp type,
-    or one number for all) of the fields its grasp task has."""
-    own = {f.name for f in fields(task.grasp)}
-    changes = {k: v[task.grasp_type] if isinstance(v, dict) else v for k, v in world.items()
-               if k in own and (not isinstance(v, dict) or task.grasp_type in v)}
-    return task.retuned(**{k: float(v) for k, v in changes.items()}) if changes else task
-
-
 def write_records(evals: list[Evaluation], path: str) -> None:
     """One CSV row per (design, task): design index, its hand height (m), finger count,
     the task, success and failure reason; design 0 is the reference."""
@@ -166,10 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         world = json.loads(args.world)
     except json.JSONDecodeError as err:
         parser.error(f"--world must be a JSON object, got {args.world!r} ({err})")
-    if not isinstance(world, dict) or set(world) - set(WORLD_FIELDS) or any(
-            isinstance(v, dict) and set(v) - set(GRASP_TYPES) for v in world.values()):
-        parser.error(f"--world may set only {list(WORLD_FIELDS)}, per grasp type of "
-                     f"{list(GRASP_TYPES)} or one number for all, got {args.world!r}")
+    try:
+        check_world(world)
+    except ValueError as err:
+        parser.error(f"--world: {err}")
 
     taskset = load_taskset(args.taskset)
     try:

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -136,6 +136,41 @@ class TaskSet:
     train: tuple[Task, ...]
     test: tuple[Task, ...]
     skipped: tuple[tuple[str, str], ...] = ()
+
+
+WORLD_FIELDS = tuple(dict.fromkeys(f.name for g in GRASPS.values() for f in fields(g)))
+"""The grasp tasks' world fields a caller may retune (``lift_height``: pinch only)."""
+
+
+def check_world(world: object) -> None:
+    """Raise ValueError unless ``world`` maps fields of ``WORLD_FIELDS`` to a number (for
+    every grasp type) or to a dict of grasp type -> number."""
+    def number(v: object) -> bool:
+        return isinstance(v, int | float) and not isinstance(v, bool)
+
+    ok = isinstance(world, dict) and not set(world) - set(WORLD_FIELDS) and all(
+        number(v) or (isinstance(v, dict) and not set(v) - set(GRASP_TYPES)
+                      and all(number(x) for x in v.values()))
+        for v in world.values())
+    if not ok:
+        raise ValueError(f"world fields are {', '.join(WORLD_FIELDS)}, each one number or one "
+                         f"per grasp type of {', '.join(GRASP_TYPES)}; got {world!r}")
+
+
+def retune(task: Task, world: dict[str, object]) -> Task:
+    """``task`` with the ``world`` values for its grasp type (a dict per grasp type, or
+    one number for all) of the fields its grasp task has (see ``check_world``)."""
+    own = {f.name for f in fields(task.grasp)}
+    changes = {k: v[task.grasp_type] if isinstance(v, dict) else v for k, v in world.items()
+               if k in own and (not isinstance(v, dict) or task.grasp_type in v)}
+    return task.retuned(**{k: float(v) for k, v in changes.items()}) if changes else task
+
+
+def retuned_taskset(taskset: TaskSet, world: dict[str, object]) -> TaskSet:
+    """``taskset`` with every task, training and novel, retuned by ``world``."""
+    check_world(world)
+    return replace(taskset, train=tuple(retune(t, world) for t in taskset.train),
+                   test=tuple(retune(t, world) for t in taskset.test))
 
 
 def split_objects(
