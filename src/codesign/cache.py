@@ -31,16 +31,28 @@ def key_digest(key: Mapping[str, object], length: int = 20) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:length]
 
 
-def write_atomic(path: Path, write: Callable[[Path], None]) -> None:
-    """Write a file through ``write(temporary path)`` and rename it to ``path`` (the
-    temporary file is named by the process, so concurrent writers never share one)."""
+def write_atomic(path: Path, write: Callable[[Path], None]) -> Path:
+    """Write a file through ``write(temporary path)``, fsync it and rename it to ``path``.
+
+    The temporary file (``.<name>.<random>.tmp`` beside ``path``) is unique, so concurrent
+    writers never share one; a reader sees the old file or the whole new one. Returns
+    ``path``.
+    """
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".tmp-{path.name}-{os.getpid()}")
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    tmp = Path(name)
     try:
         write(tmp)
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+    return path
 
 
 @contextlib.contextmanager

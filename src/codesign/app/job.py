@@ -26,9 +26,10 @@ from codesign.app.config import (
 )
 from codesign.app.lease import Lease, RunHeld, Stopped, StopSignals
 from codesign.app.ledger import Ledger, Record, class_summary, success_summary
-from codesign.app.loop import Optimizer, optimize, restore, write_atomic
+from codesign.app.loop import Optimizer, optimize, restore
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
+from codesign.cache import write_atomic
 from codesign.design import DIM, GRASP_TYPES, decode
 from codesign.sim import (
     Evaluator,
@@ -307,8 +308,9 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
           optimizer: Optimizer, lease: Lease, signals: StopSignals) -> float:
     """The body of ``run_job`` once the run is ours."""
     run.mark_running()
-    write_atomic(staging / RUN_FILE, json.dumps(
-        {"run_id": run.run_id, "tracking_uri": run.uri, "experiment_id": run.experiment_id}))
+    run_file = json.dumps(
+        {"run_id": run.run_id, "tracking_uri": run.uri, "experiment_id": run.experiment_id})
+    write_atomic(staging / RUN_FILE, lambda tmp: tmp.write_text(run_file))
     log.info("MLflow run %s; if stopped, continue it with: python -m codesign resume=%s",
              run.run_id, run.run_id)
 

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from codesign.cache import write_atomic
 from codesign.design import GRASP_TYPES
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
@@ -115,16 +114,7 @@ class Ledger:
         index = len(self.batches) + 1
         path = self.folder / f"batch-{index:06d}.json"
         payload = {"batch": index, "run_id": self.run_id, "records": [asdict(r) for r in batch]}
-        fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "w") as f:
-                json.dump(payload, f)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_atomic(path, lambda tmp: tmp.write_text(json.dumps(payload)))
         self.batches.append(tuple(batch))
         return path
 

@@ -11,8 +11,6 @@ optimizer state and re-tells the batches recorded after it.
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager, nullcontext
 from pathlib import Path
@@ -24,6 +22,7 @@ from codesign.app import state as state_file
 from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, success_summary
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run
+from codesign.cache import write_atomic
 
 if TYPE_CHECKING:
     from codesign.sim import Evaluation
@@ -104,24 +103,10 @@ def _loss_rows(optimizer: Optimizer, step: int) -> list[tuple[str, float, int]]:
     return [(f"labo/{k}", float(v), step) for k, v in losses.items() if np.isfinite(v)]
 
 
-def write_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a uniquely named temporary file, fsynced, renamed."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _save_state(run: Run, optimizer: Optimizer, evaluations: int, staging: Path) -> None:
     path = staging / Path(STATE_ARTIFACT).name
-    write_atomic(path, state_file.dumps(run.run_id, evaluations, optimizer.state_dict()))
+    text = state_file.dumps(run.run_id, evaluations, optimizer.state_dict())
+    write_atomic(path, lambda tmp: tmp.write_text(text))
     run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
 
 
