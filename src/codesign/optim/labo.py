@@ -253,15 +253,7 @@ class LABOOptimizer(BOOptimizer):
         self, dim: int, seed: int, config: LABOConfig | None = None, logger: Logger | None = None
     ) -> None:
         config = config or LABOConfig()
-        region = None
-        if config.trust_region:
-            region = TrustRegion(
-                config.length_init,
-                config.length_min,
-                config.length_max,
-                config.success_tolerance,
-                config.failure_tolerance,
-            )
+        region = TrustRegion.from_config(config) if config.trust_region else None
         super().__init__(dim, seed, config, LatentSpace(dim, seed, config, logger), region)
 
     @classmethod

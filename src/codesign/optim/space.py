@@ -103,6 +103,13 @@ class TrustRegion:
         if self.length == 0.0:
             self.length = self.length_init
 
+    @classmethod
+    def from_config(cls, config: Any) -> TrustRegion:
+        """A new region with the ``length_*`` and ``*_tolerance`` fields of a method's
+        config (``TuRBOConfig``, ``LABOConfig``)."""
+        return cls(config.length_init, config.length_min, config.length_max,
+                   config.success_tolerance, config.failure_tolerance)
+
     @property
     def collapsed(self) -> bool:
         """Whether the side fell below ``length_min``."""

@@ -37,11 +37,5 @@ class TuRBOOptimizer(BOOptimizer):
 
     def __init__(self, dim: int, seed: int, config: TuRBOConfig | None = None) -> None:
         config = config or TuRBOConfig()
-        region = TrustRegion(
-            config.length_init,
-            config.length_min,
-            config.length_max,
-            config.success_tolerance,
-            config.failure_tolerance,
-        )
+        region = TrustRegion.from_config(config)
         super().__init__(dim, seed, config, region=region, restart=True)
