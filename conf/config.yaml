@@ -13,9 +13,11 @@ fingers: null   # null: the optimizer chooses 2..6; else fixed
 seed: 0
 budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores
 batch: 2        # designs per iteration (the paper's 2)
-resume: null    # an MLflow run id: continue that run
+resume: null    # an MLflow run id, a record folder (results/<experiment>/<id>) or auto: continue that run
 resume_finished: false      # true: resume a FINISHED run anyway (its final evaluation runs again)
 resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since
+results_dir: ${oc.env:CODESIGN_RESULTS,${repo_root:}/results}  # run records, meant to be committed; null: none
+deadline: null  # Unix time: stop at the next batch boundary after it (python -m codesign.campaign sets it)
 tracking:
   uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
   experiment: codesign

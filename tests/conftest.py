@@ -9,7 +9,8 @@ import torch
 
 
 def pytest_configure(config) -> None:  # noqa: ANN001 - pytest's hook signature
-    """Point ``CODESIGN_CACHE`` (objects, pretrained VAEs) at a fresh folder;
-    subprocesses inherit it."""
+    """Point ``CODESIGN_CACHE`` (objects, pretrained VAEs) and ``CODESIGN_RESULTS`` (run
+    records) at fresh folders; subprocesses inherit them."""
     os.environ["CODESIGN_CACHE"] = tempfile.mkdtemp(prefix="codesign-test-cache-")
+    os.environ["CODESIGN_RESULTS"] = tempfile.mkdtemp(prefix="codesign-test-results-")
     torch.set_num_threads(1)

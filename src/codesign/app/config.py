@@ -164,10 +164,16 @@ class Config:
         seed: seed of the optimizer and of the simulation's perturbations.
         budget: number of designs evaluated (the paper's 200).
         batch: designs asked per iteration (the paper's 2).
-        resume: an MLflow run id to continue instead of starting a new run.
+        resume: what to continue instead of starting a new run: an MLflow run id, a run
+            record's folder (``results/<experiment>/<id>``), or ``auto`` (this config's
+            record under ``results_dir`` if there is one; a finished one is skipped).
         resume_finished: allow resuming a FINISHED run (its final evaluation runs again).
         resume_changed_code: allow resuming a run made with other code (``design``,
             ``sim``, ``optim``), whose evaluations may then score differently.
+        results_dir: where run records go (``<results_dir>/<experiment>/<id>/``, meant to
+            be committed); null writes none.
+        deadline: Unix time (s) after which the run stops at the next batch boundary
+            (null: none); a run not started by then is not started.
     """
 
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
@@ -182,6 +188,8 @@ class Config:
     resume: str | None = None
     resume_finished: bool = False
     resume_changed_code: bool = False
+    results_dir: str | None = None
+    deadline: float | None = None
 
 
 def register() -> None:
@@ -236,7 +244,7 @@ def validate(cfg: DictConfig) -> None:
     _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
              f"{cfg.executor.workers} is not allowed; use an integer 1..{MAX_WORKERS}")
     _require(cfg.resume is None or bool(str(cfg.resume).strip()), "resume",
-             "must be an MLflow run id, or null for a new run")
+             "must be an MLflow run id, a run record's folder, auto, or null for a new run")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
 
 
@@ -313,7 +321,8 @@ def override_key(override: str) -> str:
 
 
 def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]) -> DictConfig:
-    """The configuration of a resumed run: the recorded one, with this call's executor and tracking.
+    """The configuration of a resumed run: the recorded one, with this call's executor,
+    tracking, records folder and deadline.
 
     Args:
         current: the configuration composed for this call.
@@ -336,6 +345,8 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
     merged = OmegaConf.merge(recorded, {"executor": current.executor, "tracking": current.tracking,
                                         "resume": current.resume,
                                         "resume_finished": current.resume_finished,
-                                        "resume_changed_code": current.resume_changed_code})
+                                        "resume_changed_code": current.resume_changed_code,
+                                        "results_dir": current.results_dir,
+                                        "deadline": current.deadline})
     assert isinstance(merged, DictConfig)
     return merged

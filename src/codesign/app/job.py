@@ -17,6 +17,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from codesign.app import artifacts, inputs
+from codesign.app import state as state_file
 from codesign.app.config import (
     ConfigError,
     build_optimizer,
@@ -24,26 +25,36 @@ from codesign.app.config import (
     merge_resumed,
     validate,
 )
-from codesign.app.lease import Lease, RunHeld, Stopped, StopSignals
+from codesign.app.lease import HEARTBEAT_TAG, OWNER_TAG, Lease, RunHeld, Stopped, StopSignals
 from codesign.app.ledger import Ledger, Record, class_summary, success_summary
 from codesign.app.loop import Optimizer, optimize, restore
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
 from codesign.design import DIM, GRASP_TYPES, decode
+from codesign.results.record import (
+    DIGEST_TAG,
+    RECORD_TAG,
+    RecordError,
+    RunRecord,
+    config_digest,
+    is_record,
+    matching,
+)
+from codesign.results.record import read as read_record
+from codesign.results.store import CONFIG_ARTIFACT, best_files, final_rows, sync, test_metric
 from codesign.sim import (
     Evaluator,
     Protocol,
     TaskSet,
     load_taskset,
     record_grasp,
-    render_hand,
     retuned_taskset,
 )
 
 log = logging.getLogger(__name__)
 
-CONFIG_ARTIFACT = "config.yaml"
+AUTO = "auto"  # resume=auto: this configuration's record, if results_dir holds one
 RUNS_DIR = "runs"  # in the job's output folder: one folder per MLflow run id
 RUN_FILE = "run.json"  # in the run's folder: where its MLflow run lives (for the report)
 SUMMARY_FILE = "summary.txt"  # the printed summary, in the run's folder and as an artifact
@@ -57,11 +68,18 @@ class Outcome:
         best: the best training record, None if every design was rejected.
         test_success: the best design's success per grasp type and ``overall`` on novel objects.
         test_by_class: its success per complexity class (low, medium, high) on novel objects.
+        final: what a run record keeps of it (``codesign.results.record``); its
+            ``test_tasks`` (0/1 per novel task) is None when reused from logged metrics.
     """
 
     best: Record | None
     test_success: dict[str, float]
     test_by_class: dict[str, float] = field(default_factory=dict)
+    final: dict | None = None
+
+
+class PastDeadline(Exception):  # noqa: N818 - a clean stop, not an error
+    """The run's ``deadline`` passed; it stops at a batch boundary."""
 
 
 def run_tags(cfg: DictConfig) -> dict[str, str]:
@@ -71,7 +89,8 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
     return {"method": cfg.method.name, "fingers": fingers, "seed": str(cfg.seed),
             "taskset": cfg.taskset.name, "protocol": cfg.protocol.name,
             "budget": str(cfg.budget), "git_commit": commit,
-            "mlflow.source.git.commit": commit.removesuffix("+dirty")}
+            "mlflow.source.git.commit": commit.removesuffix("+dirty"),
+            DIGEST_TAG: config_digest(OmegaConf.to_container(cfg, resolve=True))}
 
 
 def run_name(cfg: DictConfig) -> str:
@@ -119,6 +138,7 @@ def start_run(cfg: DictConfig, extra_tags: dict[str, str],
     run.log_text(OmegaConf.to_yaml(cfg), CONFIG_ARTIFACT)
     run.log_text(json.dumps(recorded, indent=0, sort_keys=True), inputs.ARTIFACT)
     run.log_params(flatten(OmegaConf.to_container(cfg, resolve=True)))
+    run.set_tags({RECORD_TAG: run.run_id})
     return run
 
 
@@ -175,10 +195,10 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     test_types = [t.grasp_type for t in ts.test]
     test_classes = [t.complexity for t in ts.test]
     zeros = np.zeros(len(ts.test))
-    names = {k: f"test/success_{k}" if k != "overall" else "test/success"
-             for k in success_summary(zeros, test_types)}
+    names = {k: test_metric(k) for k in success_summary(zeros, test_types)}
     class_names = {k: f"test/success_class_{k}" for k in class_summary(zeros, test_classes)}
     logged = {key: run.metric_at(key, step) for key in [*names.values(), *class_names.values()]}
+    test_tasks = None
     if all(v is not None for v in logged.values()):  # a resume after the final evaluation
         test_success = {k: float(logged[key]) for k, key in names.items()}
         by_class = {k: float(logged[key]) for k, key in class_names.items()}
@@ -186,23 +206,20 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         (test,) = evaluator([theta], ts.test)
         test_success = success_summary(test.successes, test_types)
         by_class = class_summary(test.successes, test_classes)
+        test_tasks = {t.name: int(s) for t, s in zip(ts.test, test.successes, strict=True)}
     design = decode(theta, fingers=cfg.fingers)
-    rows = [(names[k], v, step) for k, v in test_success.items()]
-    rows += [(class_names[k], v, step) for k, v in by_class.items()]
-    rows += [("best/score", best.score, step), ("best/evaluation", best.evaluation, step),
-             ("best/train_success", best.success["overall"], step),
-             ("best/cost", design.cost, step),
-             ("best/fingers", design.n_fingers, step), ("best/segments", design.n_segments, step)]
-    run.log_metrics([row for row in rows if run.metric_at(row[0], step) is None])
+    final = {"evaluation": best.evaluation, "score": best.score,
+             "train_success": best.success["overall"], "cost": design.cost,
+             "fingers": design.n_fingers, "segments": list(design.segments),
+             "n_segments": design.n_segments, "theta": list(best.theta),
+             "test_success": test_success, "test_by_class": by_class, "test_tasks": test_tasks}
+    run.log_metrics([row for row in final_rows(final, step) if run.metric_at(row[0], step) is None])
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
     meta = {"fingers": design.n_fingers, "segments": list(design.segments),
             "fixed_fingers": cfg.fingers, "test_success": test_success,
             "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
-    out.mkdir(exist_ok=True)
-    (out / "hand.urdf").write_text(design.to_urdf())
-    artifacts.write_theta(best, meta, out / "theta.json")
-    artifacts.write_png(render_hand(theta, fingers=cfg.fingers), out / "hand.png")
+    best_files(best, cfg.fingers, meta, out)
     tasks = {g: next((t for t in (*ts.test, *ts.train) if t.grasp_type == g), None)
              for g in GRASP_TYPES}
     clips = {g: record_grasp(theta, t, protocol, fingers=cfg.fingers, seed=cfg.seed)
@@ -210,7 +227,7 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     artifacts.write_grasp_gif(clips, out / "grasps.gif")
     for name in ("theta.json", "hand.urdf", "hand.png", "grasps.gif"):
         run.log_artifact(out / name, "best")
-    return Outcome(best, test_success, by_class)
+    return Outcome(best, test_success, by_class, final)
 
 
 def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: int,
@@ -243,6 +260,15 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
     return "\n".join(lines)
 
 
+def _save_final(kept: RunRecord, outcome: Outcome, text: str) -> None:
+    """Mark the record FINISHED with the final evaluation (its per-task results kept from
+    an earlier call when this one reused the logged metrics)."""
+    final = outcome.final
+    if final is not None and final["test_tasks"] is None and kept.meta.get("final"):
+        final = {**final, "test_tasks": kept.meta["final"].get("test_tasks")}
+    kept.save(status="FINISHED", stopped=None, final=final, summary=text)
+
+
 def _reopen(cfg: DictConfig, output_dir: Path, explicit: Sequence[str]) -> tuple[Run, DictConfig]:
     """The run ``cfg.resume`` names and its recorded configuration.
 
@@ -257,6 +283,27 @@ def _reopen(cfg: DictConfig, output_dir: Path, explicit: Sequence[str]) -> tuple
         raise ConfigError("resume", f"run {run.run_id} is FINISHED; add resume_finished=true "
                                     "to make its final artifacts again")
     return run, resumed_config(cfg, run, explicit, run_folder(output_dir, run.run_id))
+
+
+def _find_record(cfg: DictConfig) -> RunRecord | None:
+    """The record ``resume`` names: a record folder, or with ``auto`` this configuration's
+    record under ``results_dir``; None for an MLflow run id or when ``auto`` finds none.
+
+    Raises:
+        ConfigError: a record that cannot be read.
+    """
+    try:
+        if cfg.resume == AUTO:
+            digest = config_digest(OmegaConf.to_container(cfg, resolve=True))
+            return matching(cfg.results_dir, cfg.tracking.experiment, digest) \
+                if cfg.results_dir else None
+        return read_record(cfg.resume) if is_record(cfg.resume) else None
+    except RecordError as err:
+        raise ConfigError("resume", str(err)) from err
+
+
+def _past(deadline: float | None) -> bool:
+    return deadline is not None and time.time() >= deadline
 
 
 def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
@@ -282,8 +329,21 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
         Stopped: SIGTERM or SIGINT.
     """
     validate(cfg)
+    if _past(cfg.deadline):
+        print(f"codesign: {run_name(cfg)} not started: its deadline has passed", flush=True)
+        return float("nan")
     with StopSignals() as signals:
         run = None
+        found = _find_record(cfg) if cfg.resume is not None else None
+        if found is not None and found.finished and cfg.resume == AUTO:
+            print(f"codesign: {run_name(cfg)} is finished (record {found.folder}); skipped",
+                  flush=True)
+            return float(found.meta["final"]["score"]) if found.meta["final"] else float("-inf")
+        if found is not None:  # into this call's store, then resumed from there
+            cfg = OmegaConf.merge(cfg, {"resume": sync(found, resolve_uri(cfg.tracking.uri))[0]
+                                        .run_id})
+        elif cfg.resume == AUTO:
+            cfg = OmegaConf.merge(cfg, {"resume": None})
         if cfg.resume is not None:
             run, cfg = _reopen(cfg, output_dir, explicit)
         protocol, ts, optimizer = build_protocol(cfg), _taskset(cfg), build_optimizer(cfg, DIM)
@@ -298,15 +358,46 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
         except RunHeld as err:
             raise ConfigError("resume", str(err)) from err
         try:
+            kept = open_record(cfg, run, ts, recorded_inputs)
             return _work(cfg, run, run_folder(output_dir, run.run_id), protocol, ts, optimizer,
-                         lease, signals)
+                         lease, signals, kept)
         finally:
             lease.release()
 
 
+def open_record(cfg: DictConfig, run: Run, ts: TaskSet,
+                recorded_inputs: dict[str, dict[str, str]]) -> RunRecord | None:
+    """The run's record under ``results_dir`` (made, or reopened to be continued), None
+    when ``results_dir`` is null; its id is the run's ``codesign.record`` tag."""
+    if not cfg.results_dir:
+        return None
+    record_id = run.tags.get(RECORD_TAG, run.run_id)
+    folder = Path(cfg.results_dir).expanduser() / cfg.tracking.experiment / record_id
+    tags = {k: v for k, v in run.tags.items()
+            if not k.startswith("mlflow.") and k not in (OWNER_TAG, HEARTBEAT_TAG, RECORD_TAG)}
+    meta = {"name": run_name(cfg), "experiment": cfg.tracking.experiment,
+            "config": OmegaConf.to_yaml(cfg), "params": OmegaConf.to_container(cfg, resolve=True),
+            "tags": tags, "inputs": recorded_inputs,
+            "tasks": {split: [{"name": t.name, "grasp_type": t.grasp_type,
+                               "complexity": t.complexity} for t in tasks]
+                      for split, tasks in (("train", ts.train), ("test", ts.test))},
+            "mlflow": {"uri": run.uri, "run_id": run.run_id}, "status": "RUNNING",
+            "stopped": None}
+    try:
+        kept = read_record(folder) if is_record(folder) else None
+    except RecordError as err:
+        log.warning("%s; writing the run's record afresh", err)
+        kept = None
+    if kept is None:
+        return RunRecord.new(folder, record_id, **meta)
+    kept.meta.update(meta)
+    return kept
+
+
 def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: TaskSet,
-          optimizer: Optimizer, lease: Lease, signals: StopSignals) -> float:
-    """The body of ``run_job`` once the run is ours."""
+          optimizer: Optimizer, lease: Lease, signals: StopSignals,
+          kept: RunRecord | None) -> float:
+    """The body of ``run_job`` once the run is ours; ``kept`` is its record (None: none)."""
     run.mark_running()
     run_file = json.dumps(
         {"run_id": run.run_id, "tracking_uri": run.uri, "experiment_id": run.experiment_id})
@@ -314,11 +405,20 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
     log.info("MLflow run %s; if stopped, continue it with: python -m codesign resume=%s",
              run.run_id, run.run_id)
 
+    def checkpoint() -> None:
+        if kept is not None:
+            kept.checkpoint(ledger.batches, state_file.dumps(kept.id, len(ledger),
+                                                             optimizer.state_dict()))
+
     @contextlib.contextmanager
     def recording() -> Iterator[None]:
         lease.check()
         with signals.held():
             yield
+            checkpoint()
+        if _past(cfg.deadline) and len(ledger) < cfg.budget:
+            raise PastDeadline
+
 
     started = time.monotonic()
     evaluator = Evaluator(ts.train, protocol, cfg.executor.name, cfg.executor.workers,
@@ -328,6 +428,7 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         ledger = restore(run, optimizer, staging) if cfg.resume else \
             Ledger(staging / "ledger", run.run_id)
         recorded = len(ledger)
+        checkpoint()
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
                      [t.grasp_type for t in ts.train], progress, recording)
@@ -336,10 +437,23 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
                        time.monotonic() - started)
         (staging / SUMMARY_FILE).write_text(text + "\n")
         with signals.held(last=True):
+            if kept is not None:
+                _save_final(kept, outcome, text)
             run.log_artifact(staging / SUMMARY_FILE)
             run.end("FINISHED")
+    except PastDeadline:
+        run.end("KILLED")
+        if kept is not None:
+            kept.save(status="KILLED", stopped="deadline")
+        print(f"codesign: {run_name(cfg)} stopped at its deadline with {len(ledger)} of "
+              f"{cfg.budget} evaluations; continue it with: python -m codesign "
+              f"resume={kept.folder if kept else run.run_id}", flush=True)
+        best = ledger.best()
+        return float("-inf") if best is None else float(best.score)
     except Stopped as stop:
         run.end("KILLED")
+        if kept is not None:
+            kept.save(status="KILLED", stopped=str(stop))
         done = "?" if ledger is None else str(len(ledger))
         print(f"codesign: stopped by {stop}: run {run.run_id} keeps {done} of {cfg.budget} "
               f"evaluations (a batch in progress is dropped); continue it with: "
@@ -348,8 +462,10 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         raise
     except RunHeld as err:  # another process took the run over: it is theirs to mark
         raise ConfigError("run", f"{err}; this process stops without touching it") from err
-    except BaseException:
+    except BaseException as err:
         run.end("FAILED")
+        if kept is not None:
+            kept.save(status="FAILED", stopped=f"{type(err).__name__}: {err}"[:500])
         raise
     finally:
         evaluator.close()

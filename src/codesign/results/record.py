@@ -1,0 +1,188 @@
+"""A run's record: everything about it that is worth keeping, as small files meant for git.
+
+One folder per run, ``<results_dir>/<experiment>/<record id>/`` (the record id is the
+MLflow run id of the run's first store), holds three files, each rewritten atomically
+(``codesign.cache.write_atomic``) after every batch:
+
+- ``record.json``: the format, the run's name, experiment, status (MLflow's words:
+  RUNNING, FINISHED, KILLED, FAILED) and why it stopped, its configuration (the YAML
+  that ``resume`` merges, and resolved), its tags (``git_commit``, ``taskset_digest``,
+  ``code_digest``, ``config_digest``...), its inputs' manifests (``inputs.json``), the
+  training and novel tasks, the best design so far and, once finished, the final
+  evaluation on the novel objects (per task, per grasp type, per complexity class).
+- ``ledger.jsonl.gz``: one JSON line per batch, ``{"batch": i, "records": [...]}``, each
+  record ``dataclasses.asdict(Record)``, read back with ``Record.from_json`` (so fields
+  added to ``Record`` pass through unchanged).
+- ``state.json.gz``: the optimizer's resume state (``codesign.app.state``, strict JSON
+  naming the record id), after the last recorded batch.
+
+The gzip files are written with a fixed timestamp: the same content gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import gzip
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from codesign.app import state as state_file
+from codesign.app.ledger import Record
+from codesign.cache import key_digest, write_atomic
+
+FORMAT = "codesign-record/1"
+RECORD_FILE, LEDGER_FILE, STATE_FILE = "record.json", "ledger.jsonl.gz", "state.json.gz"
+RECORD_TAG = "codesign.record"  # MLflow tag: the id of the record a run is kept in
+DIGEST_TAG = "config_digest"  # what the run computes (the config without where/how it runs)
+RUNTIME_KEYS = ("executor", "tracking", "resume", "resume_finished", "resume_changed_code",
+                "results_dir", "deadline")
+
+
+class RecordError(ValueError):
+    """A folder that is not a readable run record (one line says what is wrong)."""
+
+
+def config_digest(resolved: dict[str, Any]) -> str:
+    """A digest of a resolved config without the keys that say where and how it runs."""
+    return key_digest({k: v for k, v in resolved.items() if k not in RUNTIME_KEYS}, 16)
+
+
+def is_record(path: str | Path) -> bool:
+    """Whether ``path`` is a record folder (holds ``record.json``)."""
+    return (Path(path).expanduser() / RECORD_FILE).is_file()
+
+
+def _write_gzip(path: Path, text: str) -> None:
+    data = gzip.compress(text.encode(), mtime=0)
+    write_atomic(path, lambda tmp: tmp.write_bytes(data))
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+@dataclass
+class RunRecord:
+    """One run's record, in memory.
+
+    Attributes:
+        folder: where it lives.
+        meta: the content of ``record.json``.
+        batches: the ledger, batch by batch.
+        state: the optimizer state file's text (``codesign.app.state``), None before a batch.
+    """
+
+    folder: Path
+    meta: dict[str, Any]
+    batches: list[tuple[Record, ...]] = field(default_factory=list)
+    state: str | None = None
+
+    @property
+    def id(self) -> str:
+        return str(self.meta["id"])
+
+    @property
+    def records(self) -> list[Record]:
+        return [r for batch in self.batches for r in batch]
+
+    @property
+    def finished(self) -> bool:
+        return self.meta["status"] == "FINISHED"
+
+    @classmethod
+    def new(cls, folder: Path, record_id: str, **meta: Any) -> RunRecord:
+        """A record of no evaluations yet (``meta``: name, experiment, config, params,
+        tags, inputs, tasks)."""
+        return cls(folder, {"format": FORMAT, "id": record_id, "status": "RUNNING",
+                            "stopped": None, "created": _now(), "evaluations": 0, "best": None,
+                            "final": None, **meta})
+
+    def checkpoint(self, batches: list[tuple[Record, ...]], state_text: str | None) -> None:
+        """Record the ledger and the optimizer state after a batch (files first, then
+        ``record.json``, which names the count)."""
+        self.batches = list(batches)
+        lines = [json.dumps({"batch": i, "records": [asdict(r) for r in batch]})
+                 for i, batch in enumerate(self.batches, start=1)]
+        _write_gzip(self.folder / LEDGER_FILE, "".join(line + "\n" for line in lines))
+        if state_text is not None:
+            self.state = state_text
+            _write_gzip(self.folder / STATE_FILE, state_text)
+        scored = [r for r in self.records if r.score is not None]
+        best = max(scored, key=lambda r: (r.score, -r.evaluation)) if scored else None
+        self.meta["evaluations"] = len(self.records)
+        self.meta["best"] = None if best is None else {
+            "evaluation": best.evaluation, "score": best.score, "cost": best.cost,
+            "success": best.success, "theta": list(best.theta)}
+        self.save()
+
+    def save(self, **changes: Any) -> None:
+        """Write ``record.json`` with ``changes`` applied (e.g. ``status="KILLED"``)."""
+        self.meta.update(changes, updated=_now())
+        self.folder.mkdir(parents=True, exist_ok=True)
+        text = json.dumps(self.meta, indent=1, allow_nan=False)
+        write_atomic(self.folder / RECORD_FILE, lambda tmp: tmp.write_text(text + "\n"))
+
+    def optimizer_state(self) -> tuple[int, dict[str, Any]] | None:
+        """``(evaluations told, state)`` from ``state.json.gz``, None when there is none.
+
+        Raises:
+            codesign.app.state.StateError: a state that is broken or of another record.
+        """
+        return None if self.state is None else state_file.loads(self.state, self.id)
+
+    def size(self) -> int:
+        """Bytes on disk of the record's files."""
+        return sum(p.stat().st_size for p in self.folder.iterdir() if p.is_file())
+
+
+def read(folder: str | Path) -> RunRecord:
+    """The record in ``folder``.
+
+    Raises:
+        RecordError: no record there, another format, or a ledger that does not parse.
+    """
+    folder = Path(folder).expanduser()
+    try:
+        meta = json.loads((folder / RECORD_FILE).read_text())
+    except (OSError, ValueError) as err:
+        raise RecordError(f"{folder} holds no readable {RECORD_FILE} ({err})") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise RecordError(f"{folder / RECORD_FILE} is not a {FORMAT} file")
+    batches: list[tuple[Record, ...]] = []
+    ledger = folder / LEDGER_FILE
+    try:
+        if ledger.is_file():
+            for line in gzip.decompress(ledger.read_bytes()).decode().splitlines():
+                batches.append(tuple(Record.from_json(r) for r in json.loads(line)["records"]))
+        state = folder / STATE_FILE
+        state_text = gzip.decompress(state.read_bytes()).decode() if state.is_file() else None
+    except (OSError, ValueError, KeyError, TypeError, EOFError) as err:
+        raise RecordError(f"{folder}: broken {ledger.name} or {STATE_FILE} ({err})") from err
+    numbers = [r.evaluation for batch in batches for r in batch]
+    if numbers != list(range(1, len(numbers) + 1)):
+        raise RecordError(f"{ledger}: evaluations are not numbered 1..{len(numbers)}")
+    return RunRecord(folder, meta, batches, state_text)
+
+
+def find(results_dir: str | Path) -> list[RunRecord]:
+    """Every record under ``results_dir`` (a record folder itself, or any folder above
+    records), sorted by folder.
+
+    Raises:
+        RecordError: ``results_dir`` is not a folder, or a record there is unreadable.
+    """
+    root = Path(results_dir).expanduser()
+    if not root.is_dir():
+        raise RecordError(f"{root} is not a folder of run records")
+    return [read(p.parent) for p in sorted(root.rglob(RECORD_FILE))]
+
+
+def matching(results_dir: str | Path, experiment: str, digest: str) -> RunRecord | None:
+    """The most advanced record of ``experiment`` whose config digest is ``digest``."""
+    folder = Path(results_dir).expanduser() / experiment
+    if not folder.is_dir():
+        return None
+    found = [r for r in find(folder) if r.meta["tags"].get(DIGEST_TAG) == digest]
+    return max(found, key=lambda r: (r.finished, len(r.records)), default=None)

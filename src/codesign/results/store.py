@@ -1,0 +1,136 @@
+"""Records into an MLflow store: a run per record, with its params, tags, ledger, every
+evaluation's metrics, the optimizer state, the final metrics and the best hand's files
+re-rendered from its theta. ``sync`` is idempotent: it adds only what the store lacks.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mlflow.tracking import MlflowClient
+
+from codesign.app import artifacts, inputs
+from codesign.app import state as state_file
+from codesign.app.lease import holder
+from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record
+from codesign.app.loop import CHECK_METRIC, STATE_ARTIFACT, metric_rows
+from codesign.app.tracking import Run, ensure_experiment, flatten
+from codesign.design import decode
+from codesign.results.record import RECORD_TAG, RunRecord
+
+CONFIG_ARTIFACT = "config.yaml"
+ENDED = ("FINISHED", "FAILED", "KILLED")
+
+
+def test_metric(key: str) -> str:
+    """The metric of novel-object success for a grasp type or ``overall``."""
+    return "test/success" if key == "overall" else f"test/success_{key}"
+
+
+def final_rows(final: Mapping[str, Any], step: int) -> list[tuple[str, float, int]]:
+    """The final metrics of a run (``final`` as a record keeps it) at ``step``."""
+    rows = [(test_metric(k), v, step) for k, v in final["test_success"].items()]
+    rows += [(f"test/success_class_{k}", v, step) for k, v in final["test_by_class"].items()]
+    rows += [("best/score", final["score"], step), ("best/evaluation", final["evaluation"], step),
+             ("best/train_success", final["train_success"], step),
+             ("best/cost", final["cost"], step), ("best/fingers", final["fingers"], step),
+             ("best/segments", final["n_segments"], step)]
+    return rows
+
+
+def best_files(best: Record, fingers: int | None, meta: Mapping[str, Any],
+               out: Path) -> list[Path]:
+    """The best design's ``theta.json``, ``hand.urdf`` and ``hand.png`` in ``out``."""
+    from codesign.sim import render_hand  # PyBullet: only when a hand is drawn
+
+    out.mkdir(parents=True, exist_ok=True)
+    theta = np.array(best.theta)
+    (out / "hand.urdf").write_text(decode(theta, fingers=fingers).to_urdf())
+    return [artifacts.write_theta(best, meta, out / "theta.json"), out / "hand.urdf",
+            artifacts.write_png(render_hand(theta, fingers=fingers), out / "hand.png")]
+
+
+def find_run(uri: str, experiment: str, record_id: str) -> Run | None:
+    """The run of ``experiment`` kept in record ``record_id``, None if the store has none."""
+    client = MlflowClient(tracking_uri=uri)
+    found = client.get_experiment_by_name(experiment)
+    if found is None:
+        return None
+    runs = client.search_runs([found.experiment_id], f"tags.`{RECORD_TAG}` = '{record_id}'",
+                              max_results=1)
+    return Run(uri, runs[0].info.run_id) if runs else None
+
+
+def _ledger(run: Run, record: RunRecord, staging: Path) -> bool:
+    """Upload the record's batches the run lacks and log their missing metrics; whether
+    the record had batches the run lacked."""
+    present = {f.path for f in run.client.list_artifacts(run.run_id, ARTIFACT_DIR)}
+    ledger, added = Ledger(staging / ARTIFACT_DIR, run.run_id), False
+    logged = run.metric_steps(CHECK_METRIC)
+    before: list[Record] = []
+    for batch in record.batches:
+        path = ledger.append(batch)
+        if f"{ARTIFACT_DIR}/{path.name}" not in present:
+            run.log_artifact(path, ARTIFACT_DIR)
+            added = True
+        if any(r.evaluation not in logged for r in batch):
+            run.log_metrics(metric_rows(batch, before))
+        before += batch
+    return added
+
+
+def _final(run: Run, record: RunRecord, staging: Path) -> None:
+    """The final metrics and the best hand's files, when the record has them and the run not."""
+    final, step = record.meta["final"], len(record.records)
+    if not final or run.metric_at("test/success", step) is not None:
+        return
+    run.log_metrics(final_rows(final, step))
+    best = record.records[final["evaluation"] - 1]
+    meta = {"fingers": final["fingers"], "segments": final["segments"],
+            "test_success": final["test_success"], "test_success_by_class": final["test_by_class"]}
+    fingers = record.meta["params"]["fingers"]
+    for path in best_files(best, fingers, {**meta, "fixed_fingers": fingers,
+                                           "record": record.id}, staging / "best"):
+        run.log_artifact(path, "best")
+    run.log_artifact(artifacts.write_convergence(record.records, staging / "convergence.png",
+                                                 record.meta["name"]))
+    train = [t["name"] for t in record.meta["tasks"]["train"]]
+    run.log_artifact(artifacts.write_evaluations_csv(record.records, train,
+                                                     staging / "evaluations.csv"))
+
+
+def sync(record: RunRecord, uri: str) -> tuple[Run, bool]:
+    """Bring ``record`` into the store at ``uri``: its run, made if the store has none.
+
+    Returns:
+        The run, and whether it was made by this call.
+    """
+    meta = record.meta
+    run = find_run(uri, meta["experiment"], record.id)
+    made = run is None
+    if run is None:
+        ensure_experiment(uri, meta["experiment"])
+        run = Run.start(uri, meta["experiment"], meta["name"], {**meta["tags"],
+                                                                RECORD_TAG: record.id})
+        run.log_text(meta["config"], CONFIG_ARTIFACT)
+        run.log_text(json.dumps(meta["inputs"], indent=0, sort_keys=True), inputs.ARTIFACT)
+        run.log_params(flatten(meta["params"]))
+    with tempfile.TemporaryDirectory(prefix="codesign-sync-") as tmp:
+        staging = Path(tmp)
+        if _ledger(run, record, staging) and record.state is not None:
+            told, state = state_file.loads(record.state, record.id)
+            path = staging / Path(STATE_ARTIFACT).name
+            path.write_text(state_file.dumps(run.run_id, told, state))
+            run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
+        _final(run, record, staging)
+    if meta.get("summary"):
+        run.set_tags({"mlflow.note.content": meta["summary"]})
+    status = meta["status"] if meta["status"] in ENDED else "KILLED"  # nothing runs it here
+    if run.status != status and holder(run.tags) is None:
+        run.end(status)
+    return run, made
