@@ -1,11 +1,12 @@
-"""``python -m codesign.report SOURCE [SOURCE ...] [--out FILE.md]``.
+"""``python -m codesign.report [SOURCE ...] [--out FILE.md]``.
 
-SOURCE is an MLflow experiment name (``table1``) or a sweep folder
-(``multirun/2024-05-01/12-00-00``). The tables are printed, written as
-markdown with a convergence PNG per table beside it, and logged to MLflow as
-a report run in the runs' experiment. Text below a ``NOTES_MARKER`` line in an
-existing markdown file (the reader's discussion of the numbers) is kept when
-the file is written again.
+SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
+an MLflow experiment name (``table1``) or a sweep folder
+(``multirun/2024-05-01/12-00-00``). The tables are printed and written as
+markdown with a convergence PNG per table beside it; the runs of an MLflow store also
+get a report run in their experiment (records have no store: none is logged). Text
+below a ``NOTES_MARKER`` line in an existing markdown file (the reader's discussion of
+the numbers) is kept when the file is written again.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
-from codesign.report.collect import Collection, from_experiments, from_sweep
+from codesign.report.collect import Collection, from_experiments, from_records, from_sweep
 from codesign.report.plot import write_convergence
 from codesign.report.tables import (
     Table,
@@ -34,22 +35,34 @@ from codesign.report.tables import (
     to_markdown,
     to_text,
 )
+from codesign.results.record import RECORD_FILE
 
 NOTE = ("Ours: the best design of each run (highest training score) tried on the task set's "
         "novel (test) objects; mean ± std over seeds; cost is its morphology cost; runs of "
         "different task sets, protocols or budgets get tables of their own. "
         "Paper: Pan et al., ICRA 2021 (Table 1, costs from its text; Table 2).")
+DEFAULT_RECORDS = REPO_ROOT / "results"
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
 
 
+def _has_records(folder: Path) -> bool:
+    return next(folder.rglob(RECORD_FILE), None) is not None
+
+
 def collect(sources: list[str], uri: str, filter_string: str) -> Collection:
-    """Runs of sweep folders (paths that exist) or else of experiments (names)."""
+    """Runs of record folders, of sweep folders (paths that exist) or else of experiments
+    (names)."""
     folders = [Path(s) for s in sources if Path(s).is_dir()]
     if folders and len(folders) != len(sources):
-        raise LookupError("give either sweep folders or experiment names, not both")
+        raise LookupError("give either folders or experiment names, not both")
     if not folders:
         return from_experiments(sources, uri, filter_string)
+    if all(_has_records(f) for f in folders):
+        parts = [from_records(f) for f in folders]
+        return Collection(tuple(r for p in parts for r in p.results),
+                          tuple(s for p in parts for s in p.skipped),
+                          ", ".join(p.uri for p in parts), records=True)
     parts = [from_sweep(f) for f in folders]
     if len({p.uri for p in parts}) > 1:
         raise LookupError("the sweep folders used several tracking stores")
@@ -58,8 +71,9 @@ def collect(sources: list[str], uri: str, filter_string: str) -> Collection:
 
 
 def default_out(sources: list[str]) -> Path:
-    """``<sweep>/report/results.md`` for one sweep folder, else ``outputs/reports/<names>/``."""
-    if len(sources) == 1 and Path(sources[0]).is_dir():
+    """``<sweep>/report/results.md`` for one sweep folder, else (records too: ``results/``
+    holds records only) ``outputs/reports/<names>/results.md``."""
+    if len(sources) == 1 and Path(sources[0]).is_dir() and not _has_records(Path(sources[0])):
         return Path(sources[0]) / "report" / "results.md"
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", "+".join(sources))
     return REPO_ROOT / "outputs" / "reports" / name / "results.md"
@@ -77,8 +91,9 @@ def kept_notes(out: Path) -> str:
 def markdown(tables: list[Table], collection: Collection, images: dict[str, Path],
              command: str) -> str:
     results = collection.results
+    where = "run records" if collection.records else "tracking store"
     lines = ["# Results", "", f"Made by `{command}` from {len(results)} runs "
-             f"(tracking store `{collection.uri}`).", "",
+             f"({where} `{collection.uri}`).", "",
              f"Setup: {setup_line(results)}.", "", NOTE, ""]
     for table in tables:
         lines += [to_markdown(table), "", f"![{table.title}]({images[table.name].name})", ""]
@@ -109,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
     """Print, write and log the tables; 1 when there is nothing to report."""
     parser = argparse.ArgumentParser(prog="python -m codesign.report", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("sources", nargs="+", help="MLflow experiment names or sweep folders")
+    parser.add_argument("sources", nargs="*", default=[str(DEFAULT_RECORDS)],
+                        help="record folders (default: results/), MLflow experiment names "
+                             "or sweep folders")
     parser.add_argument("--tracking-uri", default=None,
                         help="for experiment names (default: the repository's mlflow.db)")
     parser.add_argument("--filter", default="", help="MLflow filter on the experiments' runs, "
@@ -139,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     for table in tables:
         print(to_text(table), end="\n\n")
     print(f"wrote {out} and {', '.join(p.name for p in images.values())}")
-    if not args.no_mlflow:
+    if not args.no_mlflow and not collection.records:
         with tempfile.TemporaryDirectory() as tmp:
             csvs = [Path(tmp) / f"{t.name}.csv" for t in tables]
             for path, table in zip(csvs, tables, strict=True):

@@ -1,4 +1,5 @@
-"""Finished optimization runs, from an MLflow experiment or from a sweep folder."""
+"""Finished optimization runs, from run records (``results/``), an MLflow experiment or a
+sweep folder."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
+from codesign.results.record import RecordError, RunRecord, find
 
 CURVE_METRIC = "train/best_success"
 SUCCESS_KEYS = (*GRASP_TYPES, "overall")
@@ -73,12 +75,14 @@ class Collection:
     Attributes:
         results: the usable (finished, tested) runs.
         skipped: ids of runs left out (unfinished, failed, or nothing tested).
-        uri: the tracking URI they came from.
+        uri: the tracking URI they came from (the records' folder for records).
+        records: whether they came from run records rather than an MLflow store.
     """
 
     results: tuple[RunResult, ...]
     skipped: tuple[str, ...]
     uri: str
+    records: bool = False
 
 
 def _gather(client: MlflowClient, runs: Iterable[MlflowRun], uri: str) -> Collection:
@@ -149,3 +153,43 @@ def from_sweep(folder: Path) -> Collection:
     except MlflowException as err:
         raise LookupError(f"a run of {folder} is not in {uri} ({err.message})") from err
     return _gather(client, runs, uri)
+
+
+def _from_record(record: RunRecord) -> RunResult | None:
+    """The result of a record, None when it is unfinished or tested nothing."""
+    meta, final = record.meta, record.meta.get("final")
+    if meta["status"] != "FINISHED" or not final:
+        return None
+    tags = meta["tags"]
+    curve = np.full(int(tags["budget"]), np.nan)
+    done = np.maximum.accumulate([r.success["overall"] for r in record.records])
+    curve[:min(done.size, curve.size)] = done[:curve.size]
+    return RunResult(
+        run_id=record.id, experiment_id=meta["experiment"], method=tags["method"],
+        fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
+        taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
+        test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
+        cost=final["cost"], curve=curve)
+
+
+def from_records(folder: Path) -> Collection:
+    """The runs kept as records under ``folder`` (``results/``, an experiment's folder or
+    one record's).
+
+    Raises:
+        LookupError: no record there, or one that cannot be read.
+    """
+    try:
+        found = find(folder)
+    except RecordError as err:
+        raise LookupError(str(err)) from err
+    if not found:
+        raise LookupError(f"no run records under {folder}")
+    results, skipped = [], []
+    for record in found:
+        result = _from_record(record)
+        if result is None:
+            skipped.append(record.id)
+        else:
+            results.append(result)
+    return Collection(tuple(results), tuple(skipped), str(folder), records=True)

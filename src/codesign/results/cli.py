@@ -1,0 +1,67 @@
+"""``python -m codesign.results {list,load} [FOLDER]``: the run records under ``results/``.
+
+``list`` prints one line per record (its progress); ``load`` brings the records into an
+MLflow store (``--tracking-uri``, default the repository's ``mlflow.db``) so that the
+UI shows them: a run per record with its params, tags, per-evaluation metrics, final
+metrics and the best hand (``theta.json``, ``hand.urdf``, ``hand.png``, re-rendered from
+its theta). A second ``load`` adds only what the store lacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from codesign.app.config import REPO_ROOT
+from codesign.app.tracking import default_uri
+from codesign.results.record import RecordError, RunRecord, find
+
+DEFAULT_DIR = REPO_ROOT / "results"
+
+
+def progress_line(record: RunRecord) -> str:
+    """``table1/labo-free-s0  12/200  best score -3.2100  KILLED (deadline)``."""
+    meta = record.meta
+    best = meta.get("best")
+    score = "n/a" if best is None else f"{best['score']:.4f}"
+    status = meta["status"] + (f" ({meta['stopped']})" if meta.get("stopped") else "")
+    test = ""
+    if meta.get("final"):
+        test = f"  novel {meta['final']['test_success']['overall']:.2f}"
+    budget = meta["params"]["budget"]
+    return (f"{meta['experiment']}/{meta['name']:<18} {meta['evaluations']:>4}/{budget:<4} "
+            f"best score {score}{test}  {status}  [{record.folder.name}]")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """List or load records; 1 (with one line) when the folder holds none or a bad one."""
+    parser = argparse.ArgumentParser(prog="python -m codesign.results", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=("list", "load"))
+    parser.add_argument("folder", nargs="?", type=Path, default=DEFAULT_DIR,
+                        help="records, or a folder above them (default: results/)")
+    parser.add_argument("--tracking-uri", default=None,
+                        help="for load (default: the repository's mlflow.db)")
+    args = parser.parse_args(argv)
+    try:
+        found = find(args.folder)
+    except RecordError as err:
+        print(f"codesign.results: error: {err}", file=sys.stderr)
+        return 1
+    if not found:
+        print(f"codesign.results: error: no run records under {args.folder}", file=sys.stderr)
+        return 1
+    if args.command == "list":
+        for record in found:
+            print(progress_line(record))
+        return 0
+    from codesign.results.store import sync  # MLflow and the renderer: only to load
+
+    uri = args.tracking_uri or default_uri()
+    for record in found:
+        run, made = sync(record, uri)
+        print(f"{'made' if made else 'updated'} run {run.run_id} from {record.folder}")
+    print(f"{len(found)} records in {uri}")
+    return 0
