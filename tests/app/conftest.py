@@ -22,13 +22,18 @@ SMOKE = ("taskset=smoke", "protocol=fast", "executor=serial")
 
 @dataclass(frozen=True)
 class Store:
-    """A temporary MLflow store and a place for job folders."""
+    """A temporary MLflow store, a place for job folders and a folder of run records."""
 
     root: Path
 
     @property
     def uri(self) -> str:
         return f"sqlite:///{self.root / 'mlflow.db'}"
+
+    @property
+    def results(self) -> Path:
+        """Where the app's run records go."""
+        return self.root / "results"
 
     @property
     def client(self) -> MlflowClient:
@@ -39,7 +44,7 @@ class Store:
         folder = self.root / (out or "out")
         where = f"hydra.sweep.dir={folder}" if sweep else f"hydra.run.dir={folder}"
         argv = ["codesign", *(["-m"] if sweep else []), *overrides, f"tracking.uri={self.uri}",
-                where]
+                f"results_dir={self.results}", where]
         with patch.object(sys, "argv", argv):
             return cli()
 

@@ -1,0 +1,156 @@
+"""``python -m codesign.campaign [--deadline 2h] [--jobs N] OVERRIDES``: run or continue a sweep.
+
+The sweep is Hydra's: the same overrides as ``python -m codesign -m OVERRIDES`` (e.g.
+``experiment=table1 budget=200``). The runner starts that multirun with one job per core
+(the joblib launcher, ``executor=serial``), ``resume=auto`` (each job continues its own
+run record under ``results_dir``, and a finished one is skipped) and the deadline (each
+run stops cleanly at the first batch boundary after it; a job not started by then is
+not started). While it runs, and at the end, it prints each run's progress from the
+records. Calling it again continues where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from omegaconf import OmegaConf
+
+from codesign.app.config import CONF_DIR, register
+from codesign.results.cli import progress_line
+from codesign.results.record import RunRecord, config_digest, matching
+
+_DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
+_UNIT_S = {"s": 1, "m": 60, "h": 3600, "d": 86400}
+
+
+def parse_duration(text: str) -> float:
+    """Seconds in ``90``, ``45s``, ``30m``, ``2h``, ``1h30m`` or ``1d``.
+
+    Raises:
+        ValueError: anything else, saying what is allowed.
+    """
+    text = text.strip()
+    if re.fullmatch(r"\d+(?:\.\d+)?", text):
+        return float(text)
+    parts = _DURATION.findall(text)
+    if not parts or "".join(n + u for n, u in parts) != text:
+        raise ValueError(f"--deadline {text!r} is not a duration; use e.g. 90, 45s, 30m, 2h, "
+                         "1h30m or 1d")
+    return sum(float(n) * _UNIT_S[u] for n, u in parts)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run of the sweep: its name, where its record goes and its config digest."""
+
+    name: str
+    results_dir: str | None
+    experiment: str
+    digest: str
+
+    def record(self) -> RunRecord | None:
+        if not self.results_dir:
+            return None
+        return matching(self.results_dir, self.experiment, self.digest)
+
+
+def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
+    """The jobs of ``python -m codesign -m OVERRIDES``, as Hydra's basic sweeper forms them.
+
+    Raises:
+        hydra.errors.HydraException, codesign.app.config.ConfigError: a bad override.
+    """
+    from hydra import compose, initialize_config_dir
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from codesign.app.config import validate
+    from codesign.app.job import run_name
+    from codesign.app.preflight import _jobs
+
+    register()
+    plain = [o.input_line for o in OverridesParser.create().parse_overrides(list(overrides))
+             if not o.is_sweep_override()]
+    jobs = []
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="campaign"):
+        primary = compose("config", overrides=plain, return_hydra_config=True)
+        for job in _jobs(primary, overrides):
+            cfg = compose("config", overrides=job)
+            validate(cfg)
+            jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
+                            config_digest(OmegaConf.to_container(cfg, resolve=True))))
+    return jobs
+
+
+def progress(jobs: Sequence[Job]) -> list[str]:
+    """One line per job: its record's progress, or ``not started``."""
+    lines = []
+    for job in jobs:
+        record = job.record()
+        lines.append(progress_line(record) if record else f"{job.experiment}/{job.name:<18}"
+                     "    0      not started")
+    return lines
+
+
+def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list[str]:
+    """The ``python -m codesign -m`` command line that runs the sweep."""
+    extra = ["resume=auto"]
+    if not any(o.lstrip("+").startswith("executor") for o in overrides):
+        extra.append("executor=serial")  # one core per job: the jobs are the parallelism
+    if deadline is not None:
+        extra.append(f"deadline={deadline:.3f}")
+    if jobs > 1:
+        extra += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
+    return [sys.executable, "-m", "codesign", "-m", *overrides, *extra]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the sweep; return its exit status (2 with one line for a bad argument)."""
+    parser = argparse.ArgumentParser(prog="python -m codesign.campaign", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--deadline", default=None,
+                        help="stop runs at the first batch boundary after this long (90, 30m, "
+                             "2h, 1h30m); default: none")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                        help="runs side by side, one core each (default: the cores)")
+    parser.add_argument("--every", type=float, default=300.0,
+                        help="seconds between progress reports (default 300)")
+    parser.add_argument("overrides", nargs="+", help="the sweep, as for python -m codesign -m")
+    args = parser.parse_args(argv)
+    try:
+        if args.jobs < 1:
+            raise ValueError(f"--jobs {args.jobs} is not allowed; use 1 or more")
+        deadline = None if args.deadline is None else time.time() + parse_duration(args.deadline)
+        jobs = sweep_jobs(args.overrides)
+    except Exception as err:  # a bad duration, override or value: one line
+        from codesign.app.main import error_line
+
+        print(f"codesign.campaign: error: {error_line(err) or err}", file=sys.stderr)
+        return 2
+    print(f"codesign.campaign: {len(jobs)} runs, {args.jobs} at a time", flush=True)
+    child = subprocess.Popen(command(args.overrides, args.jobs, deadline))
+    while True:
+        try:
+            rc = child.wait(timeout=args.every)
+            break
+        except subprocess.TimeoutExpired:
+            print("\n".join(["codesign.campaign: progress", *progress(jobs)]), flush=True)
+    lines = progress(jobs)
+    left = sum(record is None or not record.finished for record in (j.record() for j in jobs))
+    print("\n".join(["codesign.campaign: progress", *lines]), flush=True)
+    if left:
+        print(f"codesign.campaign: {left} of {len(jobs)} runs unfinished; the same command "
+              "continues them", flush=True)
+    else:
+        print(f"codesign.campaign: all {len(jobs)} runs finished", flush=True)
+    return rc
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,139 @@
+"""Run records under ``results/``: the format round-trips, a run resumes from its record into
+an empty store with nothing recomputed, records load into MLflow idempotently, and the
+report from records equals the report from MLflow for the same runs."""
+
+from __future__ import annotations
+
+import gzip
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign.app import job
+from codesign.app.ledger import Record
+from codesign.optim import make_optimizer
+from codesign.report.collect import from_experiments, from_records
+from codesign.report.tables import split_setups, table1, table2, to_markdown
+from codesign.results.cli import main as results_cli
+from codesign.results.record import LEDGER_FILE, RecordError, RunRecord, read
+from codesign.results.store import sync
+from codesign.sim import Evaluator
+
+from .conftest import SMOKE, Store
+
+
+def _records(first: int, n: int, rng: np.random.Generator) -> tuple[Record, ...]:
+    return tuple(Record(evaluation=first + i, theta=tuple(rng.random(185)),
+                        score=None if i == 1 else float(rng.normal()), cost=2.5,
+                        rejection="too heavy" if i == 1 else None, successes=(1, 0, 1),
+                        success={"power": 1.0, "pinch": 0.0, "overall": 2 / 3})
+                 for i in range(n))
+
+
+def test_a_record_round_trips_and_stays_small(tmp_path: Path) -> None:
+    """What a checkpoint writes reads back equal (records, state, best); the same content
+    gives the same bytes; a broken ledger is refused in one line."""
+    rng = np.random.default_rng(0)
+    batches = [_records(1, 2, rng), _records(3, 2, rng)]
+    optimizer = make_optimizer("cmaes", 185, 0)
+    optimizer.tell(optimizer.ask(4), [0.1, None, 0.3, 0.2])
+    from codesign.app import state as state_file
+
+    record = RunRecord.new(tmp_path / "r1", "r1", name="cmaes-free-s0", experiment="x",
+                           params={"budget": 200})
+    record.checkpoint(batches, state_file.dumps("r1", 4, optimizer.state_dict()))
+    back = read(tmp_path / "r1")
+    assert back.records == [r for b in batches for r in b] and back.batches == batches
+    told, state = back.optimizer_state()
+    fresh = make_optimizer("cmaes", 185, 0)
+    fresh.load_state_dict(state)
+    assert told == 4 and np.array_equal(fresh.ask(2), optimizer.ask(2))
+    best = max((r for r in back.records if r.score is not None), key=lambda r: r.score)
+    assert back.meta["best"]["theta"] == list(best.theta) and back.meta["evaluations"] == 4
+    ledger_bytes = (tmp_path / "r1" / LEDGER_FILE).read_bytes()
+    record.checkpoint(batches, None)
+    assert (tmp_path / "r1" / LEDGER_FILE).read_bytes() == ledger_bytes
+    # a 185-d design costs about 1.5 kB compressed: a budget-200 ledger stays near 0.3 MB
+    assert len(ledger_bytes) / 4 < 2000
+    (tmp_path / "r1" / LEDGER_FILE).write_bytes(gzip.compress(b'{"batch": 1, "records": [{}]}'))
+    with pytest.raises(RecordError, match="broken ledger.jsonl.gz"):
+        read(tmp_path / "r1")
+
+
+class _Counting(Evaluator):
+    """The real evaluator, counting the designs it simulates."""
+
+    designs = 0
+
+    def __call__(self, thetas, tasks=None):  # noqa: ANN001, ANN204 - Evaluator's signature
+        _Counting.designs += len(thetas)
+        return super().__call__(thetas, tasks)
+
+
+@pytest.mark.slow
+def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run stopped at its deadline after one batch (2 of 4), its MLflow store deleted,
+    continues from its record: evaluations 1-2 are kept as they were and only 2 more
+    designs (and the final test) are simulated; loading the record twice makes one run."""
+    store = Store(tmp_path)
+    passed = iter([False, True])  # not at the job's start, then after the first batch
+    with monkeypatch.context() as patched:
+        patched.setattr(job, "_past", lambda deadline: next(passed, True))
+        assert store.app(*SMOKE, "method=uniform", "budget=4", "seed=3", out="first") == 0
+    (folder,) = (store.results / "codesign").iterdir()
+    stopped = read(folder)
+    assert (stopped.meta["status"], stopped.meta["stopped"]) == ("KILLED", "deadline")
+    assert len(stopped.records) == 2 and stopped.optimizer_state()[0] == 2
+    for path in (store.root / "mlflow.db", store.root / "mlruns", store.root / "first"):
+        shutil.rmtree(path) if path.is_dir() else path.unlink()
+
+    monkeypatch.setattr(job, "Evaluator", _Counting)
+    assert store.app(*SMOKE, "method=uniform", f"resume={folder}", out="again") == 0
+    done = read(folder)
+    assert done.meta["status"] == "FINISHED" and [r.evaluation for r in done.records] == [1, 2,
+                                                                                           3, 4]
+    assert done.records[:2] == stopped.records
+    assert _Counting.designs == 2 + 1  # two new designs on the training tasks, one test
+    assert set(done.meta["final"]["test_tasks"]) == {t["name"] for t in done.meta["tasks"]["test"]}
+    (run,) = store.client.search_runs([store.client.get_experiment_by_name("codesign")
+                                       .experiment_id])
+    history = store.client.get_metric_history(run.info.run_id, "train/cost")
+    assert sorted(m.step for m in history) == [1, 2, 3, 4]
+    assert run.data.tags["codesign.record"] == folder.name
+
+    other = f"sqlite:///{tmp_path / 'other.db'}"
+    for _ in range(2):  # the second load finds the run and adds nothing
+        assert results_cli(["load", str(store.results), "--tracking-uri", other]) == 0
+    assert sync(done, other)[1] is False
+    client = store.client.__class__(tracking_uri=other)
+    (copy,) = client.search_runs([client.get_experiment_by_name("codesign").experiment_id])
+    assert copy.info.status == "FINISHED" and copy.data.params == run.data.params
+    assert len(client.get_metric_history(copy.info.run_id, "train/cost")) == 4
+    assert copy.data.metrics["test/success"] == run.data.metrics["test/success"]
+    best = {f.path for f in client.list_artifacts(copy.info.run_id, "best")}
+    assert {"best/hand.urdf", "best/hand.png", "best/theta.json"} <= best
+
+
+@pytest.mark.slow
+def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path) -> None:
+    """The same finished runs, read from their records or from the MLflow store, give the
+    same results run by run and the same tables."""
+    mlflow = from_experiments(["paper"], store.uri)
+    records = from_records(store.results / "paper")
+    assert len(records.results) == len(mlflow.results) >= 5
+    by_id = {r.run_id: r for r in mlflow.results}
+    for ours in records.results:
+        theirs = by_id[ours.run_id]
+        assert (ours.method, ours.fingers, ours.seed, ours.budget, ours.test, ours.cost) == \
+            (theirs.method, theirs.fingers, theirs.seed, theirs.budget, theirs.test, theirs.cost)
+        assert np.array_equal(ours.curve, theirs.curve)
+
+    def tables(results: tuple) -> list[str]:
+        ordered = sorted(results, key=lambda r: r.run_id)
+        return [to_markdown(t) for _, group in split_setups(ordered)
+                for t in (table1(group), table2(group)) if t]
+
+    assert tables(records.results) == tables(mlflow.results)
