@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from mlflow.tracking import MlflowClient
 
 from codesign.app import job
 from codesign.app.ledger import Record
@@ -17,7 +18,7 @@ from codesign.optim import make_optimizer
 from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
 from codesign.results.cli import main as results_cli
-from codesign.results.record import LEDGER_FILE, RecordError, RunRecord, read
+from codesign.results.record import LEDGER_FILE, RUNTIME_KEYS, RecordError, RunRecord, read
 from codesign.results.store import sync
 from codesign.sim import Evaluator
 
@@ -75,9 +76,10 @@ class _Counting(Evaluator):
 @pytest.mark.slow
 def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    """A run stopped at its deadline after one batch (2 of 4), its MLflow store deleted,
-    continues from its record: evaluations 1-2 are kept as they were and only 2 more
-    designs (and the final test) are simulated; loading the record twice makes one run."""
+    """A run stopped at its deadline after one batch (2 of 4) continues from its record on
+    a "new machine" (the records copied, an empty MLflow store): evaluations 1-2 are kept
+    as they were and only 2 more designs (and the final test) are simulated; loading the
+    record twice into another store makes one run."""
     store = Store(tmp_path)
     passed = iter([False, True])  # not at the job's start, then after the first batch
     with monkeypatch.context() as patched:
@@ -87,30 +89,37 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     stopped = read(folder)
     assert (stopped.meta["status"], stopped.meta["stopped"]) == ("KILLED", "deadline")
     assert len(stopped.records) == 2 and stopped.optimizer_state()[0] == 2
-    for path in (store.root / "mlflow.db", store.root / "mlruns", store.root / "first"):
-        shutil.rmtree(path) if path.is_dir() else path.unlink()
+    # a new machine: a clone with the records (results/) and an empty MLflow store
+    elsewhere = Store(tmp_path / "elsewhere")
+    shutil.copytree(store.results, elsewhere.results)
+    shutil.rmtree(store.root / "mlruns")
+    folder = elsewhere.results / "codesign" / folder.name
 
     monkeypatch.setattr(job, "Evaluator", _Counting)
-    assert store.app(*SMOKE, "method=uniform", f"resume={folder}", out="again") == 0
+    assert elsewhere.app(*SMOKE, "method=uniform", f"resume={folder}", out="again") == 0
     done = read(folder)
     assert done.meta["status"] == "FINISHED" and [r.evaluation for r in done.records] == [1, 2,
                                                                                            3, 4]
     assert done.records[:2] == stopped.records
     assert _Counting.designs == 2 + 1  # two new designs on the training tasks, one test
     assert set(done.meta["final"]["test_tasks"]) == {t["name"] for t in done.meta["tasks"]["test"]}
-    (run,) = store.client.search_runs([store.client.get_experiment_by_name("codesign")
-                                       .experiment_id])
-    history = store.client.get_metric_history(run.info.run_id, "train/cost")
+    client = elsewhere.client
+    (run,) = client.search_runs([client.get_experiment_by_name("codesign").experiment_id])
+    history = client.get_metric_history(run.info.run_id, "train/cost")
     assert sorted(m.step for m in history) == [1, 2, 3, 4]
     assert run.data.tags["codesign.record"] == folder.name
 
     other = f"sqlite:///{tmp_path / 'other.db'}"
     for _ in range(2):  # the second load finds the run and adds nothing
-        assert results_cli(["load", str(store.results), "--tracking-uri", other]) == 0
+        assert results_cli(["load", str(elsewhere.results), "--tracking-uri", other]) == 0
     assert sync(done, other)[1] is False
-    client = store.client.__class__(tracking_uri=other)
+    client = MlflowClient(tracking_uri=other)
     (copy,) = client.search_runs([client.get_experiment_by_name("codesign").experiment_id])
-    assert copy.info.status == "FINISHED" and copy.data.params == run.data.params
+    def setup(params: dict[str, str]) -> dict[str, str]:  # without where and how it ran
+        return {k: v for k, v in params.items() if k.split(".")[0] not in RUNTIME_KEYS}
+
+    assert copy.info.status == "FINISHED" and setup(copy.data.params) == setup(run.data.params)
+    assert setup(copy.data.params)["budget"] == "4"
     assert len(client.get_metric_history(copy.info.run_id, "train/cost")) == 4
     assert copy.data.metrics["test/success"] == run.data.metrics["test/success"]
     best = {f.path for f in client.list_artifacts(copy.info.run_id, "best")}

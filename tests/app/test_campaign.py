@@ -1,0 +1,63 @@
+"""The campaign runner: a Hydra sweep stopped at its deadline between batches, then
+continued to the end from its records (finished runs skipped)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import pytest
+
+from codesign import campaign
+from codesign.app import job
+
+from .conftest import SMOKE, Store
+
+
+def test_durations_and_a_bad_deadline(capsys: pytest.CaptureFixture) -> None:
+    assert [campaign.parse_duration(t) for t in ("90", "45s", "30m", "1h30m", "1d")] == \
+        [90, 45, 1800, 5400, 86400]
+    assert campaign.main(["--deadline", "soon", "method=uniform"]) == 2
+    assert capsys.readouterr().err.strip() == (
+        "codesign.campaign: error: --deadline 'soon' is not a duration; use e.g. 90, 45s, "
+        "30m, 2h, 1h30m or 1d")
+
+
+@pytest.mark.slow
+def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """Two runs of budget 4 (batches of 2): the first call's deadline passes after each
+    run's first batch; the second call continues both from their records to the end; a
+    third finds them finished and simulates nothing."""
+    store = Store(tmp_path)
+    sweep = [*SMOKE, "method=uniform", "seed=0,1", "budget=4",
+             f"results_dir={store.results}", f"tracking.uri={store.uri}"]
+    jobs = campaign.sweep_jobs(sweep)
+    assert [j.name for j in jobs] == ["uniform-free-s0", "uniform-free-s1"]
+    assert all(line.endswith("not started") for line in campaign.progress(jobs))
+    argv = campaign.command(sweep, jobs=1, deadline=time.time() + 3600)
+    assert argv[1:4] == ["-m", "codesign", "-m"] and "resume=auto" in argv
+    overrides = argv[4:]
+
+    passed = iter([False, True, False, True])  # each job: not at its start, then after a batch
+    with monkeypatch.context() as patched:
+        patched.setattr(job, "_past", lambda deadline: next(passed))
+        assert store.app(*overrides, out="call1", sweep=True) == 0
+    stopped = [j.record() for j in jobs]
+    assert [(r.meta["status"], r.meta["stopped"], len(r.records)) for r in stopped] == \
+        [("KILLED", "deadline", 2)] * 2
+    assert all(" 2/4 " in line and "KILLED (deadline)" in line
+               for line in campaign.progress(jobs))
+
+    assert store.app(*overrides, out="call2", sweep=True) == 0
+    done = [j.record() for j in jobs]
+    assert all(r.finished and len(r.records) == 4 for r in done)
+    assert [r.records[:2] for r in done] == [r.records for r in stopped]
+    assert {r.folder for r in done} == {r.folder for r in stopped}
+
+    def refuse(*args: object, **kwargs: object) -> None:
+        raise AssertionError("a finished run was simulated again")
+
+    monkeypatch.setattr(job, "Evaluator", refuse)
+    assert store.app(*overrides, out="call3", sweep=True) == 0
+    assert [j.record().meta["updated"] for j in jobs] == [r.meta["updated"] for r in done]
