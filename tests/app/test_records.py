@@ -13,42 +13,53 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from codesign.app import job
+from codesign.app import state as state_file
 from codesign.app.ledger import Record
 from codesign.optim import make_optimizer
 from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
 from codesign.results.cli import main as results_cli
-from codesign.results.record import LEDGER_FILE, RUNTIME_KEYS, RecordError, RunRecord, read
+from codesign.results.record import (
+    LEDGER_FILE,
+    RUNTIME_KEYS,
+    STATE_FILE,
+    RecordError,
+    RunRecord,
+    read,
+)
 from codesign.results.store import sync
 from codesign.sim import Evaluator
 
 from .conftest import SMOKE, Store
 
 
-def _records(first: int, n: int, rng: np.random.Generator) -> tuple[Record, ...]:
-    return tuple(Record(evaluation=first + i, theta=tuple(rng.random(185)),
+def _records(first: int, X: np.ndarray, rng: np.random.Generator) -> tuple[Record, ...]:
+    return tuple(Record(evaluation=first + i, theta=tuple(map(float, x)),
                         score=None if i == 1 else float(rng.normal()), cost=2.5,
                         rejection="too heavy" if i == 1 else None, successes=(1, 0, 1),
                         success={"power": 1.0, "pinch": 0.0, "overall": 2 / 3})
-                 for i in range(n))
+                 for i, x in enumerate(X))
 
 
 def test_a_record_round_trips_and_stays_small(tmp_path: Path) -> None:
     """What a checkpoint writes reads back equal (records, state, best); the same content
     gives the same bytes; a broken ledger is refused in one line."""
     rng = np.random.default_rng(0)
-    batches = [_records(1, 2, rng), _records(3, 2, rng)]
-    optimizer = make_optimizer("cmaes", 185, 0)
-    optimizer.tell(optimizer.ask(4), [0.1, None, 0.3, 0.2])
-    from codesign.app import state as state_file
-
-    record = RunRecord.new(tmp_path / "r1", "r1", name="cmaes-free-s0", experiment="x",
+    optimizer = make_optimizer("bo", 185, 0)
+    X = optimizer.ask(4)
+    batches = [_records(1, X[:2], rng), _records(3, X[2:], rng)]
+    optimizer.tell(X, [0.1, None, 0.3, 0.2], np.ones((4, 3)))
+    record = RunRecord.new(tmp_path / "r1", "r1", name="bo-free-s0", experiment="x",
                            params={"budget": 200})
-    record.checkpoint(batches, state_file.dumps("r1", 4, optimizer.state_dict()))
+    text = state_file.dumps("r1", 4, optimizer.state_dict())
+    record.checkpoint(batches, text)
     back = read(tmp_path / "r1")
     assert back.records == [r for b in batches for r in b] and back.batches == batches
+    assert back.state == text  # the told designs, kept as a reference to the ledger
+    kept = gzip.decompress((tmp_path / "r1" / STATE_FILE).read_bytes())
+    assert b"__ledger_theta__" in kept and len(kept) < len(text) - 4 * 185 * 8
     told, state = back.optimizer_state()
-    fresh = make_optimizer("cmaes", 185, 0)
+    fresh = make_optimizer("bo", 185, 0)
     fresh.load_state_dict(state)
     assert told == 4 and np.array_equal(fresh.ask(2), optimizer.ask(2))
     best = max((r for r in back.records if r.score is not None), key=lambda r: r.score)

@@ -14,19 +14,25 @@ MLflow run id of the run's first store), holds three files, each rewritten atomi
   record ``dataclasses.asdict(Record)``, read back with ``Record.from_json`` (so fields
   added to ``Record`` pass through unchanged).
 - ``state.json.gz``: the optimizer's resume state (``codesign.app.state``, strict JSON
-  naming the record id), after the last recorded batch.
+  naming the record id), after the last recorded batch. An array in it that holds exactly
+  the ledger's first n designs (the optimizers keep every design told: 0.3 MB at 200
+  evaluations) is written as ``{"__ledger_theta__": {"kind": ..., "rows": n}}`` and
+  restored from the ledger on reading.
 
 The gzip files are written with a fixed timestamp: the same content gives the same bytes.
 """
 
 from __future__ import annotations
 
+import base64
 import gzip
 import json
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from codesign.app import state as state_file
 from codesign.app.ledger import Record
@@ -52,6 +58,50 @@ def config_digest(resolved: dict[str, Any]) -> str:
 def is_record(path: str | Path) -> bool:
     """Whether ``path`` is a record folder (holds ``record.json``)."""
     return (Path(path).expanduser() / RECORD_FILE).is_file()
+
+
+_LEDGER_THETA = "__ledger_theta__"
+_ARRAYS = ("__tensor__", "__ndarray__")
+
+
+def _theta_data(records: list[Record], rows: int) -> str:
+    """The first ``rows`` designs as ``codesign.app.state`` writes a float64 array's data."""
+    thetas = np.asarray([r.theta for r in records[:rows]], dtype="<f8")
+    return base64.b64encode(thetas.tobytes()).decode("ascii")
+
+
+def _compact(node: Any, records: list[Record]) -> Any:
+    """``node`` (decoded state JSON) with arrays of the ledger's designs as references."""
+    if isinstance(node, list):
+        return [_compact(v, records) for v in node]
+    if not isinstance(node, dict):
+        return node
+    if len(node) == 1 and next(iter(node)) in _ARRAYS:
+        (kind, spec), = node.items()
+        shape = spec.get("shape") if isinstance(spec, dict) else None
+        if isinstance(shape, list) and spec.get("dtype") == "float64" and len(shape) == 2 \
+                and records and shape[1] == len(records[0].theta) and shape[0] <= len(records) \
+                and spec.get("data") == _theta_data(records, shape[0]):
+            return {_LEDGER_THETA: {"kind": kind, "rows": shape[0]}}
+        return node
+    return {k: _compact(v, records) for k, v in node.items()}
+
+
+def _expand(node: Any, records: list[Record]) -> Any:
+    """The inverse of ``_compact``."""
+    if isinstance(node, list):
+        return [_expand(v, records) for v in node]
+    if not isinstance(node, dict):
+        return node
+    if set(node) == {_LEDGER_THETA}:
+        ref = node[_LEDGER_THETA]
+        rows = int(ref["rows"])
+        if ref["kind"] not in _ARRAYS or not 0 <= rows <= len(records):
+            raise ValueError(f"a reference to {rows} designs of a {len(records)}-design ledger")
+        dim = len(records[0].theta) if records else 0
+        return {ref["kind"]: {"dtype": "float64", "shape": [rows, dim],
+                              "data": _theta_data(records, rows)}}
+    return {k: _expand(v, records) for k, v in node.items()}
 
 
 def _write_gzip(path: Path, text: str) -> None:
@@ -108,7 +158,8 @@ class RunRecord:
         _write_gzip(self.folder / LEDGER_FILE, "".join(line + "\n" for line in lines))
         if state_text is not None:
             self.state = state_text
-            _write_gzip(self.folder / STATE_FILE, state_text)
+            compact = _compact(json.loads(state_text), self.records)
+            _write_gzip(self.folder / STATE_FILE, json.dumps(compact, separators=(",", ":")))
         scored = [r for r in self.records if r.score is not None]
         best = max(scored, key=lambda r: (r.score, -r.evaluation)) if scored else None
         self.meta["evaluations"] = len(self.records)
@@ -157,7 +208,11 @@ def read(folder: str | Path) -> RunRecord:
             for line in gzip.decompress(ledger.read_bytes()).decode().splitlines():
                 batches.append(tuple(Record.from_json(r) for r in json.loads(line)["records"]))
         state = folder / STATE_FILE
-        state_text = gzip.decompress(state.read_bytes()).decode() if state.is_file() else None
+        state_text = None
+        if state.is_file():
+            records = [r for batch in batches for r in batch]
+            state_text = json.dumps(_expand(json.loads(gzip.decompress(state.read_bytes())),
+                                            records), separators=(",", ":"))
     except (OSError, ValueError, KeyError, TypeError, EOFError) as err:
         raise RecordError(f"{folder}: broken {ledger.name} or {STATE_FILE} ({err})") from err
     numbers = [r.evaluation for batch in batches for r in batch]
