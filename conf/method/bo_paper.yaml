@@ -5,6 +5,7 @@ defaults:
   - /method_schema/bo@_here_
   - _self_
 name: bo
+label: bo_paper   # tags, run names and the report
 options:
   kernel: matern   # paper
   acquisition: qucb   # paper

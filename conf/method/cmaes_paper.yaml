@@ -5,6 +5,7 @@ defaults:
   - /method_schema/cmaes@_here_
   - _self_
 name: cmaes
+label: cmaes_paper   # tags, run names and the report
 options:
   popsize: null
   sigma0: 0.25

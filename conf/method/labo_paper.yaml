@@ -5,6 +5,7 @@ defaults:
   - /method_schema/labo@_here_
   - _self_
 name: labo
+label: labo_paper   # tags, run names and the report
 options:
   kernel: matern   # paper
   acquisition: qucb   # paper

@@ -22,6 +22,7 @@ from codesign.app.config import (
     register,
     validate,
 )
+from codesign.app.job import run_tags
 from codesign.design import reference_theta
 from codesign.optim import OPTIMIZERS, PRESETS, config_class
 from codesign.sim.executors import EXECUTORS
@@ -57,6 +58,7 @@ def test_every_combination_composes(hydra_ctx, tmp_path: Path, method: str, task
         cfg = _compose(overrides)
         validate(cfg)
         assert cfg.method.name == PRESETS[method][0] and cfg.taskset.name == taskset
+        assert cfg.method.label == method  # what the tags and the report call it
         assert cfg.executor.name == executor
         assert cfg.fingers == (None if fingers == "null" else int(fingers))
 
@@ -151,6 +153,7 @@ def test_shipped_method_yaml_equals_the_library(hydra_ctx, name: str) -> None:
     cfg = _compose([f"method={name}"])
     expected = {**config_class(method)().to_dict(), **options}
     assert cfg.method.name == method
+    assert run_tags(cfg)["method"] == name and run_tags(cfg)["optimizer"] == method
     assert OmegaConf.to_container(cfg.method.options) == expected
     assert list(cfg.method.start) == []
     assert build_optimizer(cfg, 185).config.to_dict() == expected

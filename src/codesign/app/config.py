@@ -93,7 +93,10 @@ def options_schema(cls: type) -> type:
 
 
 def method_schema(method: str) -> type:
-    """The schema of ``method=<config of method>``: its name and its typed options.
+    """The schema of ``method=<config of method>``: its name, label and typed options.
+
+    ``label`` names the settings in tags, run names and the report (``bo_paper`` for the
+    paper's BO settings); it defaults to the method's name.
 
     ``start`` (off by default: an empty list) starts the method from given designs:
     ``reference`` (the reference hand) and/or paths of theta JSON files (a run's
@@ -102,6 +105,7 @@ def method_schema(method: str) -> type:
     options = options_schema(config_class(method))
     return dataclasses.make_dataclass(f"{method.capitalize()}Method", [
         ("name", str, field(default=method)),
+        ("label", str, field(default=method)),
         ("options", options, field(default_factory=options)),
         ("start", list[str], field(default_factory=list)),
     ])

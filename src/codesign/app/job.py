@@ -68,15 +68,15 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
     """The tags that identify a run in the UI and in the report."""
     commit = git_commit()
     fingers = "free" if cfg.fingers is None else str(cfg.fingers)
-    return {"method": cfg.method.name, "fingers": fingers, "seed": str(cfg.seed),
-            "taskset": cfg.taskset.name, "protocol": cfg.protocol.name,
+    return {"method": cfg.method.label, "optimizer": cfg.method.name, "fingers": fingers,
+            "seed": str(cfg.seed), "taskset": cfg.taskset.name, "protocol": cfg.protocol.name,
             "budget": str(cfg.budget), "git_commit": commit,
             "mlflow.source.git.commit": commit.removesuffix("+dirty")}
 
 
 def run_name(cfg: DictConfig) -> str:
     fingers = "free" if cfg.fingers is None else f"{cfg.fingers}f"
-    return f"{cfg.method.name}-{fingers}-s{cfg.seed}"
+    return f"{cfg.method.label}-{fingers}-s{cfg.seed}"
 
 
 def _taskset(cfg: DictConfig) -> TaskSet:
@@ -217,7 +217,7 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
             done_here: int, seconds: float) -> str:
     """The lines printed at the end of a run (``done_here`` evaluations took ``seconds``)."""
     fingers = "free" if cfg.fingers is None else cfg.fingers
-    lines = [f"codesign: {cfg.method.name}, fingers {fingers}, seed {cfg.seed}, task set "
+    lines = [f"codesign: {cfg.method.label}, fingers {fingers}, seed {cfg.seed}, task set "
              f"{cfg.taskset.name} ({n_train} training / {n_test} novel tasks), protocol "
              f"{cfg.protocol.name}",
              f"  evaluations     {cfg.budget} ({done_here} by this call, {seconds / 60:.1f} min)"]

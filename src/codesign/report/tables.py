@@ -21,7 +21,9 @@ from codesign.report.collect import RunResult
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
 HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": "Overall",
            "cost": "Cost"}
-METHODS = {"uniform": "Uniform", "cmaes": "CMA-ES", "bo": "BO", "turbo": "TuRBO", "labo": "LABO"}
+METHODS = {"uniform": "Uniform", "cmaes_paper": "CMA-ES (paper)", "cmaes": "CMA-ES",
+           "bo_paper": "BO (paper)", "bo": "BO", "turbo": "TuRBO",
+           "labo_paper": "LABO (paper)", "labo": "LABO"}
 
 Stat = tuple[float, float]  # mean, std
 
@@ -125,12 +127,15 @@ def _row(key: str | int, label: str, results: Sequence[RunResult], paper: dict[s
 
 
 def table1(results: Sequence[RunResult]) -> Table | None:
-    """Methods compared with a free finger count; None without such runs."""
+    """Methods compared with a free finger count; None without such runs.
+
+    Rows are method labels (``bo``, ``bo_paper``, ...); both settings of a method sit
+    beside the paper's figure for that method."""
     free = [r for r in results if r.fingers is None]
     methods = sorted({r.method for r in free}, key=lambda m: (list(METHODS).index(m)
                                                              if m in METHODS else len(METHODS), m))
     rows = tuple(_row(m, METHODS.get(m, m), [r for r in free if r.method == m],
-                      PAPER_TABLE1.get(m, {})) for m in methods)
+                      PAPER_TABLE1.get(m.removesuffix("_paper"), {})) for m in methods)
     return Table("table1", "Table 1: success rate of optimized hands on novel objects",
                  "Method", rows) if rows else None
 
