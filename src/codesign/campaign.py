@@ -141,6 +141,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             break
         except subprocess.TimeoutExpired:
             print("\n".join(["codesign.campaign: progress", *progress(jobs)]), flush=True)
+        except KeyboardInterrupt:  # the jobs got it too: they stop cleanly, then so do we
+            rc = child.wait()
+            break
     lines = progress(jobs)
     left = sum(record is None or not record.finished for record in (j.record() for j in jobs))
     print("\n".join(["codesign.campaign: progress", *lines]), flush=True)
