@@ -69,6 +69,7 @@ def main() -> None:
                  f"budget={args.budget}", f"batch={args.batch}", f"seed={args.seed}"]
     root = Path(tempfile.mkdtemp(prefix="codesign-faults-"))
     uri = f"sqlite:///{root / 'mlflow.db'}"
+    os.environ["CODESIGN_RESULTS"] = str(root / "results")  # the runs' records: not results/
     print(f"faults: {' '.join(overrides)}; store {uri}", flush=True)
     start = time.monotonic()
     alone_dir = root / "alone"
