@@ -16,6 +16,7 @@ from codesign.app import job
 from codesign.app import state as state_file
 from codesign.app.ledger import Record
 from codesign.optim import make_optimizer
+from codesign.report.cli import main as report
 from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
 from codesign.results.cli import main as results_cli
@@ -138,9 +139,11 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
 
 
 @pytest.mark.slow
-def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path) -> None:
+def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path,
+                                                       tmp_path: Path) -> None:
     """The same finished runs, read from their records or from the MLflow store, give the
-    same results run by run and the same tables."""
+    same results run by run and the same tables, and ``python -m codesign.report`` writes
+    the same tables from either."""
     mlflow = from_experiments(["paper"], store.uri)
     records = from_records(store.results / "paper")
     assert len(records.results) == len(mlflow.results) >= 5
@@ -157,3 +160,13 @@ def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path
                 for t in (table1(group), table2(group)) if t]
 
     assert tables(records.results) == tables(mlflow.results)
+
+    written = {}
+    for name, source in (("records", [str(store.results / "paper")]),
+                         ("mlflow", ["paper", "--tracking-uri", store.uri, "--no-mlflow"])):
+        written[name] = tmp_path / f"{name}.md"
+        assert report([*source, "--out", str(written[name])]) == 0
+    text = {k: v.read_text() for k, v in written.items()}
+    assert "run records" in text["records"] and "tracking store" in text["mlflow"]
+    assert [line for line in text["records"].splitlines() if line.startswith("|")] == \
+        [line for line in text["mlflow"].splitlines() if line.startswith("|")]
