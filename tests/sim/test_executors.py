@@ -1,5 +1,6 @@
 """Executors and the evaluator: serial, process and Ray give the same records; workers
-outlive a batch; crashes become failed trials; no hand file is left behind."""
+outlive a batch (until their trial limit); crashes and hung trials become infrastructure
+errors; no hand file is left behind."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import signal
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -114,9 +116,61 @@ def test_trial_that_always_kills_its_worker_is_recorded(smoke, monkeypatch) -> N
     for job, rec in zip(jobs, records, strict=True):
         if job.task.grasp_type == "lateral":
             assert not rec.success and rec.failure.startswith("worker process died")
-            assert rec.reward == FAST.worst_reward and rec.steps == 0
+            assert rec.reward == FAST.worst_reward and rec.steps == 0 and rec.infra_error
         else:
-            assert rec.failure is None and rec.success
+            assert rec.failure is None and rec.success and not rec.infra_error
+
+
+def _hang_on_lateral(self, job):  # runs inside a forked worker
+    if job.task.grasp_type == "lateral":
+        time.sleep(3600)
+    return _ORIGINAL_RUN(self, job)
+
+
+def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
+                                                                           monkeypatch) -> None:
+    """A hung trial: its worker is killed at the deadline, the trial recorded as an
+    infrastructure error, the others as usual, and the executor keeps working."""
+    monkeypatch.setattr(executors_module.TrialWorker, "run", _hang_on_lateral)
+    protocol = replace(get_protocol("rapid"), trial_deadline=12.0)
+    jobs = [TrialJob(reference_theta(), None, task, protocol, 0) for task in smoke.train]
+    with ProcessExecutor(2, start_method="fork") as executor:
+        started = time.monotonic()
+        records = executor.run(jobs)
+        took = time.monotonic() - started
+        again = executor.run(jobs[:1])
+    assert took < 60, "not stalled by the hung trial"
+    for job, rec in zip(jobs, records, strict=True):
+        if job.task.grasp_type == "lateral":
+            assert rec.infra_error and not rec.success
+            assert rec.failure.startswith("trial ran past protocol.trial_deadline (12 s)")
+        else:
+            assert not rec.infra_error and rec.steps > 0
+    assert again == records[:1]
+
+
+def test_bad_deadline_is_refused() -> None:
+    with pytest.raises(ValueError, match="protocol.trial_deadline must be >= 0 s"):
+        get_protocol("fast", trial_deadline=-1)
+
+
+def test_workers_are_replaced_after_their_trials(smoke) -> None:
+    """Serial: a fresh PyBullet client after max_trials_per_worker trials; process: a
+    fresh worker process; the records do not change."""
+    jobs = [TrialJob(reference_theta(), None, task, FAST, 0) for task in smoke.train[:2]]
+    with SerialExecutor(max_trials_per_worker=1) as serial:
+        expected = serial.run(jobs[:1])
+        first = serial._worker
+        assert serial.run(jobs[:1]) == expected and serial._worker is not first
+    with ProcessExecutor(1, "forkserver", max_trials_per_worker=1) as pool:
+        assert pool.run(jobs[:1]) == expected
+        before = {p.pid for p in multiprocessing.active_children()}
+        assert pool.run(jobs[:1]) == expected
+        assert not before & {p.pid for p in multiprocessing.active_children()}
+    with pytest.raises(ValueError, match="max_trials_per_worker needs the forkserver or spawn"):
+        ProcessExecutor(1, "fork", max_trials_per_worker=1)
+    with pytest.raises(ValueError, match="max_trials_per_worker must be >= 0"):
+        make_executor("serial", max_trials_per_worker=-1)
 
 
 def test_a_hand_file_exists_only_while_it_is_loaded() -> None:

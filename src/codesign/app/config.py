@@ -140,11 +140,13 @@ class ProtocolConfig:
 
 @dataclass
 class ExecutorConfig:
-    """Where evaluations run: ``serial``, ``process`` or ``ray`` (``address`` for a cluster)."""
+    """Where evaluations run: ``serial``, ``process`` or ``ray`` (``address`` for a cluster);
+    ``max_trials_per_worker``: trials after which a worker is replaced (0: never)."""
 
     name: str = MISSING
     workers: int = 1
     address: str | None = None
+    max_trials_per_worker: int = 0
 
 
 @dataclass
@@ -235,6 +237,9 @@ def validate(cfg: DictConfig) -> None:
              f"{cfg.executor.name!r} is not an executor; use one of {', '.join(executors)}")
     _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
              f"{cfg.executor.workers} is not allowed; use an integer 1..{MAX_WORKERS}")
+    _require(cfg.executor.max_trials_per_worker >= 0, "executor.max_trials_per_worker",
+             f"{cfg.executor.max_trials_per_worker} is not allowed; use an integer >= 0 "
+             "(0: never replace a worker)")
     _require(cfg.resume is None or bool(str(cfg.resume).strip()), "resume",
              "must be an MLflow run id, or null for a new run")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")

@@ -26,7 +26,7 @@ from codesign.app.config import (
 )
 from codesign.app.lease import Lease, RunHeld, Stopped, StopSignals
 from codesign.app.ledger import Ledger, Record, class_summary, success_summary
-from codesign.app.loop import Optimizer, optimize, restore
+from codesign.app.loop import Optimizer, optimize, restore, stop_on_infra_errors
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
@@ -184,6 +184,8 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         by_class = {k: float(logged[key]) for k, key in class_names.items()}
     else:
         (test,) = evaluator([theta], ts.test)
+        stop_on_infra_errors(run, [test], "test/infra_errors", step,
+                             "the best design's novel-object evaluation")
         test_success = success_summary(test.successes, test_types)
         by_class = class_summary(test.successes, test_classes)
     design = decode(theta, fingers=cfg.fingers)
@@ -280,6 +282,8 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
     Raises:
         ConfigError: a value that is not allowed, before any evaluation or new run.
         Stopped: SIGTERM or SIGINT.
+        InfrastructureError: a batch had infrastructure errors; the run is FAILED with what
+            it recorded before that batch, and resumable.
     """
     validate(cfg)
     with StopSignals() as signals:
@@ -322,7 +326,8 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
 
     started = time.monotonic()
     evaluator = Evaluator(ts.train, protocol, cfg.executor.name, cfg.executor.workers,
-                          seed=cfg.seed, fingers=cfg.fingers, address=cfg.executor.address)
+                          seed=cfg.seed, fingers=cfg.fingers, address=cfg.executor.address,
+                          max_trials_per_worker=cfg.executor.max_trials_per_worker)
     ledger = None
     try:
         ledger = restore(run, optimizer, staging) if cfg.resume else \

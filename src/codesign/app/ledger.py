@@ -40,6 +40,8 @@ class Record:
         rejection: why the design was rejected, or None.
         successes: 0/1 per training task, in task order.
         success: success rate per grasp type and ``overall``.
+        failures: why each training task's trial failed (None for a success), in task
+            order; empty for a rejected design and in batches written before it was kept.
     """
 
     evaluation: int
@@ -49,6 +51,7 @@ class Record:
     rejection: str | None
     successes: tuple[int, ...]
     success: dict[str, float]
+    failures: tuple[str | None, ...] = ()
 
     @classmethod
     def from_json(cls, data: dict) -> Record:
@@ -56,7 +59,9 @@ class Record:
                    score=None if data["score"] is None else float(data["score"]),
                    cost=float(data["cost"]), rejection=data["rejection"],
                    successes=tuple(map(int, data["successes"])),
-                   success={k: float(v) for k, v in data["success"].items()})
+                   success={k: float(v) for k, v in data["success"].items()},
+                   failures=tuple(None if f is None else str(f)
+                                  for f in data.get("failures", ())))
 
 
 def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:

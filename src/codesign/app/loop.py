@@ -6,6 +6,11 @@ and its state is saved as a run artifact (strict JSON, ``codesign.app.state``:
 loading it runs no code). A kill anywhere loses at most the batch being
 evaluated: ``restore`` re-logs metrics the kill cut off, loads the last saved
 optimizer state and re-tells the batches recorded after it.
+
+A batch with infrastructure errors (trials that raised, lost their worker or ran
+past their deadline: ``TrialRecord.infra_error``) is neither recorded nor told:
+its count is logged (``train/infra_errors``) and ``InfrastructureError`` stops the
+run, so a resume evaluates that batch again.
 """
 
 from __future__ import annotations
@@ -32,6 +37,36 @@ log = logging.getLogger(__name__)
 STATE_ARTIFACT = "optimizer/state.json"
 PICKLED_STATE = "optimizer/state.pkl"  # written before state.json; never loaded (it could run code)
 CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
+INFRA_METRIC = "train/infra_errors"  # per batch, at its last evaluation: 0 for every recorded one
+
+
+class InfrastructureError(RuntimeError):
+    """Trials failed for reasons outside their designs; nothing of their batch was recorded."""
+
+
+def stop_on_infra_errors(run: Run, evals: Sequence[Evaluation], metric: str, step: int,
+                         what: str) -> None:
+    """Log and raise the infrastructure errors of ``evals``, if any (none: do nothing).
+
+    Args:
+        run: the run (its id goes into the message).
+        evals: the evaluations of one batch.
+        metric: the metric their count is logged as, at ``step``.
+        what: the batch, as the message names it (``evaluations 3-4``).
+
+    Raises:
+        InfrastructureError: one line naming the first failed task, its reason and how to
+            resume.
+    """
+    errors = [t for ev in evals for t in ev.infra_errors]
+    if not errors:
+        return
+    run.log_metrics([(metric, float(len(errors)), step)])
+    reason = " ".join(str(errors[0].failure).split())
+    raise InfrastructureError(
+        f"run {run.run_id} stopped: {what} had {len(errors)} infrastructure error(s), first "
+        f"task {errors[0].task}: {reason}; nothing of that batch was recorded (the run is "
+        f"FAILED); fix the cause and continue it with: python -m codesign resume={run.run_id}")
 
 
 class Optimizer(Protocol):
@@ -63,7 +98,8 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
         records.append(Record(evaluation=first + i, theta=tuple(float(v) for v in theta),
                               score=ev.score, cost=float(ev.cost), rejection=ev.rejection,
                               successes=tuple(int(s) for s in successes),
-                              success=success_summary(successes, task_types)))
+                              success=success_summary(successes, task_types),
+                              failures=tuple(t.failure for t in ev.trials)))
     return records
 
 
@@ -77,7 +113,8 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
 
     Step is the evaluation number. ``train/best_score`` is the best score so far
     (absent until a design is simulated), ``train/best_success`` the best-of-all
-    overall training success so far (the paper's convergence curve).
+    overall training success so far (the paper's convergence curve);
+    ``train/infra_errors`` is 0 at the batch's last evaluation (a recorded batch has none).
     """
     history = list(before)
     rows: list[tuple[str, float, int]] = []
@@ -94,6 +131,8 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
         if scores:
             rows.append(("train/best_score", max(scores), step))
         rows.append(("train/best_success", max(h.success["overall"] for h in history), step))
+    if batch:
+        rows.append((INFRA_METRIC, 0.0, batch[-1].evaluation))
     return rows
 
 
@@ -188,12 +227,17 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
 
     Returns:
         The ledger, now of ``budget`` evaluations.
+
+    Raises:
+        InfrastructureError: a batch had infrastructure errors (it is not recorded).
     """
     while len(ledger) < budget:
         X = np.asarray(optimizer.ask(min(batch, budget - len(ledger))), dtype=float)
         evals = evaluator(X)
         before = ledger.records
-        records = to_records(X, evals, len(before) + 1, task_types)
+        first, last = len(before) + 1, len(before) + len(X)
+        stop_on_infra_errors(run, evals, INFRA_METRIC, last, f"evaluations {first}-{last}")
+        records = to_records(X, evals, first, task_types)
         with recording():
             run.log_artifact(ledger.append(records), ARTIFACT_DIR)
             run.log_metrics(metric_rows(records, before))

@@ -20,12 +20,14 @@ from codesign.app.preflight import preflight
 register()
 
 
-class _Refused(BaseException):  # noqa: N818 - carries a ConfigError past Hydra's job logging
-    """A job's ConfigError, raised past Hydra (which would log it as a failed job)."""
+class _Refused(BaseException):  # noqa: N818 - carries a job's error past Hydra's job logging
+    """A job's ConfigError (exit status 2) or InfrastructureError (exit status 3), raised
+    past Hydra (which would log it as a failed job with its traceback)."""
 
-    def __init__(self, error: ConfigError) -> None:
+    def __init__(self, error: Exception, status: int) -> None:
         super().__init__(str(error))
         self.error = error
+        self.status = status
 
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
@@ -33,6 +35,7 @@ def main(cfg: DictConfig) -> float:
     """One optimization run (one job of a sweep); returns its best score for sweepers."""
     validate(cfg)
     from codesign.app.job import run_job  # the simulator and torch: only once a job is valid
+    from codesign.app.loop import InfrastructureError
 
     hc = HydraConfig.get()
     tags = {}
@@ -42,7 +45,9 @@ def main(cfg: DictConfig) -> float:
         return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
                        extra_tags=tags)
     except ConfigError as err:
-        raise _Refused(err) from err
+        raise _Refused(err, 2) from err
+    except InfrastructureError as err:
+        raise _Refused(err, 3) from err
 
 
 def error_line(err: BaseException) -> str | None:
@@ -62,8 +67,9 @@ def error_line(err: BaseException) -> str | None:
 
 
 def cli() -> int:
-    """Run the app; print configuration errors as one line and return 2 for them;
-    return 128 + the signal's number when SIGTERM or SIGINT stopped it."""
+    """Run the app; print configuration errors as one line and return 2 for them; print
+    a run stopped by infrastructure errors as one line and return 3; return 128 + the
+    signal's number when SIGTERM or SIGINT stopped it."""
     previous = os.environ.get("HYDRA_FULL_ERROR")
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let errors reach us instead of Hydra's report
     # a resume's downloads would draw progress bars around the one-line messages
@@ -77,7 +83,7 @@ def cli() -> int:
         return 128 + stop.signum
     except _Refused as refused:
         print(f"codesign: error: {refused.error}", file=sys.stderr)
-        return 2
+        return refused.status
     except Exception as err:
         line = error_line(err)
         if line is None:

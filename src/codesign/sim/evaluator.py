@@ -59,6 +59,11 @@ class Evaluation:
         picked = [t.success for t in self.trials if grasp_type in (None, t.grasp_type)]
         return float(np.mean(picked)) if picked else 0.0
 
+    @property
+    def infra_errors(self) -> tuple[TrialRecord, ...]:
+        """Its trials that failed for a reason outside the design (``TrialRecord.infra_error``)."""
+        return tuple(t for t in self.trials if t.infra_error)
+
     def success_by_type(self) -> dict[str, float]:
         """Success rate per grasp type present, plus ``overall``."""
         present = [g for g in GRASP_TYPES if any(t.grasp_type == g for t in self.trials)]
@@ -84,6 +89,8 @@ class Evaluator:
         cost_weight: weight of the cost in the score.
         start_method: multiprocessing start method of a ``process`` executor made here.
         address: Ray cluster address (None starts a local one).
+        max_trials_per_worker: trials after which an executor made here replaces a
+            worker (0: never).
 
     Use as a context manager, or call ``close`` (it stops the executor's workers).
     """
@@ -100,6 +107,7 @@ class Evaluator:
         cost_weight: float = COST_WEIGHT,
         start_method: str = "forkserver",
         address: str | None = None,
+        max_trials_per_worker: int = 0,
     ) -> None:
         check_fingers(fingers)
         self.tasks = _tasks_of(tasks)
@@ -107,7 +115,8 @@ class Evaluator:
             raise ValueError("an evaluator needs at least one task")
         self.protocol = get_protocol(protocol) if isinstance(protocol, str) else protocol
         self._owns_executor = isinstance(executor, str)
-        self.executor = (make_executor(executor, workers, start_method, address)
+        self.executor = (make_executor(executor, workers, start_method, address,
+                                       max_trials_per_worker)
                          if isinstance(executor, str) else executor)
         self.seed = seed
         self.fingers = fingers

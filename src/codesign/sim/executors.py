@@ -9,16 +9,23 @@ optimization loop runs a batch at a time) until ``close``.
 
 A worker that dies mid-trial breaks the process pool: the pool is rebuilt and each
 affected trial is re-run alone; one that kills its worker again is recorded as a
-failed trial with the reason (so is a trial that kills a Ray worker twice).
+failed trial with the reason (so is a trial that kills a Ray worker twice). Such
+records, those of trials that raised and those of trials past their deadline
+(``Protocol.trial_deadline``: the worker is killed and replaced) are infrastructure
+errors (``TrialRecord.infra_error``): they say nothing about the design. Every
+executor can replace its workers after ``max_trials_per_worker`` trials.
 """
 
 from __future__ import annotations
 
 import multiprocessing as mp
-from collections.abc import Sequence
-from concurrent.futures import Future, ProcessPoolExecutor
+import time
+from collections import deque
+from collections.abc import Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -56,14 +63,13 @@ class TrialWorker:
         self.sim = Simulator()
 
     def run(self, job: TrialJob) -> TrialRecord:
-        """The job's record; a trial that raises (a broken mesh, a PyBullet error) is
-        recorded as failed, with the reason."""
+        """The job's record; a trial that raises (a missing or broken object file, a
+        PyBullet error) is recorded as an infrastructure error, with the reason."""
         design = decode(job.theta, fingers=job.fingers)
         try:
             return self.sim.run(design, job.task, job.protocol, job.seed)
         except Exception as err:
-            return TrialRecord.failed(job.task, job.protocol,
-                                      f"trial raised {type(err).__name__}: {err}")
+            return _infra_record(job, f"trial raised {type(err).__name__}: {err}")
 
     def close(self) -> None:
         self.sim.close()
@@ -88,25 +94,40 @@ class Executor:
 
 
 class SerialExecutor(Executor):
-    """Every trial in this process, one after another, in one PyBullet client."""
+    """Every trial in this process, one after another, in one PyBullet client.
+
+    Args:
+        max_trials_per_worker: trials after which the client is replaced by a fresh one
+            (PyBullet's caches and leaks grow with a client's age); 0: never.
+    """
 
     name = "serial"
 
-    def __init__(self) -> None:
+    def __init__(self, max_trials_per_worker: int = 0) -> None:
+        self.max_trials_per_worker = _check_max_trials(max_trials_per_worker)
         self._worker: TrialWorker | None = None
+        self._trials = 0  # run by the current worker
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
-        if self._worker is None:
-            self._worker = TrialWorker()
-        return [self._worker.run(job) for job in jobs]
+        out = []
+        for job in jobs:
+            if self.max_trials_per_worker and self._trials >= self.max_trials_per_worker:
+                self.close()
+            if self._worker is None:
+                self._worker = TrialWorker()
+            out.append(self._worker.run(job))
+            self._trials += 1
+        return out
 
     def close(self) -> None:
         if self._worker is not None:
             self._worker.close()
             self._worker = None
+        self._trials = 0
 
 
 _PROCESS_WORKER: TrialWorker | None = None  # set only inside worker processes
+_PRELOAD = (__name__, "torch")  # what a forkserver imports once for all its workers
 
 
 def _init_worker() -> None:
@@ -127,56 +148,131 @@ def _run_in_worker(job: TrialJob) -> TrialRecord:
     return _PROCESS_WORKER.run(job)
 
 
+def _check_max_trials(n: int) -> int:
+    if n < 0:
+        raise ValueError(f"max_trials_per_worker must be >= 0 (0: never replace), got {n}")
+    return n
+
+
+def _infra_record(job: TrialJob, reason: str) -> TrialRecord:
+    """The record of a trial that failed for a reason outside its design."""
+    return TrialRecord.failed(job.task, job.protocol, reason, infra_error=True)
+
+
 def _crash_record(job: TrialJob, detail: str) -> TrialRecord:
-    return TrialRecord.failed(job.task, job.protocol,
-                              f"worker process died during the trial ({detail})")
+    return _infra_record(job, f"worker process died during the trial ({detail})")
+
+
+def _overdue_record(job: TrialJob) -> TrialRecord:
+    return _infra_record(job, f"trial ran past protocol.trial_deadline "
+                              f"({job.protocol.trial_deadline:g} s); its worker was killed")
+
+
+def _time_left(jobs: Sequence[TrialJob], running: Iterable[tuple[int, float]]) -> float | None:
+    """Seconds until the first of the ``running`` (job index, start time) passes its
+    deadline; None when none has one."""
+    ends = [started + jobs[i].protocol.trial_deadline for i, started in running
+            if jobs[i].protocol.trial_deadline > 0]
+    return max(0.0, min(ends) - time.monotonic()) if ends else None
+
+
+def _overdue(jobs: Sequence[TrialJob], i: int, started: float) -> bool:
+    deadline = jobs[i].protocol.trial_deadline
+    return deadline > 0 and time.monotonic() - started >= deadline
 
 
 class ProcessExecutor(Executor):
     """A local process pool, started on first use and kept across calls.
 
+    At most ``workers`` trials run at once, so a trial's wall time counts from its
+    submission; one past its ``protocol.trial_deadline`` has its worker killed and is
+    recorded as an infrastructure error, and the pool is replaced (the other trials
+    that were running are run again).
+
     Args:
         workers: worker processes (>= 1).
         start_method: multiprocessing start method (``forkserver``, ``spawn``, ``fork``).
+        max_trials_per_worker: trials after which a worker process is replaced by a fresh
+            one (PyBullet leaks); 0: never. Needs ``forkserver`` or ``spawn``.
     """
 
     name = "process"
 
-    def __init__(self, workers: int, start_method: str = "forkserver") -> None:
+    def __init__(self, workers: int, start_method: str = "forkserver",
+                 max_trials_per_worker: int = 0) -> None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         if start_method not in mp.get_all_start_methods():
             raise ValueError(f"unknown start method {start_method!r}; "
                              f"allowed: {mp.get_all_start_methods()}")
+        if _check_max_trials(max_trials_per_worker) and start_method == "fork":
+            raise ValueError("max_trials_per_worker needs the forkserver or spawn start "
+                             "method, not fork")
         self.workers = workers
         self.start_method = start_method
+        self.max_trials_per_worker = max_trials_per_worker
         self._pool: ProcessPoolExecutor | None = None
 
     def submit(self, job: TrialJob) -> Future[TrialRecord]:
         if self._pool is None:
+            context = mp.get_context(self.start_method)
+            if self.start_method == "forkserver":  # a new worker then forks, not re-imports
+                context.set_forkserver_preload(list(_PRELOAD))
             self._pool = ProcessPoolExecutor(
-                self.workers, mp_context=mp.get_context(self.start_method),
-                initializer=_init_worker)
+                self.workers, mp_context=context, initializer=_init_worker,
+                max_tasks_per_child=self.max_trials_per_worker or None)
         return self._pool.submit(_run_in_worker, job)
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         results: list[TrialRecord | None] = [None] * len(jobs)
-        crashed: list[int] = []
-        futures = [self.submit(job) for job in jobs]
-        for i, future in enumerate(futures):
-            try:
-                results[i] = future.result()
-            except BrokenProcessPool:
-                crashed.append(i)
-        if crashed:
-            self.close()
+        crashed = self._run_into(jobs, range(len(jobs)), results)
         for i in crashed:  # re-run alone, so an innocent trial is not blamed for another's crash
             with ProcessExecutor(1, self.start_method) as alone:
-                try:
-                    results[i] = alone.submit(jobs[i]).result()
-                except BrokenProcessPool as err:
-                    results[i] = _crash_record(jobs[i], str(err) or "BrokenProcessPool")
+                if alone._run_into(jobs, [i], results):
+                    results[i] = _crash_record(jobs[i], "BrokenProcessPool")
         return [r for r in results if r is not None]
+
+    def _run_into(self, jobs: Sequence[TrialJob], indices: Iterable[int],
+                  results: list[TrialRecord | None]) -> list[int]:
+        """Run ``jobs[i]`` for each of ``indices``, at most ``workers`` at once, into
+        ``results[i]``; return those that were running when a worker died (unrecorded)."""
+        waiting = deque(indices)
+        running: dict[Future[TrialRecord], tuple[int, float]] = {}
+        crashed: list[int] = []
+        while waiting or running:
+            while waiting and len(running) < self.workers:
+                i = waiting.popleft()
+                running[self.submit(jobs[i])] = (i, time.monotonic())
+            done, _ = wait(running, _time_left(jobs, running.values()), FIRST_COMPLETED)
+            broken = False
+            for future in done:
+                i, _ = running.pop(future)
+                try:
+                    results[i] = future.result()
+                except BrokenProcessPool:
+                    crashed.append(i)
+                    broken = True
+            overdue = [f for f, (i, started) in running.items() if _overdue(jobs, i, started)]
+            for future in overdue:
+                i, _ = running.pop(future)
+                results[i] = _overdue_record(jobs[i])
+            if broken:  # the pool is gone: the others running fail with it
+                crashed += [i for i, _ in running.values()]
+            elif overdue:  # the others running are innocent: run them again
+                waiting.extendleft(reversed([i for i, _ in running.values()]))
+            if broken or overdue:
+                running.clear()
+                self._discard()
+        return crashed
+
+    def _discard(self) -> None:
+        """Kill the pool's workers (a hung one never returns) and drop the pool."""
+        if self._pool is None:
+            return
+        for process in list((self._pool._processes or {}).values()):  # no public API < 3.14
+            process.kill()
+        self._pool.shutdown(wait=True, cancel_futures=True)
+        self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:
@@ -187,14 +283,23 @@ class ProcessExecutor(Executor):
 class RayExecutor(Executor):
     """Trials as Ray tasks; Ray is started on first use unless it already runs.
 
+    At most ``workers`` trials run at once (so a trial's wall time counts from its
+    submission). Every Ray failure of a trial (its worker or node died, out of memory,
+    its object lost, cancelled, past its ``protocol.trial_deadline``: then it is
+    cancelled, its worker killed) is recorded as an infrastructure error, as a dead
+    process worker is; the run goes on.
+
     Args:
-        workers: CPUs of a local Ray started here.
+        workers: trials at once, and the CPUs of a local Ray started here.
         address: an existing cluster's address (None: a local one).
+        max_trials_per_worker: trials after which Ray replaces a worker process
+            (``max_calls``); 0: never.
     """
 
     name = "ray"
 
-    def __init__(self, workers: int, address: str | None = None) -> None:
+    def __init__(self, workers: int, address: str | None = None,
+                 max_trials_per_worker: int = 0) -> None:
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
         try:
@@ -206,6 +311,7 @@ class RayExecutor(Executor):
         self._ray = ray
         self.workers = workers
         self.address = address
+        self.max_trials_per_worker = _check_max_trials(max_trials_per_worker)
         self._started = False
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
@@ -215,15 +321,28 @@ class RayExecutor(Executor):
             ray.init(ignore_reinit_error=True, include_dashboard=False, log_to_driver=False,
                      **kwargs)
             self._started = True
-        remote = ray.remote(max_retries=1)(_run_in_worker)
-        refs = [remote.remote(job) for job in jobs]
-        out = []
-        for job, ref in zip(jobs, refs, strict=True):
-            try:
-                out.append(ray.get(ref))
-            except (ray.exceptions.WorkerCrashedError, ray.exceptions.RayTaskError) as err:
-                out.append(_crash_record(job, type(err).__name__))
-        return out
+        remote = ray.remote(max_retries=1, max_calls=self.max_trials_per_worker)(_run_in_worker)
+        results: list[TrialRecord | None] = [None] * len(jobs)
+        waiting = deque(range(len(jobs)))
+        running: dict[Any, tuple[int, float]] = {}
+        while waiting or running:
+            while waiting and len(running) < self.workers:
+                i = waiting.popleft()
+                running[remote.remote(jobs[i])] = (i, time.monotonic())
+            done, _ = ray.wait(list(running), num_returns=1,
+                               timeout=_time_left(jobs, running.values()))
+            for ref in done:
+                i, _ = running.pop(ref)
+                try:
+                    results[i] = ray.get(ref)
+                except ray.exceptions.RayError as err:
+                    results[i] = _crash_record(jobs[i], f"{type(err).__name__}: "
+                                                        f"{str(err).splitlines()[0][:200]}")
+            for ref in [r for r, (i, started) in running.items() if _overdue(jobs, i, started)]:
+                i, _ = running.pop(ref)
+                ray.cancel(ref, force=True)
+                results[i] = _overdue_record(jobs[i])
+        return [r for r in results if r is not None]
 
     def close(self) -> None:
         """Shut Ray down if this executor started it."""
@@ -233,15 +352,16 @@ class RayExecutor(Executor):
 
 
 def make_executor(name: str, workers: int = 1, start_method: str = "forkserver",
-                  address: str | None = None) -> Executor:
+                  address: str | None = None, max_trials_per_worker: int = 0) -> Executor:
     """An executor by name: ``serial``, ``process`` (``workers``, ``start_method``) or
-    ``ray`` (``workers``, ``address``)."""
+    ``ray`` (``workers``, ``address``); each replaces a worker after
+    ``max_trials_per_worker`` trials (0: never)."""
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     if name == "serial":
-        return SerialExecutor()
+        return SerialExecutor(max_trials_per_worker)
     if name == "process":
-        return ProcessExecutor(workers, start_method)
+        return ProcessExecutor(workers, start_method, max_trials_per_worker)
     if name == "ray":
-        return RayExecutor(workers, address)
+        return RayExecutor(workers, address, max_trials_per_worker)
     raise ValueError(f"unknown executor {name!r}; allowed: {list(EXECUTORS)}")

@@ -59,6 +59,11 @@ class Protocol:
         reward_stride: reward terms (contacts) are computed every this many steps.
         stop_when_decided: end the trial once its failure is certain.
         max_speed: object or link speed (m/s) beyond which the trial has blown up.
+        trial_deadline: wall time (s) a trial may take in a ``process`` or ``ray`` worker,
+            counted from its submission (a fresh worker's start included); past it the
+            worker is killed and replaced and the trial is an infrastructure error
+            (``TrialRecord.infra_error``). 0: no deadline. Not enforced by the serial
+            executor (it cannot kill its own process).
     """
 
     name: str
@@ -75,6 +80,7 @@ class Protocol:
     reward_stride: int = 1
     stop_when_decided: bool = False
     max_speed: float = 200.0
+    trial_deadline: float = 900.0
 
     def __post_init__(self) -> None:
         for name in ("solver_iterations", "close_steps", "perturb_steps", "reward_stride",
@@ -91,6 +97,9 @@ class Protocol:
                              f"got {self.force_range}")
         if self.rest_speed < 0:
             raise ValueError(f"protocol.rest_speed must be >= 0, got {self.rest_speed}")
+        if not self.trial_deadline >= 0:
+            raise ValueError(f"protocol.trial_deadline must be >= 0 s (0: none), "
+                             f"got {self.trial_deadline}")
 
     @property
     def termination(self) -> Termination:

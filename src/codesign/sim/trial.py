@@ -33,6 +33,11 @@ class TrialRecord:
         success: the object stayed in the vicinity through every perturbation step.
         failure: why the trial failed (None on success).
         steps: simulation steps actually run.
+        infra_error: the trial failed for a reason outside the design (it raised: a
+            missing or broken object file, a PyBullet error; its worker died or ran past
+            the protocol's ``trial_deadline``). Such a trial says nothing about the hand:
+            the app stops the run rather than score it. A blowup of the simulation
+            (``rollout.Blowup``) is the design's doing: a grasp failure, not this.
     """
 
     task: str
@@ -42,13 +47,16 @@ class TrialRecord:
     success: bool
     failure: str | None = None
     steps: int = 0
+    infra_error: bool = False
 
     @classmethod
-    def failed(cls, task: Task, protocol: Protocol, reason: str, steps: int = 0) -> TrialRecord:
+    def failed(cls, task: Task, protocol: Protocol, reason: str, steps: int = 0,
+               infra_error: bool = False) -> TrialRecord:
         """A trial that produced no reward (it blew up, raised or killed its worker):
-        ``protocol.worst_reward``, no success, ``reason`` as its failure."""
+        ``protocol.worst_reward``, no success, ``reason`` as its failure; ``infra_error``
+        for a failure that is not the design's (it raised, its worker died or hung)."""
         return cls(task.name, task.grasp_type, task.object_name, protocol.worst_reward, False,
-                   reason, steps)
+                   reason, steps, infra_error)
 
 
 def trial_seed(seed: int, task_name: str) -> np.random.Generator:
