@@ -3,7 +3,10 @@
 Everything lives under one root, ``$CODESIGN_CACHE`` if set, else ``~/.cache/codesign``,
 one folder per kind (``objects``, ``labo``). Entries are keyed by a digest of what made
 them and written atomically, so concurrent runs may race to write one without ever
-reading (or leaving) a half-written entry.
+reading (or leaving) a half-written entry. An entry also carries the digest of its own
+content, checked when it is read: one damaged afterwards (a truncated copy, a full disk)
+is rebuilt with a warning, never trusted; temporary files a killed writer left are
+removed once they are an hour old (``remove_stale``).
 """
 
 from __future__ import annotations
@@ -14,10 +17,16 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 
 ENV_VAR = "CODESIGN_CACHE"
+STALE_AFTER = 3600.0  # s: a temporary file or folder this old has lost its writer
+
+
+class CorruptEntry(ValueError):
+    """A cache entry that fails its check (digest, size or parse); it must be rebuilt."""
 
 
 def cache_dir(kind: str) -> Path:
@@ -73,3 +82,49 @@ def atomic_dir(final: Path, marker: str = "meta.json") -> Iterator[Path]:
                 raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+def file_digest(path: Path) -> str:
+    """The SHA-256 (hex) of a file's bytes."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_verified(path: Path, payload: bytes) -> Path:
+    """Write ``payload`` atomically behind a line holding its SHA-256 (``read_verified``)."""
+    digest = hashlib.sha256(payload).hexdigest().encode()
+    return write_atomic(path, lambda tmp: tmp.write_bytes(digest + b"\n" + payload))
+
+
+def read_verified(path: Path) -> bytes:
+    """The payload ``write_verified`` wrote to ``path``.
+
+    Raises:
+        OSError: the file cannot be read.
+        CorruptEntry: its digest line is missing or does not match its content.
+    """
+    data = path.read_bytes()
+    digest, newline, payload = data[:64], data[64:65], data[65:]
+    if newline != b"\n" or hashlib.sha256(payload).hexdigest().encode() != digest:
+        raise CorruptEntry(f"{path.name} does not match its digest ({len(data)} bytes): "
+                           "truncated or damaged")
+    return payload
+
+
+def remove_stale(folder: Path, pattern: str, max_age: float = STALE_AFTER) -> list[Path]:
+    """Delete what matches ``pattern`` in ``folder`` (files or folders) unchanged for
+    ``max_age`` s: temporaries of killed writers (a live writer's are younger). Returns
+    what was removed."""
+    now = time.time()
+    removed = []
+    for path in folder.glob(pattern) if folder.is_dir() else ():
+        try:
+            if now - path.stat().st_mtime < max_age:
+                continue
+            if path.is_dir():
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                path.unlink(missing_ok=True)
+        except OSError:
+            continue
+        removed.append(path)
+    return removed

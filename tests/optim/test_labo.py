@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import torch
@@ -69,6 +71,28 @@ def test_pretraining_lowers_the_loss_and_is_cached(tmp_path) -> None:
         assert torch.equal(p, q)
     other = make_optimizer("labo", 185, 1, cache_dir=str(tmp_path), **TINY, kl_weight=1.0)
     assert other.space.cache_path != opt.space.cache_path
+
+
+def test_a_truncated_cache_entry_is_rebuilt_not_trusted(tmp_path, caplog) -> None:
+    """Half an entry (a copy cut short): detected by its digest, rebuilt with a warning,
+    the networks those of a fresh pretraining; a killed writer's old temporary is removed."""
+    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
+    opt.space.pretrain()
+    path = opt.space.cache_path
+    path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
+    stale = tmp_path / f".{path.name}.k1ll3d.tmp"
+    stale.write_bytes(b"half")
+    os.utime(stale, (0, 0))
+    twin = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
+    with caplog.at_level("WARNING", logger="codesign.optim.labo"):
+        twin.space.pretrain()
+    assert twin.space.pretrained_from_cache is False and "is unusable" in caplog.text
+    assert "does not match its digest" in caplog.text and not stale.exists()
+    for p, q in zip(opt.space.model.parameters(), twin.space.model.parameters(), strict=True):
+        assert torch.equal(p, q)
+    third = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
+    third.space.pretrain()
+    assert third.space.pretrained_from_cache is True
 
 
 def test_cache_hit_and_miss_give_the_same_asks(tmp_path) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import filecmp
 import json
+import os
 import subprocess
 import sys
 from collections import Counter
@@ -230,6 +231,35 @@ def test_concurrent_generation_leaves_complete_objects(paper_objects, tmp_path):
             seed_dir / name, _folder(reference[name]), FILES, shallow=False
         )
         assert not mismatch and not errors
+
+
+def test_a_damaged_cache_entry_is_rebuilt_not_trusted(paper_objects, tmp_path, caplog):
+    """A truncated collision mesh, and an entry without digests (an older cache): each
+    detected, rebuilt with a warning, byte-identical to a fresh one; a killed writer's
+    old temporary folder is removed."""
+    names = ["box_01", "sphere_01"]
+    first = generate_objects(0, names=names, cache_dir=tmp_path)
+    folders = {a.name: _folder(a) for a in first}
+    truncated = folders["box_01"] / "collision.obj"
+    truncated.write_bytes(truncated.read_bytes()[:100])
+    legacy = folders["sphere_01"] / "meta.json"
+    meta = json.loads(legacy.read_text())
+    del meta["files"]
+    legacy.write_text(json.dumps(meta))
+    stale = truncated.parent.parent / ".tmp-box_01-k1ll3d"
+    stale.mkdir()
+    os.utime(stale, (0, 0))
+    with caplog.at_level("WARNING", logger="codesign.sim.objects"):
+        again = generate_objects(0, names=names, cache_dir=tmp_path)
+    assert again == first and not stale.exists()
+    assert "box_01 has a damaged collision.obj" in caplog.text
+    assert "sphere_01 has no readable digests" in caplog.text
+    reference = {a.name: a for a in paper_objects}
+    for asset in again:
+        _, mismatch, errors = filecmp.cmpfiles(
+            _folder(asset), _folder(reference[asset.name]), FILES, shallow=False
+        )
+        assert not mismatch and not errors, (asset.name, mismatch, errors)
 
 
 def test_meta_records_what_the_simulator_needs(paper_objects):

@@ -36,6 +36,8 @@ seed, so the state dict stores the seed rather than the array.
 from __future__ import annotations
 
 import copy
+import io
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -53,8 +55,10 @@ from codesign.optim.vae import HIDDEN, RepresentationModel, Source, train
 
 __all__ = ["LABOConfig", "LABOOptimizer", "LABO_PAPER", "LatentSpace", "default_cache_dir"]
 
+log = logging.getLogger(__name__)
+_CACHE_KEYS = frozenset({"encoder", "decoder", "adam", "total_steps", "losses"})
 #: Bumped whenever the networks, the loss or the pretraining recipe change.
-_CACHE_VERSION = 2
+_CACHE_VERSION = 3  # 3: the file starts with its content's digest (cache.write_verified)
 _STREAMS = {"init": 0, "pretrain_data": 1, "pretrain": 2, "predictor": 3}
 
 
@@ -135,8 +139,8 @@ class LatentSpace:
         """Pretrain the encoder and decoder with L_pre, or load them from the cache."""
         cfg = self.config
         path = self.cache_path
-        if cfg.cache and path.exists():
-            cached = torch.load(path, weights_only=True)
+        cached = self._read_cache(path) if cfg.cache else None
+        if cached is not None:
             self.model.encoder.load_state_dict(cached["encoder"])
             self.model.decoder.load_state_dict(cached["decoder"])
             self.model.adam.load_state_dict(cached["adam"])
@@ -158,6 +162,26 @@ class LatentSpace:
                 self._write_cache(path)
         self._pretrained = True
 
+    @staticmethod
+    def _read_cache(path: Path) -> dict[str, Any] | None:
+        """The cached pretraining at ``path``; None when there is none, or when it fails
+        its digest or does not load (then it is deleted, with a warning, to be rebuilt).
+        Temporary files of killed writers beside it are removed."""
+        cache.remove_stale(path.parent, ".vae-*.tmp")
+        if not path.exists():
+            return None
+        try:
+            payload = cache.read_verified(path)
+            cached = torch.load(io.BytesIO(payload), weights_only=True)
+            if not isinstance(cached, dict) or not _CACHE_KEYS <= cached.keys():
+                raise cache.CorruptEntry(f"it lacks {sorted(_CACHE_KEYS)}")
+        except Exception as err:  # torch.load raises many types on a damaged file
+            log.warning("LABO pretraining cache %s is unusable (%s); pretraining again",
+                        path, err)
+            path.unlink(missing_ok=True)
+            return None
+        return cached
+
     def _write_cache(self, path: Path) -> None:
         """Save the pretrained networks atomically (concurrent runs may race)."""
         payload = {
@@ -167,7 +191,9 @@ class LatentSpace:
             "total_steps": self.model.total_steps,
             "losses": self.last_losses,
         }
-        cache.write_atomic(path, lambda tmp: torch.save(payload, tmp))
+        buffer = io.BytesIO()
+        torch.save(payload, buffer)
+        cache.write_verified(path, buffer.getvalue())
 
     @staticmethod
     def _told_source(history: History) -> Source:

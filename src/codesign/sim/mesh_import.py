@@ -24,7 +24,13 @@ import trimesh
 from codesign.cache import atomic_dir
 from codesign.sim import _meshgen
 from codesign.sim.object_files import solidity, write_obj, write_object
-from codesign.sim.objects import ObjectAsset, complexity_class, load_asset, version_root
+from codesign.sim.objects import (
+    ObjectAsset,
+    complexity_class,
+    load_asset,
+    usable_entry,
+    version_root,
+)
 from codesign.sim.shapes import normalise
 
 THIN_RATIO = 0.2
@@ -82,7 +88,7 @@ def import_folder(
         digest = hashlib.sha256(path.read_bytes()).hexdigest()[:16]
         target = root / f"{name}-{digest}"
         entries.append((name, path, target))
-        if not (target / "meta.json").exists():
+        if not usable_entry(target):
             jobs.append((name, path, target))
     failures = dict(_import_meshes(jobs, workers))
     assets, skipped = [], []

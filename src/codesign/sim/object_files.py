@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from codesign.cache import file_digest
 from codesign.sim import _meshgen
-from codesign.sim.objects import GENERATOR_VERSION, complexity_class
+from codesign.sim.objects import GENERATOR_VERSION, OBJECT_FILES, complexity_class
 
 _PALETTE = (
     (0.85, 0.33, 0.24),
@@ -37,7 +38,8 @@ def write_object(
     shape: _meshgen.Shape,
     source: str,
 ) -> None:
-    """Write the mesh files, URDFs and metadata of one normalised object into ``folder``.
+    """Write the mesh files, URDFs and metadata (with the files' digests) of one
+    normalised object into ``folder``.
 
     Args:
         folder: an empty folder.
@@ -70,6 +72,7 @@ def write_object(
         "n_collision_parts": len(hulls),
         "source": source,
         "generator_version": GENERATOR_VERSION,
+        "files": {f: file_digest(folder / f) for f in OBJECT_FILES},
     }
     (folder / "meta.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
 

@@ -9,17 +9,24 @@ The grasp objects come from two pipelines that share this module and
 
 Both cache under ``<cache>/v<GENERATOR_VERSION>/``, the ``objects`` folder of the
 cache that LABO shares (:mod:`codesign.cache`): ``seed<seed>/<name>/`` for generated
-objects, ``folder/<name>-<digest>/`` for a user's meshes.
+objects, ``folder/<name>-<digest>/`` for a user's meshes. An entry's ``meta.json``
+holds the SHA-256 of each of its files; ``usable_entry`` checks them before an entry
+is used and removes one that fails (damaged, or written before the digests were kept)
+so that it is rebuilt.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 from codesign import cache
+
+log = logging.getLogger(__name__)
 
 GENERATOR_VERSION = 2
 """Bump when a builder, the normalisation or a file format changes (it keys the cache)."""
@@ -92,6 +99,40 @@ def version_root(cache_dir: str | os.PathLike | None) -> Path:
     """The cache folder of this generator version (``cache_dir`` or the default root)."""
     base = Path(cache_dir).expanduser() if cache_dir is not None else default_cache_dir()
     return base.resolve() / f"v{GENERATOR_VERSION}"
+
+
+OBJECT_FILES = ("visual.obj", "collision.obj", "object.urdf", "object_sim.urdf")
+"""The files of a cache entry besides ``meta.json``, which holds their digests."""
+
+
+def entry_problem(folder: Path) -> str | None:
+    """Why the cache entry ``folder`` cannot be trusted, None when it can (``meta.json``
+    reads and every file matches the digest it records)."""
+    try:
+        digests = json.loads((folder / "meta.json").read_text())["files"]
+        for name in OBJECT_FILES:
+            if cache.file_digest(folder / name) != digests[name]:
+                return f"has a damaged {name} (it does not match its digest)"
+    except FileNotFoundError as err:
+        return f"lacks {Path(str(err.filename)).name}"
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        return f"has no readable digests in meta.json ({type(err).__name__}: {err})"
+    return None
+
+
+def usable_entry(folder: Path) -> bool:
+    """Whether the cache entry ``folder`` exists and passes ``entry_problem``; one that
+    exists and fails is removed with a warning (to be rebuilt), as are temporary folders
+    of killed writers beside it."""
+    cache.remove_stale(folder.parent, ".tmp-*")
+    if not folder.exists():
+        return False
+    problem = entry_problem(folder)
+    if problem is None:
+        return True
+    log.warning("object cache entry %s %s; rebuilding it", folder, problem)
+    shutil.rmtree(folder, ignore_errors=True)
+    return False
 
 
 def load_asset(folder: Path) -> ObjectAsset:

@@ -46,7 +46,7 @@ import trimesh
 from codesign.cache import atomic_dir
 from codesign.sim import _meshgen
 from codesign.sim.object_files import write_object
-from codesign.sim.objects import ObjectAsset, load_asset, version_root
+from codesign.sim.objects import ObjectAsset, load_asset, usable_entry, version_root
 
 VERTEX_BANDS: dict[str, tuple[int, int]] = {
     "low": (400, 4500),
@@ -250,7 +250,7 @@ def generate_objects(
     root = version_root(cache_dir) / f"seed{seed}"
     root.mkdir(parents=True, exist_ok=True)
     for spec in specs:
-        if not (root / spec.name / "meta.json").exists():
+        if not usable_entry(root / spec.name):
             shape = build_shape(spec)
             with atomic_dir(root / spec.name) as tmp:
                 write_object(
