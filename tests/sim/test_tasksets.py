@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
+import sys
 from collections import Counter
 from pathlib import Path
 
@@ -11,6 +14,7 @@ import pybullet as pb
 import pytest
 import trimesh
 
+from codesign.sim.mesh_import import import_folder
 from codesign.sim.shapes import object_specs
 from codesign.sim.tasksets import Task, TaskSet, load_taskset, split_objects
 
@@ -149,6 +153,59 @@ def test_folder_reports_the_broken_mesh_and_loads_the_rest(mesh_folder, tmp_path
     with pytest.warns(UserWarning, match="broken.obj"):
         again = load_taskset("folder", folder=mesh_folder, cache_dir=tmp_path / "cache", workers=1)
     assert again == ts
+
+
+def _urdf(mesh: str) -> str:
+    return (f'<robot name="r"><link name="base"><inertial><mass value="1"/>'
+            f'<inertia ixx="1" iyy="1" izz="1" ixy="0" ixz="0" iyz="0"/></inertial>'
+            f'<visual><geometry><mesh filename="{mesh}"/></geometry></visual>'
+            f'<collision><geometry><mesh filename="{mesh}"/></geometry></collision>'
+            f"</link></robot>")
+
+
+def test_hostile_files_are_skipped_by_name_with_the_reason(tmp_path):
+    """A flat triangle (no convex hull), a malformed URDF, a mesh over the face limit and a
+    URDF naming a mesh outside the folder: each skipped with its reason, the rest loaded."""
+    folder = tmp_path / "hostile"
+    folder.mkdir()
+    trimesh.creation.box((0.3, 0.2, 0.1)).export(folder / "brick.stl")
+    (folder / "triangle.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 1\nf 1 2 3\n")
+    (folder / "broken.urdf").write_text('<robot name="b"><link name="base">')
+    trimesh.creation.icosphere(subdivisions=3).export(folder / "scan.obj")  # 1,280 faces
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(tmp_path / "elsewhere.obj")
+    (folder / "escape.urdf").write_text(_urdf("../elsewhere.obj"))
+    with pytest.warns(UserWarning, match="skipping"):
+        assets, skipped = import_folder(folder, cache_dir=tmp_path / "cache", workers=1,
+                                        max_faces=1000)
+    assert [a.name for a in assets] == ["brick"]
+    reasons = dict(skipped)
+    assert sorted(reasons) == ["broken.urdf", "escape.urdf", "scan.obj", "triangle.obj"]
+    assert "flat (its vertices lie in one plane" in reasons["triangle.obj"]
+    assert "not a well-formed URDF" in reasons["broken.urdf"]
+    assert "1280 faces, more than the limit of 1000" in reasons["scan.obj"]
+    assert "names a mesh outside its folder (../elsewhere.obj)" in reasons["escape.urdf"]
+
+
+UNGUARDED = """import sys
+from codesign.sim import load_taskset
+ts = load_taskset(sys.argv[1], workers=2)
+print(sorted({t.object_name for t in ts.train + ts.test}))
+"""
+
+
+def test_a_script_without_a_main_guard_loads_a_folder_on_a_cold_cache(tmp_path):
+    """Workers would re-run the unguarded script: the meshes are decomposed in-process."""
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    trimesh.creation.box((0.3, 0.2, 0.1)).export(folder / "brick.stl")
+    trimesh.creation.box((0.4, 0.3, 0.05)).export(folder / "slab.stl")
+    script = tmp_path / "plain.py"
+    script.write_text(UNGUARDED)
+    env = {**os.environ, "CODESIGN_CACHE": str(tmp_path / "cold")}
+    done = subprocess.run([sys.executable, str(script), str(folder)], capture_output=True,
+                          text=True, timeout=300, env=env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "['brick', 'slab']"
 
 
 def test_folder_without_usable_objects_is_an_error(tmp_path):

@@ -4,6 +4,7 @@ by V-HACD, cached by content); see ``docs/objects.md``.
 
 from __future__ import annotations
 
+import ast
 import contextlib
 import hashlib
 import os
@@ -42,11 +43,16 @@ VHACD_OPTIONS = {"resolution": 100_000, "maxNumVerticesPerCH": 32}
 
 MESH_SUFFIXES = (".obj", ".stl")
 
+MAX_FACES = 200_000
+"""Default face limit of a user's mesh: a larger one (a 10^6-face scan) is skipped, since
+its decomposition and every trial's collision checks would take minutes; decimate it."""
+
 
 def import_folder(
     folder: str | os.PathLike,
     cache_dir: str | os.PathLike | None = None,
     workers: int | None = None,
+    max_faces: int = MAX_FACES,
 ) -> tuple[tuple[ObjectAsset, ...], tuple[tuple[str, str], ...]]:
     """Turn a folder of meshes and URDFs into objects.
 
@@ -54,13 +60,19 @@ def import_folder(
     case) or ``.urdf`` are used; other files are ignored. A mesh is normalised like a
     generated object (largest extent 1, centre of mass at 0), split into convex parts by
     V-HACD and cached under ``<cache>/v<version>/folder/`` keyed by its content. A URDF is
-    used as it is, at its own scale, once PyBullet has loaded it.
+    used as it is, at its own scale, once PyBullet has loaded it. A file that cannot be
+    used is skipped with its reason: unreadable, no triangles, flat (its vertices in one
+    plane: no convex hull), over ``max_faces`` faces, a malformed URDF, or one naming a
+    mesh outside ``folder``.
 
     Args:
         folder: the folder.
         cache_dir: cache root (default :func:`default_cache_dir`).
         workers: processes for the decompositions (default: up to 4, no more than the CPUs
-            and meshes to decompose; 1 runs in-process).
+            and meshes to decompose; 1 runs in-process). Processes are used only when the
+            script that called this can be re-imported by them without calling it again
+            (``_pool_is_safe``); otherwise the decompositions run in this process.
+        max_faces: face limit of a mesh (and of each mesh a URDF names).
 
     Returns:
         (assets sorted by file name, skipped files as (file name, reason) pairs). Each
@@ -89,13 +101,13 @@ def import_folder(
         target = root / f"{name}-{digest}"
         entries.append((name, path, target))
         if not usable_entry(target):
-            jobs.append((name, path, target))
+            jobs.append((name, path, target, max_faces))
     failures = dict(_import_meshes(jobs, workers))
     assets, skipped = [], []
     for name, path, target in entries:
         try:
             if target is None:
-                assets.append(_urdf_asset(name, path))
+                assets.append(_urdf_asset(name, path, folder, max_faces))
             elif str(path) in failures:
                 raise ValueError(failures[str(path)])
             else:
@@ -111,16 +123,17 @@ def _safe_name(name: str) -> str:
 
 
 def _import_meshes(
-    jobs: Sequence[tuple[str, Path, Path]], workers: int | None
+    jobs: Sequence[tuple[str, Path, Path, int]], workers: int | None
 ) -> list[tuple[str, str]]:
-    """Import meshes ``(name, file, cache folder)``, in worker processes when that pays.
+    """Import meshes ``(name, file, cache folder, face limit)``, in worker processes when
+    that pays and is safe.
 
     Returns:
         (file, reason) for each mesh that could not be imported.
     """
     if workers is None:
         workers = min(4, os.cpu_count() or 1, len(jobs))
-    if workers > 1 and _main_is_importable():
+    if workers > 1 and _pool_is_safe():
         with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
             results = list(pool.map(_import_mesh, *zip(*jobs, strict=True)))
     else:
@@ -128,16 +141,52 @@ def _import_meshes(
     return [failure for failure in results if failure is not None]
 
 
-def _main_is_importable() -> bool:
-    """Whether spawned workers can re-import ``__main__`` (not so for ``python - < file``)."""
-    path = getattr(sys.modules["__main__"], "__file__", None)
-    return path is None or os.path.exists(path)
+def _pool_is_safe() -> bool:
+    """Whether spawned workers can re-import ``__main__`` without calling this again.
+
+    A spawned worker runs the main script's top level (as ``__mp_main__``). That is safe
+    when there is no main file (an interactive session, ``-c``), or when the main module
+    is not running its top level now (this call comes from elsewhere), or when the line
+    it is running sits under an ``if __name__ == "__main__":`` guard. A plain script that
+    calls ``load_taskset(folder)`` unguarded would start the import again in every worker
+    (``BrokenProcessPool``), and ``python - < file`` cannot be re-imported at all.
+    """
+    main = sys.modules["__main__"]
+    path = getattr(main, "__file__", None)
+    if path is None:
+        return True
+    if not os.path.exists(path):
+        return False
+    frame = sys._getframe()
+    while frame is not None and not (frame.f_globals is main.__dict__
+                                     and frame.f_code.co_name == "<module>"):
+        frame = frame.f_back
+    if frame is None:
+        return True
+    try:
+        tree = ast.parse(Path(path).read_text())
+    except (OSError, SyntaxError, ValueError):
+        return False
+    line = frame.f_lineno
+    return any(_is_main_guard(node) and node.lineno <= line <= (node.end_lineno or line)
+               for node in ast.walk(tree) if isinstance(node, ast.If))
 
 
-def _import_mesh(name: str, path: Path, target: Path) -> tuple[str, str] | None:
+def _is_main_guard(node: ast.If) -> bool:
+    """Whether ``node`` is ``if __name__ == "__main__":`` (either side first)."""
+    test = node.test
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1
+            and isinstance(test.ops[0], ast.Eq)):
+        return False
+    sides = [test.left, test.comparators[0]]
+    return any(isinstance(a, ast.Name) and a.id == "__name__" for a in sides) and any(
+        isinstance(a, ast.Constant) and a.value == "__main__" for a in sides)
+
+
+def _import_mesh(name: str, path: Path, target: Path, max_faces: int) -> tuple[str, str] | None:
     """Write one of a user's meshes into ``target``; return (file, reason) on failure."""
     try:
-        mesh = _read_user_mesh(path)
+        mesh = _read_user_mesh(path, max_faces)
         scale, offset = normalise(mesh)
         mesh.vertices = mesh.vertices * scale + offset
         with tempfile.TemporaryDirectory() as scratch:
@@ -148,14 +197,16 @@ def _import_mesh(name: str, path: Path, target: Path) -> tuple[str, str] | None:
             write_object(tmp, name, "mesh", plate, convex, _meshgen.Shape(mesh, parts), str(path))
     except ValueError as err:
         return str(path), str(err)
+    except Exception as err:  # geometry libraries (qhull, V-HACD) raise many types
+        return str(path), f"could not be imported ({type(err).__name__}: {err})"
     return None
 
 
-def _read_user_mesh(path: Path) -> trimesh.Trimesh:
-    """Load a mesh file as one mesh.
+def _read_user_mesh(path: Path, max_faces: int) -> trimesh.Trimesh:
+    """Load a mesh file as one mesh of at most ``max_faces`` faces.
 
     Raises:
-        ValueError: naming the reason if it has no usable triangles.
+        ValueError: naming the reason if it has no usable triangles, is flat or too large.
     """
     try:
         mesh = trimesh.load(path, force="mesh")
@@ -163,8 +214,15 @@ def _read_user_mesh(path: Path) -> trimesh.Trimesh:
         raise ValueError(f"could not be read as a mesh ({type(err).__name__}: {err})") from err
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ValueError("no triangles could be read from it")
+    if len(mesh.faces) > max_faces:
+        raise ValueError(f"it has {len(mesh.faces)} faces, more than the limit of {max_faces}; "
+                         "decimate it")
     if not np.all(np.isfinite(mesh.vertices)) or float(mesh.extents.min()) <= 0:
         raise ValueError("the mesh is degenerate (non-finite or flat)")
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    if np.linalg.matrix_rank(centred, tol=1e-9 * float(mesh.extents.max())) < 3:
+        raise ValueError("the mesh is flat (its vertices lie in one plane: it has no convex "
+                         "hull)")
     return mesh
 
 
@@ -213,12 +271,16 @@ def _decompose(mesh: trimesh.Trimesh, scratch: Path) -> tuple[np.ndarray, ...]:
     return tuple(np.array(p) * stretch for p in parts)
 
 
-def _urdf_asset(name: str, path: Path) -> ObjectAsset:
+def _urdf_asset(name: str, path: Path, folder: Path, max_faces: int) -> ObjectAsset:
     """Describe a user's URDF after loading it in a private DIRECT client.
 
     Raises:
-        ValueError: if PyBullet cannot load it.
+        ValueError: if it is not well-formed XML, names a mesh outside ``folder`` (or one
+            that fails ``_read_user_mesh``), or PyBullet cannot load it.
     """
+    meshes = [_read_user_mesh(file, max_faces) for file in _urdf_meshes(path, folder, "visual")]
+    for file in _urdf_meshes(path, folder, "collision"):
+        _read_user_mesh(file, max_faces)
     client = pybullet.connect(pybullet.DIRECT)
     try:
         try:
@@ -231,7 +293,6 @@ def _urdf_asset(name: str, path: Path) -> ObjectAsset:
         mass, _, inertia = pybullet.getDynamicsInfo(body, -1, physicsClientId=client)[:3]
     finally:
         pybullet.disconnect(client)
-    meshes = list(_urdf_visual_meshes(path))
     n_vertices = sum(len(m.vertices) for m in meshes)
     hull_share = solidity(trimesh.util.concatenate(meshes)) if meshes else 1.0
     return ObjectAsset(
@@ -251,10 +312,23 @@ def _urdf_asset(name: str, path: Path) -> ObjectAsset:
     )
 
 
-def _urdf_visual_meshes(path: Path) -> Iterator[trimesh.Trimesh]:
-    """The visual meshes a URDF names by plain (relative or absolute) filenames."""
-    for visual in ET.parse(path).getroot().iter("visual"):
-        for element in visual.iter("mesh"):
-            file = path.parent / element.get("filename", "")
+def _urdf_meshes(path: Path, folder: Path, kind: str) -> list[Path]:
+    """The existing mesh files a URDF's ``kind`` (``visual``, ``collision``) elements name.
+
+    Raises:
+        ValueError: the URDF is not well-formed XML, or names a mesh outside ``folder``.
+    """
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise ValueError(f"it is not a well-formed URDF ({err})") from err
+    files = []
+    for element in root.iter(kind):
+        for mesh in element.iter("mesh"):
+            name = mesh.get("filename", "")
+            file = (path.parent / name).resolve()
+            if "://" in name or not file.is_relative_to(folder):
+                raise ValueError(f"it names a mesh outside its folder ({name})")
             if file.is_file():
-                yield _read_user_mesh(file)
+                files.append(file)
+    return files
