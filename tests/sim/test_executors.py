@@ -157,6 +157,33 @@ def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
     assert again == records[:1]
 
 
+class _Interrupted(Exception):
+    pass
+
+
+def test_a_stop_while_a_trial_hangs_kills_the_workers(smoke, monkeypatch) -> None:
+    """SIGTERM or Ctrl-C (here an alarm that raises) during a hung batch: the call ends at
+    once and leaves no worker behind, though the trial has no deadline."""
+    monkeypatch.setattr(executors_module.TrialWorker, "run", _hang_on_lateral)
+    protocol = replace(FAST, trial_deadline=0)
+    job = TrialJob(reference_theta(), None, smoke.train[-1], protocol, 0)
+    assert job.task.grasp_type == "lateral"
+
+    def interrupt(signum, frame):
+        raise _Interrupted
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    executor = ProcessExecutor(1, start_method="fork")
+    try:
+        signal.alarm(3)
+        with pytest.raises(_Interrupted):
+            executor.run([job])
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+    assert executor._pool is None and not multiprocessing.active_children()
+
+
 def test_bad_deadline_is_refused() -> None:
     with pytest.raises(ValueError, match="protocol.trial_deadline must be >= 0 s"):
         get_protocol("fast", trial_deadline=-1)

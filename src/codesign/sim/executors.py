@@ -239,30 +239,34 @@ class ProcessExecutor(Executor):
         waiting = deque(indices)
         running: dict[Future[TrialRecord], tuple[int, float]] = {}
         crashed: list[int] = []
-        while waiting or running:
-            while waiting and len(running) < self.workers:
-                i = waiting.popleft()
-                running[self.submit(jobs[i])] = (i, time.monotonic())
-            done, _ = wait(running, _time_left(jobs, running.values()), FIRST_COMPLETED)
-            broken = False
-            for future in done:
-                i, _ = running.pop(future)
-                try:
-                    results[i] = future.result()
-                except BrokenProcessPool:
-                    crashed.append(i)
-                    broken = True
-            overdue = [f for f, (i, started) in running.items() if _overdue(jobs, i, started)]
-            for future in overdue:
-                i, _ = running.pop(future)
-                results[i] = _overdue_record(jobs[i])
-            if broken:  # the pool is gone: the others running fail with it
-                crashed += [i for i, _ in running.values()]
-            elif overdue:  # the others running are innocent: run them again
-                waiting.extendleft(reversed([i for i, _ in running.values()]))
-            if broken or overdue:
-                running.clear()
-                self._discard()
+        try:
+            while waiting or running:
+                while waiting and len(running) < self.workers:
+                    i = waiting.popleft()
+                    running[self.submit(jobs[i])] = (i, time.monotonic())
+                done, _ = wait(running, _time_left(jobs, running.values()), FIRST_COMPLETED)
+                broken = False
+                for future in done:
+                    i, _ = running.pop(future)
+                    try:
+                        results[i] = future.result()
+                    except BrokenProcessPool:
+                        crashed.append(i)
+                        broken = True
+                overdue = [f for f, (i, started) in running.items() if _overdue(jobs, i, started)]
+                for future in overdue:
+                    i, _ = running.pop(future)
+                    results[i] = _overdue_record(jobs[i])
+                if broken:  # the pool is gone: the others running fail with it
+                    crashed += [i for i, _ in running.values()]
+                elif overdue:  # the others running are innocent: run them again
+                    waiting.extendleft(reversed([i for i, _ in running.values()]))
+                if broken or overdue:
+                    running.clear()
+                    self._discard()
+        except BaseException:  # SIGTERM, Ctrl-C: a hung trial must not hang the shutdown
+            self._discard()
+            raise
         return crashed
 
     def _discard(self) -> None:
@@ -325,23 +329,29 @@ class RayExecutor(Executor):
         results: list[TrialRecord | None] = [None] * len(jobs)
         waiting = deque(range(len(jobs)))
         running: dict[Any, tuple[int, float]] = {}
-        while waiting or running:
-            while waiting and len(running) < self.workers:
-                i = waiting.popleft()
-                running[remote.remote(jobs[i])] = (i, time.monotonic())
-            done, _ = ray.wait(list(running), num_returns=1,
-                               timeout=_time_left(jobs, running.values()))
-            for ref in done:
-                i, _ = running.pop(ref)
-                try:
-                    results[i] = ray.get(ref)
-                except ray.exceptions.RayError as err:
-                    results[i] = _crash_record(jobs[i], f"{type(err).__name__}: "
-                                                        f"{str(err).splitlines()[0][:200]}")
-            for ref in [r for r, (i, started) in running.items() if _overdue(jobs, i, started)]:
-                i, _ = running.pop(ref)
+        try:
+            while waiting or running:
+                while waiting and len(running) < self.workers:
+                    i = waiting.popleft()
+                    running[remote.remote(jobs[i])] = (i, time.monotonic())
+                done, _ = ray.wait(list(running), num_returns=1,
+                                   timeout=_time_left(jobs, running.values()))
+                for ref in done:
+                    i, _ = running.pop(ref)
+                    try:
+                        results[i] = ray.get(ref)
+                    except ray.exceptions.RayError as err:
+                        first_line = (str(err).splitlines() or [""])[0][:200]
+                        results[i] = _infra_record(jobs[i], f"Ray failed the trial "
+                                                            f"({type(err).__name__}: {first_line})")
+                for ref in [r for r, (i, started) in running.items() if _overdue(jobs, i, started)]:
+                    i, _ = running.pop(ref)
+                    ray.cancel(ref, force=True)
+                    results[i] = _overdue_record(jobs[i])
+        except BaseException:  # SIGTERM, Ctrl-C: stop what runs, a hung trial included
+            for ref in running:
                 ray.cancel(ref, force=True)
-                results[i] = _overdue_record(jobs[i])
+            raise
         return [r for r in results if r is not None]
 
     def close(self) -> None:
