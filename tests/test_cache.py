@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 
 import pytest
@@ -35,6 +37,15 @@ def test_write_atomic_leaves_the_file_or_nothing(tmp_path) -> None:
         cache.write_atomic(target, half_written)
     assert target.read_bytes() == b"done" and sorted(p.name for p in target.parent.iterdir()) == [
         "entry.bin"]
+
+
+def test_write_atomic_gives_a_plain_files_permissions(tmp_path) -> None:
+    old = os.umask(0o022)
+    try:
+        path = cache.write_atomic(tmp_path / "a.json", lambda tmp: tmp.write_text("{}"))
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == 0o644
 
 
 def test_atomic_dir_keeps_the_first_complete_copy(tmp_path) -> None:

@@ -44,11 +44,13 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> Path:
     """Write a file through ``write(temporary path)``, fsync it and rename it to ``path``.
 
     The temporary file (``.<name>.<random>.tmp`` beside ``path``) is unique, so concurrent
-    writers never share one; a reader sees the old file or the whole new one. Returns
-    ``path``.
+    writers never share one; a reader sees the old file or the whole new one. The file
+    gets the permissions a plain ``open`` would give (``mkstemp``'s 0600 masked by the
+    umask instead), so records and caches stay readable by others. Returns ``path``.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.fchmod(fd, 0o666 & ~_umask())
     os.close(fd)
     tmp = Path(name)
     try:
@@ -62,6 +64,13 @@ def write_atomic(path: Path, write: Callable[[Path], None]) -> Path:
     finally:
         tmp.unlink(missing_ok=True)
     return path
+
+
+def _umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 @contextlib.contextmanager
