@@ -50,7 +50,7 @@ def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> Non
     worker killed) and recorded as an infrastructure error; Ray then goes on as before."""
     thetas = [reference_theta(), _random_feasible(4)]
     serial = evaluate(thetas, smoke.train, "fast")
-    with make_executor("ray", workers=2, max_trials_per_worker=2) as ray_executor:
+    with make_executor("ray", workers=2) as ray_executor:
         remote = evaluate(thetas, smoke.train, "fast", executor=ray_executor)
         hurried = replace(get_protocol("paper"), trial_deadline=0.5)
         [late] = ray_executor.run([TrialJob(reference_theta(), None, smoke.train[0], hurried, 0)])
