@@ -10,7 +10,7 @@ options:
   kernel: matern   # paper
   acquisition: qucb   # paper
   beta: 2.0
-  n_init: 10
+  n_init: ${initial_design:${budget},${batch}}  # 5% of the budget, >= 2 batches
   num_restarts: 10   # paper
   raw_samples: 1024   # paper
   rejected: worst

@@ -9,7 +9,7 @@ options:
   kernel: default
   acquisition: qlognei
   beta: 2.0
-  n_init: 10
+  n_init: ${initial_design:${budget},${batch}}  # 5% of the budget, >= 2 batches
   num_restarts: 4
   raw_samples: 256
   rejected: worst

@@ -150,13 +150,25 @@ def test_names_come_from_the_registries() -> None:
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_shipped_method_yaml_equals_the_library(hydra_ctx, name: str) -> None:
     method, options = PRESETS[name]
-    cfg = _compose([f"method={name}"])
+    cfg = _compose([f"method={name}", "budget=200"])
     expected = {**config_class(method)().to_dict(), **options}
     assert cfg.method.name == method
     assert run_tags(cfg)["method"] == name and run_tags(cfg)["optimizer"] == method
-    assert OmegaConf.to_container(cfg.method.options) == expected
+    assert OmegaConf.to_container(cfg.method.options, resolve=True) == expected
     assert list(cfg.method.start) == []
     assert build_optimizer(cfg, 185).config.to_dict() == expected
+
+
+@pytest.mark.parametrize(("budget", "batch", "n_init"), [(200, 2, 10), (40, 2, 4), (100, 2, 5),
+                                                      (400, 4, 20), (24, 8, 16)])
+def test_the_initial_design_is_sized_to_the_budget(hydra_ctx, budget: int, batch: int,
+                                                   n_init: int) -> None:
+    for name in ("bo", "turbo", "labo", "bo_paper", "labo_paper"):
+        cfg = _compose([f"method={name}", f"budget={budget}", f"batch={batch}"])
+        assert cfg.method.options.n_init == n_init
+        assert build_optimizer(cfg, 185).config.n_init == n_init
+    by_hand = _compose(["method=bo", "budget=40", "method.options.n_init=7"])
+    assert by_hand.method.options.n_init == 7
 
 
 @pytest.mark.parametrize(("override", "message"), [

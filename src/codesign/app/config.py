@@ -25,6 +25,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from codesign.optim.configs import initial_design_size
 from codesign.optim.registry import OPTIMIZERS, config_class
 
 if TYPE_CHECKING:
@@ -199,12 +200,14 @@ class Config:
 
 
 def register() -> None:
-    """Store the schemas and register the ``repo_root`` resolver (idempotent)."""
+    """Store the schemas and register the ``repo_root`` and ``initial_design`` resolvers
+    (idempotent); ``${initial_design:${budget},${batch}}`` is the GP methods' ``n_init``."""
     store = ConfigStore.instance()
     store.store(name=SCHEMA_NAME, node=Config)
     for method in METHODS:
         store.store(group=SCHEMA_GROUP, name=method, node=method_schema(method))
     OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
+    OmegaConf.register_new_resolver("initial_design", initial_design_size, replace=True)
 
 
 def _require(cond: bool, key: str, message: str) -> None:

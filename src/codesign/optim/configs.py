@@ -30,6 +30,7 @@ __all__ = [
     "REJECTED_RULES",
     "TuRBOConfig",
     "UniformConfig",
+    "initial_design_size",
     "require_choice",
     "require_positive",
 ]
@@ -44,6 +45,15 @@ ACQUISITIONS = ("qlognei", "qucb")
 #: ``worst``: a rejected design enters the GP with the worst score observed so far.
 #: ``exclude``: it is kept in the record but left out of the GP.
 REJECTED_RULES = ("worst", "exclude")
+#: Share of a run's budget spent on the uniform initial design of the GP methods.
+INITIAL_SHARE = 0.05
+
+
+def initial_design_size(budget: int, batch: int) -> int:
+    """Uniform designs before the first GP fit for a run of ``budget`` evaluations asked
+    ``batch`` at a time: 5% of the budget, at least two batches (10 at the paper's 200
+    and 2, the ``n_init`` default; the app sets ``n_init`` to this, docs/optimizers.md)."""
+    return max(2 * batch, round(INITIAL_SHARE * budget))
 
 
 class Config:
@@ -164,8 +174,9 @@ class BOConfig(Config):
             lengthscale prior) or ``matern`` (the paper's Matern-5/2 ARD with Gamma priors).
         acquisition: ``qlognei`` (q-log noisy EI, pruned baseline) or ``qucb`` (the paper's).
         beta: q-UCB's exploration weight (``mu + sqrt(beta) sigma``); unused by qLogNEI.
-        n_init: Number of uniform random designs before the first GP fit (5% of the
-            paper's budget of 200).
+        n_init: Number of uniform random designs before the first GP fit; the default
+            is ``initial_design_size(200, 2)`` (the paper's budget and batch), and the
+            app sizes it to the run's budget the same way.
         num_restarts: Starting points of the acquisition's gradient ascent (paper: 10).
         raw_samples: Random points scored to choose those starts (paper: 1024).
         rejected: ``worst`` or ``exclude``: what the GP makes of a rejected design.
@@ -175,7 +186,7 @@ class BOConfig(Config):
     kernel: str = "default"
     acquisition: str = "qlognei"
     beta: float = 2.0
-    n_init: int = 10
+    n_init: int = initial_design_size(budget=200, batch=2)
     num_restarts: int = 4
     raw_samples: int = 256
     rejected: str = "worst"
