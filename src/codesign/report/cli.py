@@ -2,11 +2,13 @@
 
 SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
 an MLflow experiment name (``table1``) or a sweep folder
-(``multirun/2024-05-01/12-00-00``). The tables are printed and written as
-markdown with a convergence PNG per table beside it; the runs of an MLflow store also
-get a report run in their experiment (records have no store: none is logged). Text
-below a ``NOTES_MARKER`` line in an existing markdown file (the reader's discussion of
-the numbers) is kept when the file is written again.
+(``multirun/2024-05-01/12-00-00``). The tables (Table 1 and 2, the same per complexity
+class, and a bootstrap interval for each ordering the paper claims) are printed and
+written as markdown with a convergence PNG per table and a PNG per class table beside
+it, and a gallery of each row's best hand in ``<out stem>-gallery/``; the runs of an
+MLflow store also get a report run in their experiment (records have no store: none is
+logged). Text below a ``NOTES_MARKER`` line in an existing markdown file (the reader's
+discussion of the numbers) is kept when the file is written again.
 """
 
 from __future__ import annotations
@@ -22,10 +24,12 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
+from codesign.report import gallery, stats
 from codesign.report.collect import Collection, from_experiments, from_records, from_sweep
-from codesign.report.plot import write_convergence
+from codesign.report.plot import write_classes, write_convergence
 from codesign.report.tables import (
     Table,
+    by_class,
     for_setup,
     setup_line,
     split_setups,
@@ -42,6 +46,16 @@ NOTE = ("Ours: the best design of each run (highest training score) tried on the
         "different task sets, protocols or budgets get tables of their own. "
         "Paper: Pan et al., ICRA 2021 (Table 1, costs from its text; Table 2).")
 DEFAULT_RECORDS = REPO_ROOT / "results"
+CLASS_NOTE = ("Per complexity class: the same best designs' success on the novel objects "
+              "of each class (the paper's Fig. 4b); the record keeps each novel task's class "
+              "(from its display mesh's vertex count: low < 5000 <= medium <= 7000 < high) and "
+              "the best design's success per class, so nothing is derived here.")
+STATS_NOTE = (f"Each claim of the paper against our runs: the difference in means between "
+              f"the runs of the side it says is better and the other (success on novel "
+              f"objects; for cost, how much cheaper), with a {stats.LEVEL:.0%} percentile "
+              f"bootstrap interval ({stats.RESAMPLES:,} resamples of each side's runs with "
+              f"replacement, seed {stats.SEED}); \"holds\" where the interval is above 0, "
+              f"\"reversed\" below, \"not resolved\" where it contains 0.")
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
 
@@ -88,8 +102,10 @@ def kept_notes(out: Path) -> str:
     return "" if at < 0 else text[at:]
 
 
-def markdown(tables: list[Table], collection: Collection, images: dict[str, Path],
-             command: str) -> str:
+def markdown(tables: list[Table], class_tables: list[Table],
+             claims: list[tuple[str, list[stats.Comparison]]], collection: Collection,
+             images: dict[str, Path], gallery_section: str, command: str) -> str:
+    """The report: the tables with their PNGs, the claims, the gallery (may be "")."""
     results = collection.results
     where = "run records" if collection.records else "tracking store"
     lines = ["# Results", "", f"Made by `{command}` from {len(results)} runs "
@@ -97,6 +113,15 @@ def markdown(tables: list[Table], collection: Collection, images: dict[str, Path
              f"Setup: {setup_line(results)}.", "", NOTE, ""]
     for table in tables:
         lines += [to_markdown(table), "", f"![{table.title}]({images[table.name].name})", ""]
+    lines += ["## Per complexity class", "", CLASS_NOTE, ""]
+    for table in class_tables:
+        lines += [to_markdown(table), "", f"![{table.title}]({images[table.name].name})", ""]
+    lines += ["## The paper's orderings, tested", "", STATS_NOTE, ""]
+    for title, comparisons in claims:
+        lines += [stats.to_markdown(comparisons, title) if comparisons
+                  else f"### {title}\n\nNo claim has runs on both of its sides.", ""]
+    if gallery_section:
+        lines += [gallery_section]
     if collection.skipped:
         left_out = ", ".join(collection.skipped)
         lines += [f"Left out (unfinished, failed or nothing tested): {left_out}", ""]
@@ -133,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
                         "e.g. \"tags.taskset = 'quick'\"")
     parser.add_argument("--out", type=Path, default=None, help="the markdown file to write")
     parser.add_argument("--no-mlflow", action="store_true", help="do not log a report run")
+    parser.add_argument("--no-gallery", action="store_true",
+                        help="do not render the best hands (PyBullet, about a second each)")
     args = parser.parse_args(argv)
     try:
         collection = collect(args.sources, args.tracking_uri or default_uri(), args.filter)
@@ -146,22 +173,36 @@ def main(argv: list[str] | None = None) -> int:
         print(f"codesign.report: error: no finished runs to report in {', '.join(args.sources)}"
               f" ({len(collection.skipped)} left out)", file=sys.stderr)
         return 1
+    class_tables = [by_class(t) for t in tables]
+    claims = [(f"Orderings{'' if len(groups) == 1 else f' ({label})'}", stats.paper_claims(group))
+              for label, group in groups]
     out = (args.out or default_out(args.sources)).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     images = {t.name: write_convergence(t, out.with_name(f"{out.stem}-{t.name}.png"))
               for t in tables}
+    images |= {t.name: write_classes(t, out.with_name(f"{out.stem}-{t.name}.png"))
+               for t in class_tables}
+    entries = [] if args.no_gallery else gallery.write_gallery(
+        tables, collection.uri, out.with_name(f"{out.stem}-gallery"))
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
-    out.write_text(markdown(tables, collection, images, command) + kept_notes(out))
+    section = gallery.to_markdown(entries, out) if entries else ""
+    out.write_text(markdown(tables, class_tables, claims, collection, images, section, command)
+                   + kept_notes(out))
     print(f"Setup: {setup_line(collection.results)}\n")
-    for table in tables:
+    for table in [*tables, *class_tables]:
         print(to_text(table), end="\n\n")
-    print(f"wrote {out} and {', '.join(p.name for p in images.values())}")
+    for title, comparisons in claims:
+        print(stats.to_text(comparisons, title), end="\n\n")
+    drawn = f" and {len(entries)} hands in {out.stem}-gallery/" if entries else ""
+    print(f"wrote {out}, {', '.join(p.name for p in images.values())}{drawn}")
     if not args.no_mlflow and not collection.records:
         with tempfile.TemporaryDirectory() as tmp:
-            csvs = [Path(tmp) / f"{t.name}.csv" for t in tables]
-            for path, table in zip(csvs, tables, strict=True):
+            csvs = [Path(tmp) / f"{t.name}.csv" for t in [*tables, *class_tables]]
+            for path, table in zip(csvs, [*tables, *class_tables], strict=True):
                 path.write_text(to_csv(table))
             name = "+".join(Path(s).name or s for s in args.sources)
-            run_id = log_report(collection, tables, [out, *images.values(), *csvs], name)
+            run_id = log_report(collection, [*tables, *class_tables],
+                                [out, *images.values(), *(e.image for e in entries), *csvs],
+                                name)
         print(f"logged report run {run_id}")
     return 0

@@ -4,6 +4,7 @@ sweep folder."""
 from __future__ import annotations
 
 import json
+import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,7 @@ from mlflow.tracking import MlflowClient
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find
+from codesign.sim.objects import COMPLEXITY_CLASSES
 
 CURVE_METRIC = "train/best_success"
 SUCCESS_KEYS = (*GRASP_TYPES, "overall")
@@ -32,6 +34,11 @@ class RunResult:
         test: the best design's success on novel objects, per grasp type and ``overall``.
         cost: the best design's morphology cost.
         curve: best-of-all training success after each evaluation (index 0: evaluation 1).
+        by_class: its success on novel objects per complexity class present (low, medium,
+            high).
+        score: its training score (the objective it was chosen by).
+        theta: its design vector (185,) where the source holds it inline (records), else
+            None (``best_theta`` fetches it).
     """
 
     run_id: str
@@ -45,6 +52,9 @@ class RunResult:
     test: dict[str, float]
     cost: float
     curve: np.ndarray = field(repr=False)
+    by_class: dict[str, float] = field(default_factory=dict)
+    score: float = float("nan")
+    theta: tuple[float, ...] | None = field(default=None, repr=False)
 
 
 def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
@@ -65,7 +75,10 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: metrics.get("test/success" if k == "overall" else f"test/success_{k}", np.nan)
               for k in SUCCESS_KEYS},
-        cost=metrics["best/cost"], curve=curve)
+        cost=metrics["best/cost"], curve=curve,
+        by_class={c: metrics[f"test/success_class_{c}"] for c in COMPLEXITY_CLASSES
+                  if f"test/success_class_{c}" in metrics},
+        score=metrics.get("best/score", np.nan))
 
 
 @dataclass(frozen=True)
@@ -169,7 +182,8 @@ def _from_record(record: RunRecord) -> RunResult | None:
         fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
-        cost=final["cost"], curve=curve)
+        cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
+        score=final["score"], theta=tuple(final["theta"]))
 
 
 def from_records(folder: Path) -> Collection:
@@ -193,3 +207,25 @@ def from_records(folder: Path) -> Collection:
         else:
             results.append(result)
     return Collection(tuple(results), tuple(skipped), str(folder), records=True)
+
+
+THETA_ARTIFACT = "best/theta.json"
+
+
+def best_theta(result: RunResult, uri: str) -> np.ndarray:
+    """The best design of ``result``, shape (185,): inline, or its run's ``best/theta.json``
+    in the store at ``uri``.
+
+    Raises:
+        LookupError: the run has no such artifact.
+    """
+    if result.theta is not None:
+        return np.array(result.theta)
+    with tempfile.TemporaryDirectory(prefix="codesign-theta-") as tmp:
+        try:
+            path = MlflowClient(tracking_uri=uri).download_artifacts(result.run_id,
+                                                                     THETA_ARTIFACT, tmp)
+            return np.array(json.loads(Path(path).read_text())["theta"], dtype=float)
+        except (MlflowException, OSError, ValueError, KeyError) as err:
+            raise LookupError(f"run {result.run_id} has no readable {THETA_ARTIFACT} "
+                              f"({type(err).__name__})") from err

@@ -43,3 +43,29 @@ def write_convergence(table: Table, path: Path) -> Path:
     axes.legend(loc="lower right")
     figure.savefig(path, dpi=110)
     return path
+
+
+def write_classes(table: Table, path: Path) -> Path:
+    """The PNG of a per-class table (``tables.by_class``): per complexity class, one bar per
+    row (its mean over seeds) with a line from min to max over seeds."""
+    classes = [c for c in table.columns if c != "overall"]
+    figure = Figure(figsize=(7, 4.5), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.subplots()
+    width = 0.8 / max(len(table.rows), 1)
+    x = np.arange(len(classes))
+    for i, row in enumerate(table.rows):
+        values = np.array([[r.by_class.get(c, np.nan) for c in classes] for r in row.results])
+        mean = np.array([row.ours[c][0] for c in classes])
+        offset = x + (i - (len(table.rows) - 1) / 2) * width
+        name = row.label if table.key_header == "Method" else f"{row.label} fingers"
+        axes.bar(offset, mean, width, color=f"C{i}", label=f"{name} (n={len(row.results)})")
+        if len(row.results) > 1:
+            axes.vlines(offset, values.min(axis=0), values.max(axis=0), color="0.2")
+    axes.set_xticks(x, [f"{c} complexity" for c in classes])
+    axes.set(ylabel="success on novel objects", ylim=(0, 1.2), yticks=np.linspace(0, 1, 6),
+             title=f"{table.title.split(',')[0]}: per complexity class (bars: mean, "
+                   "lines: range over seeds)")
+    axes.legend(loc="upper center", fontsize="small", ncols=min(len(table.rows), 4))
+    figure.savefig(path, dpi=110)
+    return path

@@ -17,10 +17,12 @@ import numpy as np
 
 from codesign.design import GRASP_TYPES
 from codesign.report.collect import RunResult
+from codesign.sim.objects import COMPLEXITY_CLASSES
 
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
+CLASS_COLUMNS = (*COMPLEXITY_CLASSES, "overall")
 HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": "Overall",
-           "cost": "Cost"}
+           "cost": "Cost", "low": "Low", "medium": "Medium", "high": "High"}
 METHODS = {"uniform": "Uniform", "cmaes_paper": "CMA-ES (paper)", "cmaes": "CMA-ES",
            "bo_paper": "BO (paper)", "bo": "BO", "turbo": "TuRBO",
            "labo_paper": "LABO (paper)", "labo": "LABO"}
@@ -76,18 +78,30 @@ class Row:
 
 @dataclass(frozen=True)
 class Table:
-    """A titled table of rows keyed by ``key_header`` (``Method`` or ``# Fingers``)."""
+    """A titled table of rows keyed by ``key_header`` (``Method`` or ``# Fingers``), with
+    ``columns`` (``COLUMNS``: per grasp type and cost; ``CLASS_COLUMNS``: per complexity
+    class)."""
 
     name: str
     title: str
     key_header: str
     rows: tuple[Row, ...]
+    columns: tuple[str, ...] = COLUMNS
 
 
-def _stats(results: Sequence[RunResult]) -> dict[str, Stat]:
+def _value(result: RunResult, column: str) -> float:
+    """A run's value in a column; NaN for a complexity class its novel objects lack."""
+    if column == "cost":
+        return result.cost
+    if column in COMPLEXITY_CLASSES:
+        return result.by_class.get(column, np.nan)
+    return result.test[column]
+
+
+def _stats(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> dict[str, Stat]:
     out = {}
-    for column in COLUMNS:
-        values = np.array([r.cost if column == "cost" else r.test[column] for r in results])
+    for column in columns:
+        values = np.array([_value(r, column) for r in results])
         std = float(np.std(values, ddof=1)) if len(values) > 1 else float("nan")
         out[column] = (float(np.mean(values)), std)
     return out
@@ -149,6 +163,16 @@ def table2(results: Sequence[RunResult]) -> Table | None:
                  "# Fingers", rows) if rows else None
 
 
+def by_class(table: Table) -> Table:
+    """``table``'s rows with success on novel objects per complexity class (the paper's
+    Fig. 4b), from the same runs; no paper values (the paper gives them as a figure)."""
+    rows = tuple(replace(row, ours=_stats(row.results, CLASS_COLUMNS), paper={})
+                 for row in table.rows)
+    return replace(table, name=f"{table.name}-classes", rows=rows, columns=CLASS_COLUMNS,
+                   title=f"{table.title.split(':')[0]}, per complexity class: success on "
+                         "novel objects")
+
+
 def setup_line(results: Sequence[RunResult]) -> str:
     """Protocol, budget, seeds and task set of the runs (every distinct value)."""
 
@@ -163,17 +187,19 @@ def _cell(stat: Stat | None) -> str:
     if stat is None:
         return "-"
     mean, std = stat
+    if np.isnan(mean):
+        return "-"
     return f"{mean:.2f}" if np.isnan(std) else f"{mean:.2f} ± {std:.2f}"
 
 
 def _grid(table: Table) -> tuple[list[str], list[list[str]]]:
-    header = [table.key_header, "", *(HEADERS[c] for c in COLUMNS), "Seeds"]
+    header = [table.key_header, "", *(HEADERS[c] for c in table.columns), "Seeds"]
     lines = []
     for row in table.rows:
-        lines.append([row.label, "ours", *(_cell(row.ours[c]) for c in COLUMNS),
+        lines.append([row.label, "ours", *(_cell(row.ours[c]) for c in table.columns),
                       str(len(row.seeds))])
         if row.paper:
-            lines.append(["", "paper", *(_cell(row.paper.get(c)) for c in COLUMNS), ""])
+            lines.append(["", "paper", *(_cell(row.paper.get(c)) for c in table.columns), ""])
     return header, lines
 
 
@@ -198,8 +224,9 @@ def to_csv(table: Table) -> str:
     """Our rows in CSV: key, mean and std per column, seeds."""
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    writer.writerow(["key", *(f"{c}_{s}" for c in COLUMNS for s in ("mean", "std")), "seeds"])
+    writer.writerow(["key", *(f"{c}_{s}" for c in table.columns for s in ("mean", "std")),
+                     "seeds"])
     for row in table.rows:
-        writer.writerow([row.key, *(v for c in COLUMNS for v in row.ours[c]),
+        writer.writerow([row.key, *(v for c in table.columns for v in row.ours[c]),
                          " ".join(map(str, row.seeds))])
     return buffer.getvalue()

@@ -45,14 +45,15 @@ def final_rows(final: Mapping[str, Any], step: int) -> list[tuple[str, float, in
 
 def best_files(best: Record, fingers: int | None, meta: Mapping[str, Any],
                out: Path) -> list[Path]:
-    """The best design's ``theta.json``, ``hand.urdf`` and ``hand.png`` in ``out``."""
-    from codesign.sim import render_hand  # PyBullet: only when a hand is drawn
+    """The best design's ``theta.json``, ``hand.urdf`` and ``hand.png`` (640x480) in ``out``."""
+    from codesign.sim.render import PICTURE_SIZE, render_hand  # only when a hand is drawn
 
     out.mkdir(parents=True, exist_ok=True)
     theta = np.array(best.theta)
     (out / "hand.urdf").write_text(decode(theta, fingers=fingers).to_urdf())
     return [artifacts.write_theta(best, meta, out / "theta.json"), out / "hand.urdf",
-            artifacts.write_png(render_hand(theta, fingers=fingers), out / "hand.png")]
+            artifacts.write_png(render_hand(theta, fingers=fingers, size=PICTURE_SIZE),
+                                out / "hand.png")]
 
 
 def find_run(uri: str, experiment: str, record_id: str) -> Run | None:

@@ -16,27 +16,32 @@ from codesign.sim.tasksets import Task
 from codesign.sim.trial import Simulator
 
 WIDTH, HEIGHT = 320, 240
+PICTURE_SIZE = (640, 480)  # width, height of the stills meant to be read (MLflow, gallery)
 GRASP_VIEW_DISTANCE = 9.0  # m, camera distance for grasp clips
 
 
 def _snapshot(client: int, target: tuple[float, float, float], distance: float,
-              yaw: float = 45.0, pitch: float = -30.0) -> np.ndarray:
+              yaw: float = 45.0, pitch: float = -30.0,
+              size: tuple[int, int] = (WIDTH, HEIGHT)) -> np.ndarray:
+    width, height = size
     view = pb.computeViewMatrixFromYawPitchRoll(target, distance, yaw, pitch, 0, 2,
                                                 physicsClientId=client)
-    proj = pb.computeProjectionMatrixFOV(50, WIDTH / HEIGHT, 0.1, 100, physicsClientId=client)
-    _, _, rgba, _, _ = pb.getCameraImage(WIDTH, HEIGHT, view, proj, renderer=pb.ER_TINY_RENDERER,
+    proj = pb.computeProjectionMatrixFOV(50, width / height, 0.1, 100, physicsClientId=client)
+    _, _, rgba, _, _ = pb.getCameraImage(width, height, view, proj, renderer=pb.ER_TINY_RENDERER,
                                          flags=pb.ER_NO_SEGMENTATION_MASK, shadow=0,
                                          physicsClientId=client)
-    return np.asarray(rgba, dtype=np.uint8).reshape(HEIGHT, WIDTH, 4)[:, :, :3].copy()
+    return np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)[:, :, :3].copy()
 
 
-def render_hand(theta: np.ndarray, fingers: int | None = None) -> np.ndarray:
-    """A still picture of the design's hand, palm up, fingers straight; (240, 320, 3) uint8."""
+def render_hand(theta: np.ndarray, fingers: int | None = None,
+                size: tuple[int, int] = (WIDTH, HEIGHT)) -> np.ndarray:
+    """A still picture of the design's hand, palm up, fingers straight; (height, width, 3)
+    uint8 for ``size`` (width, height) in pixels."""
     design = decode(theta, fingers=fingers)
     with Simulator() as sim:
         load_hand(sim.client, design)
         reach = max(sum(ls) for ls in design.segment_lengths)
-        return _snapshot(sim.client, (0.0, 0.0, reach / 2), 4.0 + 1.2 * reach)
+        return _snapshot(sim.client, (0.0, 0.0, reach / 2), 4.0 + 1.2 * reach, size=size)
 
 
 def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",

@@ -1,0 +1,88 @@
+"""A gallery of the best hands: per row of a table (a method, or a finger count), its best
+run's best design re-rendered from its theta, as a PNG beside the report.
+
+A row's best run is the one whose best design (the highest training score of the run)
+does best on the novel objects; ties go to the higher training score, then the lower cost.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from codesign.app.artifacts import write_png
+from codesign.design import GRASP_TYPES, decode
+from codesign.report.collect import RunResult, best_theta
+from codesign.report.tables import Row, Table
+from codesign.sim.render import PICTURE_SIZE, render_hand
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One hand of the gallery.
+
+    Attributes:
+        label: the row it stands for (``LABO``, ``LABO 3 fingers``).
+        result: the run it comes from.
+        image: the PNG (``PICTURE_SIZE``).
+        fingers: its finger count.
+        segments: its segments per finger.
+    """
+
+    label: str
+    result: RunResult
+    image: Path
+    fingers: int
+    segments: tuple[int, ...]
+
+
+def best_run(row: Row) -> RunResult:
+    """The run of ``row`` whose best design does best on novel objects (see the module)."""
+    def rank(r: RunResult) -> tuple[float, float, float]:
+        score = -np.inf if np.isnan(r.score) else r.score
+        return r.test["overall"], score, -r.cost
+
+    return max(row.results, key=rank)
+
+
+def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry]:
+    """Render every row's best hand into ``folder`` (made if needed), one PNG per row,
+    named after its table and row; ``uri``: where runs without an inline theta keep it.
+
+    Raises:
+        LookupError: a best run whose theta cannot be found.
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    entries = []
+    for table in tables:
+        for row in table.rows:
+            result = best_run(row)
+            theta = best_theta(result, uri)
+            design = decode(theta, fingers=result.fingers)
+            slug = re.sub(r"[^A-Za-z0-9]+", "-", str(row.key)).strip("-")
+            image = write_png(render_hand(theta, fingers=result.fingers, size=PICTURE_SIZE),
+                              folder / f"{table.name}-{slug}.png")
+            label = row.label if table.key_header == "Method" else f"LABO {row.label} fingers"
+            entries.append(Entry(label, result, image, design.n_fingers, design.segments))
+    return entries
+
+
+def to_markdown(entries: Sequence[Entry], report: Path) -> str:
+    """The gallery as a markdown section, images linked relative to the ``report`` file."""
+    lines = ["## Best hands", "",
+             "Per method (and finger count): the best design of its best run (highest success "
+             "on novel objects), re-rendered from the theta in its record.", ""]
+    for e in entries:
+        r = e.result
+        per_type = ", ".join(f"{g} {r.test[g]:.2f}" for g in GRASP_TYPES if not np.isnan(r.test[g]))
+        link = Path(os.path.relpath(e.image, report.parent)).as_posix()
+        lines += [f"### {e.label}", "",
+                  f"Run `{r.run_id}` (seed {r.seed}): novel objects {r.test['overall']:.2f} "
+                  f"({per_type}), cost {r.cost:.2f}, {e.fingers} fingers, segments "
+                  f"{'-'.join(map(str, e.segments))}.", "", f"![{e.label}]({link})", ""]
+    return "\n".join(lines)

@@ -1,0 +1,130 @@
+"""The report's statistics, per-class tables and gallery, on synthetic run records whose
+answers are known: bootstrap intervals of the paper's orderings, success per complexity
+class, and each row's best hand re-rendered from the theta in its record."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from codesign.app.ledger import Record
+from codesign.design import reference_theta
+from codesign.report.cli import main as report
+from codesign.report.collect import from_records
+from codesign.report.gallery import best_run
+from codesign.report.stats import bootstrap_difference, paper_claims
+from codesign.report.tables import by_class, table1
+from codesign.results.record import RunRecord
+
+BY_CLASS = {"low": 1.0, "medium": 0.5, "high": 0.0}
+
+
+def write_record(root: Path, method: str, seed: int, overall: float, cost: float,
+                 fingers: int | None = None, by_class: dict[str, float] | None = None) -> None:
+    """A FINISHED record of budget 2 as the app leaves it, with the final evaluation given."""
+    theta = tuple(map(float, reference_theta()))
+    tags = {"method": method, "fingers": "free" if fingers is None else str(fingers),
+            "seed": str(seed), "taskset": "smoke", "protocol": "fast", "budget": "2"}
+    record_id = f"{method}-{tags['fingers']}-s{seed}"
+    record = RunRecord.new(root / "synthetic" / record_id, record_id, name=record_id,
+                           experiment="synthetic", params={"budget": 2, "fingers": fingers},
+                           tags=tags)
+    batch = tuple(Record(evaluation=i, theta=theta, score=-float(i), cost=cost, rejection=None,
+                         successes=(1, 0), success={"power": 0.5, "overall": 0.5})
+                  for i in (1, 2))
+    record.checkpoint([batch], None)
+    record.save(status="FINISHED", final={
+        "evaluation": 1, "score": -1.0 - seed, "train_success": 0.5, "cost": cost,
+        "fingers": fingers or 3, "segments": [2, 2, 2], "n_segments": 6, "theta": list(theta),
+        "test_success": {"power": overall, "pinch": overall, "lateral": overall,
+                         "overall": overall},
+        "test_by_class": by_class or BY_CLASS, "test_tasks": None})
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """LABO well above BO; CMA-ES equal to BO; uniform above CMA-ES; LABO cheapest;
+    LABO with 3 fingers (2 runs) against 2 fingers (1 run)."""
+    root = tmp_path_factory.mktemp("records")
+    success = {"labo": [0.6, 0.7, 0.65, 0.55, 0.6], "bo": [0.1, 0.2, 0.15, 0.1, 0.2],
+               "cmaes": [0.1, 0.2, 0.15, 0.1, 0.2], "uniform": [0.5, 0.6, 0.55, 0.5, 0.6]}
+    for method, values in success.items():
+        for seed, overall in enumerate(values):
+            write_record(root, method, seed, overall, 1.0 if method == "labo" else 3.0,
+                         by_class={"low": overall, "medium": overall / 2, "high": 0.0})
+    for seed in (0, 1):
+        write_record(root, "labo", seed, 0.5, 2.0, fingers=3)
+    write_record(root, "labo", 0, 0.2, 1.0, fingers=2)
+    return root
+
+
+def test_bootstrap_difference_has_the_known_answer() -> None:
+    assert bootstrap_difference([1.0, 1.0, 1.0], [0.0, 0.0]) == (1.0, 1.0, 1.0)
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0.5, 1.0, 400), rng.normal(0.0, 1.0, 300)
+    difference, low, high = bootstrap_difference(a, b)
+    assert difference == pytest.approx(a.mean() - b.mean())
+    # the bootstrap interval of a difference of means, for samples this large: the normal one
+    half = 1.96 * np.sqrt(a.var() / a.size + b.var() / b.size)
+    assert (high - low) / 2 == pytest.approx(half, rel=0.05)
+    assert (low + high) / 2 == pytest.approx(difference, abs=0.02)
+    assert bootstrap_difference(a, b) == (difference, low, high), "seeded: the same every call"
+    assert bootstrap_difference(a, b, seed=2) != (difference, low, high)
+    with pytest.raises(ValueError, match="both sides need runs"):
+        bootstrap_difference([], [1.0])
+
+
+def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
+    results = from_records(records).results
+    got = {c.claim: c for c in paper_claims(results)}
+    assert got["LABO > BO"].verdict == "holds" and got["LABO > BO"].low > 0
+    assert got["LABO > BO"].difference == pytest.approx(0.47)
+    assert (got["LABO > BO"].n_better, got["LABO > BO"].n_worse) == (5, 5)
+    assert got["BO > CMA-ES"].verdict == "not resolved"
+    assert got["BO > CMA-ES"].low < 0 < got["BO > CMA-ES"].high
+    assert got["CMA-ES > Uniform"].verdict == "reversed" and got["CMA-ES > Uniform"].high < 0
+    cheaper = got["LABO cheaper than BO"]
+    assert (cheaper.difference, cheaper.low, cheaper.high, cheaper.verdict) == (2.0, 2.0, 2.0,
+                                                                               "holds")
+    assert got["LABO 3 fingers > 2 fingers"].verdict.startswith("too few runs")
+    assert "LABO (paper) > BO (paper)" not in got, "no runs of the paper's settings"
+    assert "LABO 4 fingers > 2 fingers" not in got
+
+
+def test_success_per_complexity_class(records: Path) -> None:
+    table = by_class(table1(from_records(records).results))
+    rows = {row.key: row.ours for row in table.rows}
+    assert rows["labo"]["low"] == pytest.approx((0.62, np.std([0.6, 0.7, 0.65, 0.55, 0.6],
+                                                              ddof=1)))
+    assert rows["labo"]["medium"][0] == pytest.approx(0.31)
+    assert rows["bo"]["high"] == (0.0, 0.0) and rows["bo"]["overall"][0] == pytest.approx(0.15)
+
+
+def test_the_report_writes_claims_classes_and_gallery(records: Path, tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "results.md"
+    assert report([str(records), "--out", str(out)]) == 0
+    text = out.read_text()
+    printed = capsys.readouterr().out
+    assert "| LABO > BO | novel success | 5 | 5 | +0.47 |" in text
+    assert "| BO > CMA-ES | novel success | 5 | 5 | +0.00 |" in text
+    assert "| not resolved |" in text and "not resolved" in printed
+    assert "| LABO cheaper than BO | cost (lower) | 5 | 5 | +2.00 | [+2.00, +2.00] | holds |" \
+        in text
+    assert "| LABO | ours | 0.62 ± 0.06 | 0.31 ± 0.03 | 0.00 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
+    for png in ("results-table1-classes.png", "results-table2-classes.png"):
+        assert (tmp_path / png).stat().st_size > 0 and f"]({png})" in text
+    gallery = tmp_path / "results-gallery"
+    assert sorted(p.name for p in gallery.iterdir()) == [
+        "table1-bo.png", "table1-cmaes.png", "table1-labo.png", "table1-uniform.png",
+        "table2-2.png", "table2-3.png"]
+    assert "![LABO](results-gallery/table1-labo.png)" in text
+    assert "![LABO 3 fingers](results-gallery/table2-3.png)" in text
+    labo = next(row for row in table1(from_records(records).results).rows if row.key == "labo")
+    assert best_run(labo).seed == 1 and f"Run `{best_run(labo).run_id}` (seed 1)" in text
+    with Image.open(gallery / "table1-labo.png") as image:
+        assert image.size == (640, 480)
+        assert np.asarray(image).std() > 5, "a hand, not a blank picture"
