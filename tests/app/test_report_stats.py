@@ -1,6 +1,7 @@
 """The report's statistics, per-class tables and gallery, on synthetic run records whose
 answers are known: bootstrap intervals of the paper's orderings, success per complexity
-class, and each row's best hand re-rendered from the theta in its record."""
+class, each row's best hand re-rendered from the theta in its record; and the one-screen
+description of a run in MLflow (made by the app, or loaded from a record)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,12 @@ from codesign.report.collect import from_records
 from codesign.report.gallery import best_run
 from codesign.report.stats import bootstrap_difference, paper_claims
 from codesign.report.tables import by_class, table1
-from codesign.results.record import RunRecord
+from codesign.results.cli import main as results_cli
+from codesign.results.describe import NOTE_TAG, of_record
+from codesign.results.record import RunRecord, read
+from codesign.results.store import find_run
+
+from .conftest import Store
 
 BY_CLASS = {"low": 1.0, "medium": 0.5, "high": 0.0}
 
@@ -29,9 +35,14 @@ def write_record(root: Path, method: str, seed: int, overall: float, cost: float
     tags = {"method": method, "fingers": "free" if fingers is None else str(fingers),
             "seed": str(seed), "taskset": "smoke", "protocol": "fast", "budget": "2"}
     record_id = f"{method}-{tags['fingers']}-s{seed}"
+    params = {"method": {"label": method, "name": method}, "fingers": fingers, "seed": seed,
+              "taskset": {"name": "smoke"}, "protocol": {"name": "fast"}, "budget": 2}
+    tasks = {"train": [{"name": "power/a", "grasp_type": "power", "complexity": "low"},
+                       {"name": "pinch/b", "grasp_type": "pinch", "complexity": "high"}],
+             "test": [{"name": "power/c", "grasp_type": "power", "complexity": "low"}]}
     record = RunRecord.new(root / "synthetic" / record_id, record_id, name=record_id,
-                           experiment="synthetic", params={"budget": 2, "fingers": fingers},
-                           tags=tags)
+                           experiment="synthetic", params=params, tags=tags, config="",
+                           inputs={}, tasks=tasks)
     batch = tuple(Record(evaluation=i, theta=theta, score=-float(i), cost=cost, rejection=None,
                          successes=(1, 0), success={"power": 0.5, "overall": 0.5})
                   for i in (1, 2))
@@ -128,3 +139,41 @@ def test_the_report_writes_claims_classes_and_gallery(records: Path, tmp_path: P
     with Image.open(gallery / "table1-labo.png") as image:
         assert image.size == (640, 480)
         assert np.asarray(image).std() > 5, "a hand, not a blank picture"
+
+
+def test_a_loaded_record_gets_its_summary_as_description(store: Store, tmp_path: Path) -> None:
+    """``python -m codesign.results load`` into a real store (the session's, experiment
+    ``synthetic``): the run's description is the record's one-screen summary; an
+    unfinished record's says how far it came."""
+    write_record(tmp_path, "labo", 7, 0.4, 1.5, fingers=4,
+                 by_class={"low": 0.5, "medium": 0.25, "high": 0.0})
+    unfinished = tmp_path / "synthetic" / "labo-4-s7"
+    record = read(unfinished)
+    uri = store.uri
+    assert results_cli(["load", str(tmp_path / "synthetic"), "--tracking-uri", uri]) == 0
+    note = find_run(uri, "synthetic", record.id).tags[NOTE_TAG]
+    assert note == of_record(record)
+    for line in ("### labo, fingers 4, seed 7",
+                 "| task set | `smoke`: 2 training / 1 novel tasks |",
+                 "| budget reached | 2 of 2 evaluations (FINISHED) |",
+                 "| best training score | -8.0000 (evaluation 1, training success 0.50) |",
+                 "| novel objects | **0.40** overall; power 0.40, pinch 0.40, lateral 0.40 |",
+                 "| by complexity class | low 0.50, medium 0.25, high 0.00 |",
+                 "| morphology cost | 1.50 |", "| fingers | 4 (segments 2-2-2) |",
+                 f"| record | `{unfinished.resolve()}` |"):
+        assert line in note.splitlines()
+    record.save(status="KILLED", final=None)
+    note = of_record(read(unfinished))
+    assert "| budget reached | 2 of 2 evaluations (KILLED) |" in note
+    assert "| best training score | -1.0000 so far (evaluation 1, training success 0.50); " \
+        "not yet tested on novel objects |" in note and "| novel objects |" not in note
+
+
+@pytest.mark.slow
+def test_a_run_of_the_app_gets_its_summary_as_description(store: Store, labo_run: str) -> None:
+    run = store.client.get_run(labo_run)
+    (folder,) = (store.results / "paper").glob(f"{run.data.tags['codesign.record']}")
+    note = run.data.tags[NOTE_TAG]
+    assert note == of_record(read(folder))
+    assert "| budget reached | 4 of 4 evaluations (FINISHED) |" in note
+    assert f"**{run.data.metrics['test/success']:.2f}** overall" in note

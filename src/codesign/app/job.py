@@ -32,6 +32,7 @@ from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
 from codesign.design import DIM, GRASP_TYPES, decode
+from codesign.results.describe import NOTE_TAG, description
 from codesign.results.record import (
     DIGEST_TAG,
     RECORD_TAG,
@@ -445,6 +446,10 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
             if kept is not None:
                 _save_final(kept, outcome, text)
             run.log_artifact(staging / SUMMARY_FILE)
+            run.set_tags({NOTE_TAG: description(
+                OmegaConf.to_container(cfg, resolve=True), "FINISHED", len(ledger),
+                (len(ts.train), len(ts.test)), None, outcome.final,
+                None if kept is None else kept.folder)})
             run.end("FINISHED")
     except PastDeadline:
         run.end("KILLED")

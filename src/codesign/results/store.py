@@ -1,6 +1,7 @@
 """Records into an MLflow store: a run per record, with its params, tags, ledger, every
-evaluation's metrics, the optimizer state, the final metrics and the best hand's files
-re-rendered from its theta. ``sync`` is idempotent: it adds only what the store lacks.
+evaluation's metrics, the optimizer state, the final metrics, the best hand's files
+re-rendered from its theta and its one-screen summary as the run's description. ``sync``
+is idempotent: it adds only what the store lacks.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record
 from codesign.app.loop import CHECK_METRIC, STATE_ARTIFACT, metric_rows
 from codesign.app.tracking import Run, ensure_experiment, flatten
 from codesign.design import decode
+from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RECORD_TAG, RunRecord
 
 CONFIG_ARTIFACT = "config.yaml"
@@ -129,8 +131,7 @@ def sync(record: RunRecord, uri: str) -> tuple[Run, bool]:
             path.write_text(state_file.dumps(run.run_id, told, state))
             run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
         _final(run, record, staging)
-    if meta.get("summary"):
-        run.set_tags({"mlflow.note.content": meta["summary"]})
+    run.set_tags({NOTE_TAG: of_record(record)})
     status = meta["status"] if meta["status"] in ENDED else "KILLED"  # nothing runs it here
     if run.status != status and holder(run.tags) is None:
         run.end(status)

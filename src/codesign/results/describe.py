@@ -1,0 +1,82 @@
+"""A run's one-screen summary in markdown, shown as its description in the MLflow UI (the
+tag ``mlflow.note.content``): set by the app when a run finishes and by ``sync`` for a
+record (finished or not)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from codesign.app.config import REPO_ROOT
+from codesign.results.record import RunRecord
+
+NOTE_TAG = "mlflow.note.content"
+
+
+def _where(folder: Path | None) -> str:
+    """The record's folder, relative to the repository when it lies in it."""
+    if folder is None:
+        return "none (`results_dir=null`)"
+    folder = folder.resolve()
+    return f"`{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+
+
+def _rates(rates: Mapping[str, float]) -> str:
+    return ", ".join(f"{k} {v:.2f}" for k, v in rates.items())
+
+
+def description(params: Mapping[str, Any], status: str, evaluations: int,
+                n_tasks: tuple[int, int], best: Mapping[str, Any] | None,
+                final: Mapping[str, Any] | None, record: Path | None) -> str:
+    """The summary of a run.
+
+    Args:
+        params: its resolved configuration (``method.label``, ``taskset.name``, ...).
+        status: RUNNING, FINISHED, KILLED or FAILED.
+        evaluations: how many it has made.
+        n_tasks: its training and novel task counts.
+        best: the best design so far as a record keeps it (``score``, ``evaluation``,
+            ``success``), None before any was scored.
+        final: the final evaluation as a record keeps it, None before the run finished.
+        record: its record's folder, None without one.
+    """
+    fingers = "free" if params["fingers"] is None else params["fingers"]
+    method = params["method"]
+    rows = [("method", f"`{method['label']}` (optimizer `{method['name']}`), fingers {fingers}"),
+            ("task set", f"`{params['taskset']['name']}`: {n_tasks[0]} training / {n_tasks[1]} "
+                         "novel tasks"),
+            ("protocol", f"`{params['protocol']['name']}`"),
+            ("budget reached", f"{evaluations} of {params['budget']} evaluations ({status})"),
+            ("seed", str(params["seed"]))]
+    if final is not None:
+        rows += [("best training score", f"{final['score']:.4f} (evaluation "
+                                         f"{final['evaluation']}, training success "
+                                         f"{final['train_success']:.2f})"),
+                 ("novel objects", f"**{final['test_success']['overall']:.2f}** overall; "
+                                   + _rates({k: v for k, v in final["test_success"].items()
+                                             if k != "overall"})),
+                 ("by complexity class", _rates(final["test_by_class"])),
+                 ("morphology cost", f"{final['cost']:.2f}"),
+                 ("fingers", f"{final['fingers']} (segments "
+                             f"{'-'.join(map(str, final['segments']))})")]
+    elif best is not None:
+        rows += [("best training score", f"{best['score']:.4f} so far (evaluation "
+                                         f"{best['evaluation']}, training success "
+                                         f"{best['success']['overall']:.2f}); not yet tested "
+                                         "on novel objects")]
+    else:
+        rows += [("best training score", "none yet (no design scored)")]
+    rows.append(("record", _where(record)))
+    title = f"### {method['label']}, fingers {fingers}, seed {params['seed']}"
+    return "\n".join([title, "", "| | |", "| --- | --- |",
+                      *(f"| {k} | {v} |" for k, v in rows)])
+
+
+def of_record(record: RunRecord) -> str:
+    """The summary of the run ``record`` keeps."""
+    meta = record.meta
+    tasks = meta["tasks"]
+    return description(meta["params"], meta["status"], meta["evaluations"],
+                       (len(tasks["train"]), len(tasks["test"])), meta.get("best"),
+                       meta.get("final"), record.folder)
