@@ -17,6 +17,7 @@ from codesign.app.config import (
     ConfigError,
     build_optimizer,
     build_protocol,
+    build_taskset,
     merge_resumed,
     names,
     register,
@@ -194,14 +195,12 @@ def test_refused_values_and_start_designs_name_the_key(hydra_ctx, tmp_path: Path
 def test_taskset_world_retunes_the_grasp_tasks(hydra_ctx) -> None:
     """``taskset.world`` sets a world field for every grasp type or for one; an unknown
     field is one line naming the allowed ones."""
-    from codesign.app.job import _taskset
-
     cfg = _compose(["taskset=smoke", "+taskset.world.object_friction=0.5",
                     "+taskset.world.object_mass.pinch=2.0"])
-    tasks = {t.grasp_type: t for t in _taskset(cfg).train}
+    tasks = {t.grasp_type: t for t in build_taskset(cfg).train}
     assert {t.grasp.object_friction for t in tasks.values()} == {0.5}
     assert tasks["pinch"].grasp.object_mass == 2.0
-    assert tasks["power"].grasp.object_mass == _taskset(_compose(["taskset=smoke"])).train[
+    assert tasks["power"].grasp.object_mass == build_taskset(_compose(["taskset=smoke"])).train[
         0].grasp.object_mass
     with pytest.raises(ConfigError, match=r"taskset.world: world fields are .*object_scale"):
-        _taskset(_compose(["taskset=smoke", "+taskset.world.gravity=1.0"]))
+        build_taskset(_compose(["taskset=smoke", "+taskset.world.gravity=1.0"]))

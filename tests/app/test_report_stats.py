@@ -5,6 +5,7 @@ description of a run in MLflow (made by the app, or loaded from a record)."""
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -36,7 +37,8 @@ def write_record(root: Path, method: str, seed: int, overall: float, cost: float
             "seed": str(seed), "taskset": "smoke", "protocol": "fast", "budget": "2"}
     record_id = f"{method}-{tags['fingers']}-s{seed}"
     params = {"method": {"label": method, "name": method}, "fingers": fingers, "seed": seed,
-              "taskset": {"name": "smoke"}, "protocol": {"name": "fast"}, "budget": 2}
+              "taskset": {"name": "smoke", "path": None, "seed": 0, "world": {}},
+              "protocol": {"name": "fast", "overrides": {}}, "budget": 2}
     tasks = {"train": [{"name": "power/a", "grasp_type": "power", "complexity": "low"},
                        {"name": "pinch/b", "grasp_type": "pinch", "complexity": "high"}],
              "test": [{"name": "power/c", "grasp_type": "power", "complexity": "low"}]}
@@ -114,10 +116,10 @@ def test_success_per_complexity_class(records: Path) -> None:
     assert rows["bo"]["high"] == (0.0, 0.0) and rows["bo"]["overall"][0] == pytest.approx(0.15)
 
 
-def test_the_report_writes_claims_classes_and_gallery(records: Path, tmp_path: Path,
-                                                      capsys: pytest.CaptureFixture) -> None:
+def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "results.md"
-    assert report([str(records), "--out", str(out)]) == 0
+    assert report([str(records), "--out", str(out), "--no-gallery"]) == 0
     text = out.read_text()
     printed = capsys.readouterr().out
     assert "| LABO > BO | novel success | 5 | 5 | +0.47 |" in text
@@ -128,31 +130,52 @@ def test_the_report_writes_claims_classes_and_gallery(records: Path, tmp_path: P
     assert "| LABO | ours | 0.62 ± 0.06 | 0.31 ± 0.03 | 0.00 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
     for png in ("results-table1-classes.png", "results-table2-classes.png"):
         assert (tmp_path / png).stat().st_size > 0 and f"]({png})" in text
-    gallery = tmp_path / "results-gallery"
-    assert sorted(p.name for p in gallery.iterdir()) == [
-        "table1-bo.png", "table1-cmaes.png", "table1-labo.png", "table1-uniform.png",
-        "table2-2.png", "table2-3.png"]
-    assert "![LABO](results-gallery/table1-labo.png)" in text
-    assert "![LABO 3 fingers](results-gallery/table2-3.png)" in text
+    assert "## Best hands" not in text and not (tmp_path / "results-gallery").exists()
+
+
+def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) -> None:
+    """Each row's best run (highest novel success) re-rendered from its record's theta,
+    640x480, alone and holding a novel object of each grasp type (the smoke set's)."""
     labo = next(row for row in table1(from_records(records).results).rows if row.key == "labo")
-    assert best_run(labo).seed == 1 and f"Run `{best_run(labo).run_id}` (seed 1)" in text
-    with Image.open(gallery / "table1-labo.png") as image:
-        assert image.size == (640, 480)
-        assert np.asarray(image).std() > 5, "a hand, not a blank picture"
+    assert best_run(labo).seed == 1
+    one = tmp_path / "one"
+    shutil.copytree(records / "synthetic" / "labo-3-s1", one / "labo-3-s1")
+    out = tmp_path / "docs" / "results.md"
+    assert report([str(one), "--out", str(out)]) == 0
+    text = out.read_text()
+    entry = tmp_path / "docs" / "results-gallery" / "table2-3"
+    assert sorted(p.name for p in entry.iterdir()) == [
+        "hand.png", "held_lateral.png", "held_pinch.png", "held_power.png"]
+    assert "### LABO 3 fingers" in text and "Run `labo-3-s1` (seed 1)" in text
+    assert "![LABO 3 fingers: hand](results-gallery/table2-3/hand.png)" in text
+    assert "![LABO 3 fingers: holding a pinch object](results-gallery/table2-3/held_pinch.png)" \
+        in text
+    pictures = {}
+    for path in entry.iterdir():
+        with Image.open(path) as image:
+            assert image.size == (640, 480)
+            pictures[path.stem] = np.asarray(image)
+    assert all(p.std() > 5 for p in pictures.values()), "a hand, not a blank picture"
+    assert not np.array_equal(pictures["held_power"], pictures["held_pinch"])
 
 
 def test_a_loaded_record_gets_its_summary_as_description(store: Store, tmp_path: Path) -> None:
     """``python -m codesign.results load`` into a real store (the session's, experiment
-    ``synthetic``): the run's description is the record's one-screen summary; an
-    unfinished record's says how far it came."""
+    ``synthetic``): the run's description is the record's one-screen summary, its best
+    hand is pictured alone and holding an object of each type; an unfinished record's
+    description says how far it came."""
     write_record(tmp_path, "labo", 7, 0.4, 1.5, fingers=4,
                  by_class={"low": 0.5, "medium": 0.25, "high": 0.0})
     unfinished = tmp_path / "synthetic" / "labo-4-s7"
     record = read(unfinished)
     uri = store.uri
     assert results_cli(["load", str(tmp_path / "synthetic"), "--tracking-uri", uri]) == 0
-    note = find_run(uri, "synthetic", record.id).tags[NOTE_TAG]
+    run = find_run(uri, "synthetic", record.id)
+    note = run.tags[NOTE_TAG]
     assert note == of_record(record)
+    pictures = {f.path for f in store.client.list_artifacts(run.run_id, "best")}
+    assert {f"best/{n}.png" for n in ("hand", "held_power", "held_pinch", "held_lateral")} \
+        <= pictures
     for line in ("### labo, fingers 4, seed 7",
                  "| task set | `smoke`: 2 training / 1 novel tasks |",
                  "| budget reached | 2 of 2 evaluations (FINISHED) |",

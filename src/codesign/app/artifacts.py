@@ -1,4 +1,4 @@
-"""Files a run leaves behind: the best design (JSON, URDF, picture, grasp GIF), the
+"""Files a run leaves behind: the best design (JSON, URDF, pictures, grasp GIF), the
 convergence plot and a CSV of every evaluation.
 
 Figures use matplotlib's object API on an Agg canvas, so no global backend is set.
@@ -33,6 +33,12 @@ def write_theta(record: Record, meta: Mapping[str, object], path: Path) -> Path:
 def write_png(image: np.ndarray, path: Path) -> Path:
     Image.fromarray(image).save(path)
     return path
+
+
+def write_held(pictures: Mapping[str, np.ndarray | None], folder: Path) -> list[Path]:
+    """``held_<grasp type>.png`` in ``folder`` for each picture (None: none to write)."""
+    return [write_png(image, folder / f"held_{g}.png") for g, image in pictures.items()
+            if image is not None]
 
 
 def write_grasp_gif(clips: Mapping[str, Sequence[np.ndarray]], path: Path) -> Path:

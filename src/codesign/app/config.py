@@ -30,7 +30,7 @@ from codesign.optim.registry import OPTIMIZERS, config_class
 if TYPE_CHECKING:
     from codesign.optim import Optimizer
     from codesign.optim.start import StartFrom
-    from codesign.sim import Protocol
+    from codesign.sim import Protocol, TaskSet
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
 CONF_DIR = REPO_ROOT / "conf"
@@ -269,6 +269,27 @@ def build_protocol(cfg: DictConfig) -> Protocol:
         return get_protocol(cfg.protocol.name, **OmegaConf.to_container(cfg.protocol.overrides))
     except (TypeError, ValueError) as err:
         raise ConfigError("protocol.overrides", str(err)) from err
+
+
+def build_taskset(cfg: DictConfig) -> TaskSet:
+    """The task set ``cfg.taskset`` names (a name, or ``folder`` with ``path``), with its
+    world retuned by ``cfg.taskset.world``.
+
+    Raises:
+        ConfigError: an unknown set, a folder without usable objects, a bad world field.
+    """
+    from codesign.sim import load_taskset, retuned_taskset  # imports PyBullet
+
+    source = cfg.taskset.path if cfg.taskset.name == "folder" else cfg.taskset.name
+    try:
+        taskset = load_taskset(source, seed=cfg.taskset.seed)
+    except (OSError, ValueError) as err:
+        raise ConfigError("taskset", str(err)) from err
+    world = OmegaConf.to_container(cfg.taskset.world)
+    try:
+        return retuned_taskset(taskset, world) if world else taskset
+    except (TypeError, ValueError) as err:
+        raise ConfigError("taskset.world", str(err)) from err
 
 
 def start_designs(entries: list[str] | ListConfig, dim: int) -> np.ndarray:

@@ -22,6 +22,7 @@ from codesign.app.config import (
     ConfigError,
     build_optimizer,
     build_protocol,
+    build_taskset,
     merge_resumed,
     validate,
 )
@@ -31,7 +32,7 @@ from codesign.app.loop import Optimizer, optimize, restore, stop_on_infra_errors
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
-from codesign.design import DIM, GRASP_TYPES, decode
+from codesign.design import DIM, decode
 from codesign.results.describe import NOTE_TAG, description
 from codesign.results.record import (
     DIGEST_TAG,
@@ -44,14 +45,7 @@ from codesign.results.record import (
 )
 from codesign.results.record import read as read_record
 from codesign.results.store import CONFIG_ARTIFACT, best_files, final_rows, sync, test_metric
-from codesign.sim import (
-    Evaluator,
-    Protocol,
-    TaskSet,
-    load_taskset,
-    record_grasp,
-    retuned_taskset,
-)
+from codesign.sim import Evaluator, Protocol, TaskSet, film_grasp, picture_tasks
 
 log = logging.getLogger(__name__)
 
@@ -97,19 +91,6 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
 def run_name(cfg: DictConfig) -> str:
     fingers = "free" if cfg.fingers is None else f"{cfg.fingers}f"
     return f"{cfg.method.label}-{fingers}-s{cfg.seed}"
-
-
-def _taskset(cfg: DictConfig) -> TaskSet:
-    source = cfg.taskset.path if cfg.taskset.name == "folder" else cfg.taskset.name
-    try:
-        taskset = load_taskset(source, seed=cfg.taskset.seed)
-    except (OSError, ValueError) as err:
-        raise ConfigError("taskset", str(err)) from err
-    world = OmegaConf.to_container(cfg.taskset.world)
-    try:
-        return retuned_taskset(taskset, world) if world else taskset
-    except (TypeError, ValueError) as err:
-        raise ConfigError("taskset.world", str(err)) from err
 
 
 def resumed_config(cfg: DictConfig, run: Run, explicit: Sequence[str], staging: Path) -> DictConfig:
@@ -222,14 +203,13 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
             "fixed_fingers": cfg.fingers, "test_success": test_success,
             "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
-    best_files(best, cfg.fingers, meta, out)
-    tasks = {g: next((t for t in (*ts.test, *ts.train) if t.grasp_type == g), None)
-             for g in GRASP_TYPES}
-    clips = {g: record_grasp(theta, t, protocol, fingers=cfg.fingers, seed=cfg.seed)
-             for g, t in tasks.items() if t is not None}
-    artifacts.write_grasp_gif(clips, out / "grasps.gif")
-    for name in ("theta.json", "hand.urdf", "hand.png", "grasps.gif"):
-        run.log_artifact(out / name, "best")
+    films = {g: film_grasp(theta, t, protocol, fingers=cfg.fingers, seed=cfg.seed)
+             for g, t in picture_tasks(ts).items()}
+    for path in [*best_files(best, cfg.fingers, meta, out),
+                 artifacts.write_grasp_gif({g: f.frames for g, f in films.items()},
+                                           out / "grasps.gif"),
+                 *artifacts.write_held({g: f.held for g, f in films.items()}, out)]:
+        run.log_artifact(path, "best")
     return Outcome(best, test_success, by_class, final)
 
 
@@ -351,7 +331,8 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
             cfg = OmegaConf.merge(cfg, {"resume": None})
         if cfg.resume is not None:
             run, cfg = _reopen(cfg, output_dir, explicit)
-        protocol, ts, optimizer = build_protocol(cfg), _taskset(cfg), build_optimizer(cfg, DIM)
+        protocol, ts, optimizer = build_protocol(cfg), build_taskset(cfg), build_optimizer(cfg,
+                                                                                          DIM)
         recorded_inputs = inputs.manifests(ts)
         if run is None:
             run = start_run(cfg, extra_tags or {}, recorded_inputs)

@@ -128,8 +128,10 @@ def markdown(tables: list[Table], class_tables: list[Table],
     return "\n".join(lines)
 
 
-def log_report(collection: Collection, tables: list[Table], files: list[Path], name: str) -> str:
-    """A report run in the runs' (first) experiment: the files, and each row's means as metrics."""
+def log_report(collection: Collection, tables: list[Table], files: list[Path], name: str,
+               gallery_folder: Path | None) -> str:
+    """A report run in the runs' (first) experiment: the files (and the gallery's folder as
+    ``gallery/``), and each row's means as metrics."""
     client = MlflowClient(tracking_uri=collection.uri)
     run = client.create_run(collection.results[0].experiment_id, run_name=f"report-{name}",
                             tags={ROLE_TAG: "report"})
@@ -141,6 +143,8 @@ def log_report(collection: Collection, tables: list[Table], files: list[Path], n
                 client.log_metric(run_id, f"{table.name}/{row.key}/{column}", mean)
     for path in files:
         client.log_artifact(run_id, str(path))
+    if gallery_folder is not None:
+        client.log_artifacts(run_id, str(gallery_folder), "gallery")
     client.set_terminated(run_id)
     return run_id
 
@@ -159,7 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None, help="the markdown file to write")
     parser.add_argument("--no-mlflow", action="store_true", help="do not log a report run")
     parser.add_argument("--no-gallery", action="store_true",
-                        help="do not render the best hands (PyBullet, about a second each)")
+                        help="do not render the best hands (PyBullet: a still and a grasp of "
+                             "each type per row, seconds each)")
     args = parser.parse_args(argv)
     try:
         collection = collect(args.sources, args.tracking_uri or default_uri(), args.filter)
@@ -182,8 +187,9 @@ def main(argv: list[str] | None = None) -> int:
               for t in tables}
     images |= {t.name: write_classes(t, out.with_name(f"{out.stem}-{t.name}.png"))
                for t in class_tables}
-    entries = [] if args.no_gallery else gallery.write_gallery(
-        tables, collection.uri, out.with_name(f"{out.stem}-gallery"))
+    gallery_folder = None if args.no_gallery else out.with_name(f"{out.stem}-gallery")
+    entries = [] if gallery_folder is None else gallery.write_gallery(
+        tables, collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
     out.write_text(markdown(tables, class_tables, claims, collection, images, section, command)
@@ -202,7 +208,6 @@ def main(argv: list[str] | None = None) -> int:
                 path.write_text(to_csv(table))
             name = "+".join(Path(s).name or s for s in args.sources)
             run_id = log_report(collection, [*tables, *class_tables],
-                                [out, *images.values(), *(e.image for e in entries), *csvs],
-                                name)
+                                [out, *images.values(), *csvs], name, gallery_folder)
         print(f"logged report run {run_id}")
     return 0

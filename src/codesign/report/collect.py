@@ -39,6 +39,7 @@ class RunResult:
         score: its training score (the objective it was chosen by).
         theta: its design vector (185,) where the source holds it inline (records), else
             None (``best_theta`` fetches it).
+        config: its resolved configuration where the source keeps it (records), else None.
     """
 
     run_id: str
@@ -55,6 +56,7 @@ class RunResult:
     by_class: dict[str, float] = field(default_factory=dict)
     score: float = float("nan")
     theta: tuple[float, ...] | None = field(default=None, repr=False)
+    config: dict | None = field(default=None, repr=False)
 
 
 def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
@@ -183,7 +185,7 @@ def _from_record(record: RunRecord) -> RunResult | None:
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
         cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
-        score=final["score"], theta=tuple(final["theta"]))
+        score=final["score"], theta=tuple(final["theta"]), config=meta["params"])
 
 
 def from_records(folder: Path) -> Collection:

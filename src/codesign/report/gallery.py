@@ -1,8 +1,12 @@
 """A gallery of the best hands: per row of a table (a method, or a finger count), its best
-run's best design re-rendered from its theta, as a PNG beside the report.
+run's best design re-rendered from its theta, alone and holding one novel object of each
+grasp type (the last frame of the grasp schedule), as PNGs beside the report.
 
 A row's best run is the one whose best design (the highest training score of the run)
 does best on the novel objects; ties go to the higher training score, then the lower cost.
+The pictures holding objects need the run's configuration (its task set and protocol):
+records keep it; runs read from MLflow get the hand alone here (the app's runs hold those
+pictures among their artifacts, ``best/held_<type>.png``).
 """
 
 from __future__ import annotations
@@ -14,12 +18,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from omegaconf import OmegaConf
 
 from codesign.app.artifacts import write_png
 from codesign.design import GRASP_TYPES, decode
 from codesign.report.collect import RunResult, best_theta
 from codesign.report.tables import Row, Table
+from codesign.results.store import held_files
 from codesign.sim.render import PICTURE_SIZE, render_hand
+
+HAND_FILE = "hand.png"
 
 
 @dataclass(frozen=True)
@@ -29,14 +37,15 @@ class Entry:
     Attributes:
         label: the row it stands for (``LABO``, ``LABO 3 fingers``).
         result: the run it comes from.
-        image: the PNG (``PICTURE_SIZE``).
+        images: its PNGs (``PICTURE_SIZE``): the hand alone, then holding an object per
+            grasp type (none without the run's configuration).
         fingers: its finger count.
         segments: its segments per finger.
     """
 
     label: str
     result: RunResult
-    image: Path
+    images: tuple[Path, ...]
     fingers: int
     segments: tuple[int, ...]
 
@@ -51,13 +60,12 @@ def best_run(row: Row) -> RunResult:
 
 
 def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry]:
-    """Render every row's best hand into ``folder`` (made if needed), one PNG per row,
-    named after its table and row; ``uri``: where runs without an inline theta keep it.
+    """Render every row's best hand into ``folder/<table>-<row>/`` (``hand.png`` and
+    ``held_<type>.png``); ``uri``: where runs without an inline theta keep it.
 
     Raises:
         LookupError: a best run whose theta cannot be found.
     """
-    folder.mkdir(parents=True, exist_ok=True)
     entries = []
     for table in tables:
         for row in table.rows:
@@ -65,10 +73,15 @@ def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry
             theta = best_theta(result, uri)
             design = decode(theta, fingers=result.fingers)
             slug = re.sub(r"[^A-Za-z0-9]+", "-", str(row.key)).strip("-")
-            image = write_png(render_hand(theta, fingers=result.fingers, size=PICTURE_SIZE),
-                              folder / f"{table.name}-{slug}.png")
+            out = folder / f"{table.name}-{slug}"
+            out.mkdir(parents=True, exist_ok=True)
+            images = [write_png(render_hand(theta, fingers=result.fingers, size=PICTURE_SIZE),
+                                out / HAND_FILE)]
+            if result.config is not None:
+                images += held_files(theta, OmegaConf.create(result.config), out)
             label = row.label if table.key_header == "Method" else f"LABO {row.label} fingers"
-            entries.append(Entry(label, result, image, design.n_fingers, design.segments))
+            entries.append(Entry(label, result, tuple(images), design.n_fingers,
+                                 design.segments))
     return entries
 
 
@@ -76,13 +89,23 @@ def to_markdown(entries: Sequence[Entry], report: Path) -> str:
     """The gallery as a markdown section, images linked relative to the ``report`` file."""
     lines = ["## Best hands", "",
              "Per method (and finger count): the best design of its best run (highest success "
-             "on novel objects), re-rendered from the theta in its record.", ""]
+             "on novel objects), re-rendered from the theta in its record, alone and holding "
+             "one novel object of each grasp type at the end of the grasp schedule (before "
+             "the perturbations).", ""]
     for e in entries:
         r = e.result
         per_type = ", ".join(f"{g} {r.test[g]:.2f}" for g in GRASP_TYPES if not np.isnan(r.test[g]))
-        link = Path(os.path.relpath(e.image, report.parent)).as_posix()
+        pictures = [f"![{e.label}: {_caption(path)}]"
+                    f"({Path(os.path.relpath(path, report.parent)).as_posix()})"
+                    for path in e.images]
         lines += [f"### {e.label}", "",
                   f"Run `{r.run_id}` (seed {r.seed}): novel objects {r.test['overall']:.2f} "
                   f"({per_type}), cost {r.cost:.2f}, {e.fingers} fingers, segments "
-                  f"{'-'.join(map(str, e.segments))}.", "", f"![{e.label}]({link})", ""]
+                  f"{'-'.join(map(str, e.segments))}.", "", " ".join(pictures), ""]
     return "\n".join(lines)
+
+
+def _caption(image: Path) -> str:
+    """``hand`` or ``holding a power object``, from the picture's file name."""
+    return "hand" if image.name == HAND_FILE else \
+        f"holding a {image.stem.removeprefix('held_')} object"

@@ -7,6 +7,7 @@ is idempotent: it adds only what the store lacks.
 from __future__ import annotations
 
 import json
+import logging
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -14,9 +15,11 @@ from typing import Any
 
 import numpy as np
 from mlflow.tracking import MlflowClient
+from omegaconf import DictConfig, OmegaConf
 
 from codesign.app import artifacts, inputs
 from codesign.app import state as state_file
+from codesign.app.config import ConfigError, build_protocol, build_taskset
 from codesign.app.lease import holder
 from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record
 from codesign.app.loop import CHECK_METRIC, STATE_ARTIFACT, metric_rows
@@ -24,6 +27,8 @@ from codesign.app.tracking import Run, ensure_experiment, flatten
 from codesign.design import decode
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RECORD_TAG, RunRecord
+
+log = logging.getLogger(__name__)
 
 CONFIG_ARTIFACT = "config.yaml"
 ENDED = ("FINISHED", "FAILED", "KILLED")
@@ -56,6 +61,22 @@ def best_files(best: Record, fingers: int | None, meta: Mapping[str, Any],
     return [artifacts.write_theta(best, meta, out / "theta.json"), out / "hand.urdf",
             artifacts.write_png(render_hand(theta, fingers=fingers, size=PICTURE_SIZE),
                                 out / "hand.png")]
+
+
+def held_files(theta: np.ndarray, cfg: DictConfig, out: Path) -> list[Path]:
+    """The design (185,) holding one novel object of each grasp type of ``cfg``'s task set
+    at the end of its grasp schedule, ``held_<type>.png`` (640x480) in ``out``; none (and
+    a warning) when that task set or protocol cannot be built here."""
+    from codesign.sim.render import film_grasp, picture_tasks  # only when a hand is drawn
+
+    try:
+        protocol, taskset = build_protocol(cfg), build_taskset(cfg)
+    except ConfigError as err:
+        log.warning("no pictures of the hand holding objects: %s", err)
+        return []
+    return artifacts.write_held({g: film_grasp(theta, t, protocol, cfg.fingers, cfg.seed,
+                                               every=None).held
+                                 for g, t in picture_tasks(taskset).items()}, out)
 
 
 def find_run(uri: str, experiment: str, record_id: str) -> Run | None:
@@ -97,8 +118,10 @@ def _final(run: Run, record: RunRecord, staging: Path) -> None:
     meta = {"fingers": final["fingers"], "segments": final["segments"],
             "test_success": final["test_success"], "test_success_by_class": final["test_by_class"]}
     fingers = record.meta["params"]["fingers"]
-    for path in best_files(best, fingers, {**meta, "fixed_fingers": fingers,
-                                           "record": record.id}, staging / "best"):
+    for path in [*best_files(best, fingers, {**meta, "fixed_fingers": fingers,
+                                            "record": record.id}, staging / "best"),
+                 *held_files(np.array(best.theta), OmegaConf.create(record.meta["params"]),
+                             staging / "best")]:
         run.log_artifact(path, "best")
     run.log_artifact(artifacts.write_convergence(record.records, staging / "convergence.png",
                                                  record.meta["name"]))

@@ -3,14 +3,15 @@
 Public API: ``load_taskset``, ``Task``, ``TaskSet``, ``GraspTask`` (and ``GRASPS``,
 ``get_grasp``), ``get_protocol``, ``Protocol``, ``Evaluator``, ``evaluate``,
 ``Evaluation``, ``TrialRecord``, ``Simulator``, ``make_executor``, ``Executor``,
-``EXECUTORS``, ``render_hand``, ``record_grasp``.
+``EXECUTORS``, ``render_hand``, ``record_grasp``, ``film_grasp`` (``GraspFilm``),
+``picture_tasks``.
 """
 
 from codesign.sim.evaluator import Evaluation, Evaluator, evaluate
 from codesign.sim.executors import EXECUTORS, Executor, make_executor
 from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
 from codesign.sim.protocol import PROTOCOLS, Protocol, get_protocol
-from codesign.sim.render import record_grasp, render_hand
+from codesign.sim.render import GraspFilm, film_grasp, picture_tasks, record_grasp, render_hand
 from codesign.sim.tasksets import WORLD_FIELDS, Task, TaskSet, load_taskset, retuned_taskset
 from codesign.sim.trial import Simulator, TrialRecord
 
@@ -23,6 +24,7 @@ __all__ = [
     "Evaluation",
     "Evaluator",
     "Executor",
+    "GraspFilm",
     "GraspTask",
     "Protocol",
     "Simulator",
@@ -30,10 +32,12 @@ __all__ = [
     "TaskSet",
     "TrialRecord",
     "evaluate",
+    "film_grasp",
     "get_grasp",
     "get_protocol",
     "load_taskset",
     "make_executor",
+    "picture_tasks",
     "record_grasp",
     "render_hand",
 ]

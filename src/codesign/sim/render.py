@@ -1,4 +1,5 @@
-"""Pictures of hands: a still of a design, and frames of it performing a grasp.
+"""Pictures of hands: a still of a design, frames of it performing a grasp, and a
+picture of it holding the object once the grasp schedule is over.
 
 Both use PyBullet's CPU renderer (``ER_TINY_RENDERER``) in a DIRECT client, so
 they work headless. Images are uint8 arrays of shape (height, width, 3).
@@ -6,13 +7,16 @@ they work headless. Images are uint8 arrays of shape (height, width, 3).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 import pybullet as pb
 
-from codesign.design import decode
+from codesign.design import GRASP_TYPES, decode
 from codesign.sim.protocol import Protocol, get_protocol
 from codesign.sim.scene import Scene, load_hand
-from codesign.sim.tasksets import Task
+from codesign.sim.tasksets import Task, TaskSet
 from codesign.sim.trial import Simulator
 
 WIDTH, HEIGHT = 320, 240
@@ -44,17 +48,59 @@ def render_hand(theta: np.ndarray, fingers: int | None = None,
         return _snapshot(sim.client, (0.0, 0.0, reach / 2), 4.0 + 1.2 * reach, size=size)
 
 
-def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
-                 fingers: int | None = None, seed: int = 0, every: int = 40) -> list[np.ndarray]:
-    """Frames of one trial of the design on ``task``: the start, then one every ``every`` steps."""
+@dataclass(frozen=True)
+class GraspFilm:
+    """Pictures of one trial.
+
+    Attributes:
+        frames: (240, 320, 3) uint8 each: the start, then one every ``every`` steps.
+        held: (480, 640, 3) uint8 (``PICTURE_SIZE``): the hand and the object at the end
+            of the grasp schedule (closing and transfer), before the perturbations; None
+            when the simulation blew up before that.
+    """
+
+    frames: list[np.ndarray]
+    held: np.ndarray | None
+
+
+def _grasp_view(client: int, scene: Scene, size: tuple[int, int]) -> np.ndarray:
+    middle = (scene.start_position + scene.hand_position) / 2  # hand and object in view
+    return _snapshot(client, tuple(middle), GRASP_VIEW_DISTANCE, size=size)
+
+
+def film_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
+               fingers: int | None = None, seed: int = 0, every: int | None = 40) -> GraspFilm:
+    """One trial of the design on ``task``, filmed every ``every`` steps (None: no frames)
+    and pictured once it holds the object (or has failed to)."""
     design = decode(theta, fingers=fingers)
     proto = get_protocol(protocol) if isinstance(protocol, str) else protocol
     frames: list[np.ndarray] = []
+    held: list[np.ndarray] = []
 
     def observe(client: int, scene: Scene) -> None:
-        middle = (scene.start_position + scene.hand_position) / 2  # hand and object in view
-        frames.append(_snapshot(client, tuple(middle), GRASP_VIEW_DISTANCE))
+        frames.append(_grasp_view(client, scene, (WIDTH, HEIGHT)))
+
+    def picture(client: int, scene: Scene) -> None:
+        held.append(_grasp_view(client, scene, PICTURE_SIZE))
 
     with Simulator() as sim:
-        sim.run(design, task, proto, seed, observe, every, visual=True)
-    return frames
+        sim.run(design, task, proto, seed, None if every is None else observe, every or 0,
+                visual=True, on_held=picture)
+    return GraspFilm(frames, held[0] if held else None)
+
+
+def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
+                 fingers: int | None = None, seed: int = 0, every: int = 40) -> list[np.ndarray]:
+    """Frames of one trial of the design on ``task``: the start, then one every ``every`` steps."""
+    return film_grasp(theta, task, protocol, fingers, seed, every).frames
+
+
+def picture_tasks(taskset: TaskSet) -> dict[str, Task]:
+    """One task per grasp type the set has, to picture a hand with: its first novel task
+    of the type, else its first training task of the type."""
+    found = {g: _first(taskset.test, g) or _first(taskset.train, g) for g in GRASP_TYPES}
+    return {g: t for g, t in found.items() if t is not None}
+
+
+def _first(tasks: Sequence[Task], grasp_type: str) -> Task | None:
+    return next((t for t in tasks if t.grasp_type == grasp_type), None)

@@ -43,11 +43,13 @@ class Rollout:
         termination: when to end early (default: the protocol's rule).
         observer: called as ``observer(client, scene)`` before the first step and every
             ``observe_every`` steps (to record frames).
+        on_held: called as ``on_held(client, scene)`` once the grasp schedule (closing and
+            transfer) is over, before the perturbations (a picture of the grasp).
     """
 
     def __init__(self, client: int, scene: Scene, grasp: GraspTask, protocol: Protocol,
                  termination: Termination | None = None, observer: Observer | None = None,
-                 observe_every: int = 0) -> None:
+                 observe_every: int = 0, on_held: Observer | None = None) -> None:
         self.client = client
         self.scene = scene
         self.grasp = grasp
@@ -55,6 +57,7 @@ class Rollout:
         self.termination = protocol.termination if termination is None else termination
         self.observer = observer
         self.observe_every = observe_every
+        self.on_held = on_held
         self.steps = 0
 
     # --- measurements ---------------------------------------------------
@@ -182,6 +185,8 @@ class Rollout:
             drive = self.grasp.transfer(self.client, self.scene, p)
             transfer_reward, failure = self.grasp_phase(p.transfer_steps, drive, 0)
             reward += transfer_reward
+        if self.on_held is not None:
+            self.on_held(self.client, self.scene)
         if failure is not None:
             return (reward - rewards.OUT_OF_VICINITY_PENALTY * p.perturb_total_steps, False,
                     failure)

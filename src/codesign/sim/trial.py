@@ -86,7 +86,8 @@ class Simulator:
 
     def run(self, design: Design, task: Task, protocol: Protocol, seed: int,
             observer: Observer | None = None, observe_every: int = 0, visual: bool = False,
-            termination: Termination | None = None) -> TrialRecord:
+            termination: Termination | None = None,
+            on_held: Observer | None = None) -> TrialRecord:
         """Run one trial and return its record; never raises for a physics failure.
 
         Args:
@@ -98,10 +99,11 @@ class Simulator:
                 every ``observe_every`` steps (to record frames).
             visual: load the object's display mesh (for pictures).
             termination: when to end early (default: the protocol's rule).
+            on_held: called as ``on_held(client, scene)`` at the end of the grasp schedule.
         """
         scene = build_scene(self.client, design, task, protocol, visual)
         rollout = Rollout(self.client, scene, task.grasp, protocol, termination, observer,
-                          observe_every)
+                          observe_every, on_held)
         try:
             reward, success, failure = rollout.run(trial_seed(seed, task.name))
         except Blowup as err:
