@@ -193,10 +193,16 @@ def test_a_loaded_record_gets_its_summary_as_description(store: Store, tmp_path:
 
 
 @pytest.mark.slow
-def test_a_run_of_the_app_gets_its_summary_as_description(store: Store, labo_run: str) -> None:
+def test_a_run_of_the_app_gets_its_summary_and_pictures(store: Store, labo_run: str,
+                                                        tmp_path: Path) -> None:
+    """The app's run: its description is its record's summary, and its best hand is
+    pictured at 640x480, alone and holding a novel object of each grasp type."""
     run = store.client.get_run(labo_run)
-    (folder,) = (store.results / "paper").glob(f"{run.data.tags['codesign.record']}")
     note = run.data.tags[NOTE_TAG]
-    assert note == of_record(read(folder))
+    assert note == of_record(read(store.results / "paper" / run.data.tags["codesign.record"]))
     assert "| budget reached | 4 of 4 evaluations (FINISHED) |" in note
     assert f"**{run.data.metrics['test/success']:.2f}** overall" in note
+    local = Path(store.client.download_artifacts(labo_run, "best", str(tmp_path)))
+    for name in ("hand", "held_power", "held_pinch", "held_lateral"):
+        with Image.open(local / f"{name}.png") as image:
+            assert image.size == (640, 480), name
