@@ -21,6 +21,7 @@ RESAMPLES = 10_000
 LEVEL = 0.95
 SEED = 0
 MIN_RUNS = 2  # a side of one run has no spread to resample
+SUCCESS, COST = "novel success", "cost (lower)"  # the measures compared
 
 # Table 1's chain, with the paper's settings and with ours: each method beats the next.
 ORDERS = (("labo_paper", "bo_paper", "cmaes_paper", "uniform"), ("labo", "bo", "cmaes", "uniform"))
@@ -37,11 +38,13 @@ def bootstrap_difference(a: Sequence[float], b: Sequence[float], resamples: int 
     times with ``numpy.random.default_rng(seed)``.
 
     Raises:
-        ValueError: an empty side, or ``level`` outside (0, 1).
+        ValueError: an empty side, ``resamples`` below 1, or ``level`` outside (0, 1).
     """
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.size == 0 or b.size == 0:
         raise ValueError(f"both sides need runs (got {a.size} and {b.size})")
+    if resamples < 1:
+        raise ValueError(f"resamples must be >= 1, got {resamples}")
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
     rng = np.random.default_rng(seed)
@@ -57,7 +60,7 @@ class Comparison:
 
     Attributes:
         claim: what the paper says, e.g. ``LABO > BO``.
-        measure: ``novel success`` or ``cost (lower)``.
+        measure: ``SUCCESS`` (on novel objects) or ``COST`` (morphology cost, lower is better).
         n_better, n_worse: runs on the side claimed better and on the other.
         difference: the claimed-better side's advantage (success: better - worse; cost:
             worse - better), so that the claim holds when it is above 0.
@@ -85,7 +88,7 @@ class Comparison:
 def _compare(claim: str, measure: str, better: Sequence[RunResult],
              worse: Sequence[RunResult]) -> Comparison:
     def values(results: Sequence[RunResult]) -> list[float]:
-        return [(-r.cost if measure.startswith("cost") else r.test["overall"]) for r in results]
+        return [(-r.cost if measure == COST else r.test["overall"]) for r in results]
 
     a, b = values(better), values(worse)
     if min(len(a), len(b)) < MIN_RUNS:
@@ -104,13 +107,13 @@ def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
             free.setdefault(r.method, []).append(r)
         elif r.method == "labo":
             fixed.setdefault(r.fingers, []).append(r)
-    pairs = [("novel success", METHODS[a], METHODS[b], free.get(a), free.get(b))
+    pairs = [(SUCCESS, METHODS[a], METHODS[b], free.get(a), free.get(b))
              for order in ORDERS for a, b in zip(order, order[1:], strict=False)]
-    pairs += [("cost (lower)", METHODS[a], METHODS[b], free.get(a), free.get(b))
+    pairs += [(COST, METHODS[a], METHODS[b], free.get(a), free.get(b))
               for a, others in CHEAPEST for b in others]
-    pairs += [("novel success", f"LABO {a} fingers", f"{b} fingers", fixed.get(a), fixed.get(b))
+    pairs += [(SUCCESS, f"LABO {a} fingers", f"{b} fingers", fixed.get(a), fixed.get(b))
               for a in BEST_FINGERS for b in OTHER_FINGERS]
-    return [_compare(f"{name_a} > {name_b}" if measure == "novel success"
+    return [_compare(f"{name_a} > {name_b}" if measure == SUCCESS
                      else f"{name_a} cheaper than {name_b}", measure, a, b)
             for measure, name_a, name_b, a, b in pairs if a and b]
 
