@@ -165,7 +165,7 @@ def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path
     for name, source in (("records", [str(store.results / "paper")]),
                          ("mlflow", ["paper", "--tracking-uri", store.uri, "--no-mlflow"])):
         written[name] = tmp_path / f"{name}.md"
-        assert report([*source, "--out", str(written[name])]) == 0
+        assert report([*source, "--out", str(written[name]), "--no-gallery"]) == 0
     text = {k: v.read_text() for k, v in written.items()}
     assert "run records" in text["records"] and "tracking store" in text["mlflow"]
     assert [line for line in text["records"].splitlines() if line.startswith("|")] == \

@@ -23,6 +23,7 @@ from codesign.results.cli import main as results_cli
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RunRecord, read
 from codesign.results.store import find_run
+from codesign.sim.render import PICTURE_SIZE, render_hand
 
 from .conftest import Store
 
@@ -206,3 +207,23 @@ def test_a_run_of_the_app_gets_its_summary_and_pictures(store: Store, labo_run: 
     for name in ("hand", "held_power", "held_pinch", "held_lateral"):
         with Image.open(local / f"{name}.png") as image:
             assert image.size == (640, 480), name
+
+
+@pytest.mark.slow
+def test_the_gallery_of_mlflow_runs_fetches_their_theta(store: Store, sweep: Path,
+                                                       tmp_path: Path) -> None:
+    """From an MLflow experiment the gallery's hands are drawn from each best run's
+    ``best/theta.json``: the same picture as from its record's theta (no held pictures:
+    MLflow runs keep no configuration for them here)."""
+    out = tmp_path / "results.md"
+    assert report(["paper", "--tracking-uri", store.uri, "--no-mlflow", "--out", str(out)]) == 0
+    results = {r.run_id: r for r in from_records(store.results / "paper").results}
+    uniform = next(row for row in table1(list(results.values())).rows if row.key == "uniform")
+    best = best_run(uniform)
+    entry = tmp_path / "results-gallery" / "table1-uniform"
+    assert [p.name for p in entry.iterdir()] == ["hand.png"]
+    assert f"Run `{best.run_id}`" in out.read_text()
+    with Image.open(entry / "hand.png") as image:
+        drawn = np.asarray(image)
+    assert np.array_equal(drawn, render_hand(np.array(best.theta), fingers=best.fingers,
+                                             size=PICTURE_SIZE))

@@ -90,7 +90,7 @@ def _compare(claim: str, measure: str, better: Sequence[RunResult],
     def values(results: Sequence[RunResult]) -> list[float]:
         return [(-r.cost if measure == COST else r.test["overall"]) for r in results]
 
-    a, b = values(better), values(worse)
+    a, b = sorted(values(better)), sorted(values(worse))  # the same resamples in any order
     if min(len(a), len(b)) < MIN_RUNS:
         difference, low, high = float(np.mean(a) - np.mean(b)), np.nan, np.nan
     else:
