@@ -331,8 +331,8 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
             cfg = OmegaConf.merge(cfg, {"resume": None})
         if cfg.resume is not None:
             run, cfg = _reopen(cfg, output_dir, explicit)
-        protocol, ts, optimizer = build_protocol(cfg), build_taskset(cfg), build_optimizer(cfg,
-                                                                                          DIM)
+        protocol, ts = build_protocol(cfg), build_taskset(cfg)
+        optimizer = build_optimizer(cfg, DIM)
         recorded_inputs = inputs.manifests(ts)
         if run is None:
             run = start_run(cfg, extra_tags or {}, recorded_inputs)

@@ -11,6 +11,7 @@ pictures among their artifacts, ``best/held_<type>.png``).
 
 from __future__ import annotations
 
+import logging
 import os
 import re
 from collections.abc import Sequence
@@ -26,6 +27,8 @@ from codesign.report.collect import RunResult, best_theta
 from codesign.report.tables import Row, Table
 from codesign.results.store import held_files
 from codesign.sim.render import PICTURE_SIZE, render_hand
+
+log = logging.getLogger(__name__)
 
 HAND_FILE = "hand.png"
 
@@ -61,16 +64,17 @@ def best_run(row: Row) -> RunResult:
 
 def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry]:
     """Render every row's best hand into ``folder/<table>-<row>/`` (``hand.png`` and
-    ``held_<type>.png``); ``uri``: where runs without an inline theta keep it.
-
-    Raises:
-        LookupError: a best run whose theta cannot be found.
-    """
+    ``held_<type>.png``); ``uri``: where runs without an inline theta keep it. A row whose
+    best run has no theta to be found is left out, with a warning."""
     entries = []
     for table in tables:
         for row in table.rows:
             result = best_run(row)
-            theta = best_theta(result, uri)
+            try:
+                theta = best_theta(result, uri)
+            except LookupError as err:
+                log.warning("gallery: no hand for %s: %s", row.label, err)
+                continue
             design = decode(theta, fingers=result.fingers)
             slug = re.sub(r"[^A-Za-z0-9]+", "-", str(row.key)).strip("-")
             out = folder / f"{table.name}-{slug}"
