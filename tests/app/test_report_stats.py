@@ -6,6 +6,7 @@ description of a run in MLflow (made by the app, or loaded from a record)."""
 from __future__ import annotations
 
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,8 +16,8 @@ from PIL import Image
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
 from codesign.report.cli import main as report
-from codesign.report.collect import from_records
-from codesign.report.gallery import best_run
+from codesign.report.collect import best_theta, from_records
+from codesign.report.gallery import best_run, write_gallery
 from codesign.report.stats import bootstrap_difference, paper_claims
 from codesign.report.tables import by_class, table1
 from codesign.results.cli import main as results_cli
@@ -227,3 +228,16 @@ def test_the_gallery_of_mlflow_runs_fetches_their_theta(store: Store, sweep: Pat
         drawn = np.asarray(image)
     assert np.array_equal(drawn, render_hand(np.array(best.theta), fingers=best.fingers,
                                              size=PICTURE_SIZE))
+
+
+def test_a_run_without_a_theta_is_left_out_of_the_gallery(store: Store, records: Path,
+                                                          tmp_path: Path,
+                                                          caplog: pytest.LogCaptureFixture
+                                                          ) -> None:
+    table = table1(from_records(records).results)
+    ghost = replace(best_run(table.rows[0]), theta=None, run_id="no-such-run")
+    with pytest.raises(LookupError, match="run no-such-run has no readable best/theta.json"):
+        best_theta(ghost, store.uri)
+    lonely = replace(table, rows=(replace(table.rows[0], results=(ghost,)),))
+    assert write_gallery([lonely], store.uri, tmp_path) == []
+    assert f"gallery: no hand for {table.rows[0].label}: run no-such-run" in caplog.text
