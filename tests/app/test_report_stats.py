@@ -24,6 +24,7 @@ from codesign.results.cli import main as results_cli
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RunRecord, read
 from codesign.results.store import find_run
+from codesign.sim import film_grasp, load_taskset, picture_tasks
 from codesign.sim.render import PICTURE_SIZE, render_hand
 
 from .conftest import Store
@@ -159,6 +160,10 @@ def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) ->
             pictures[path.stem] = np.asarray(image)
     assert all(p.std() > 5 for p in pictures.values()), "a hand, not a blank picture"
     assert not np.array_equal(pictures["held_power"], pictures["held_pinch"])
+    # the same picture as the app's, taken within a whole (filmed, perturbed) trial
+    task = picture_tasks(load_taskset("smoke"))["power"]
+    film = film_grasp(reference_theta(), task, "fast", fingers=3, seed=1)
+    assert np.array_equal(film.held, pictures["held_power"]) and len(film.frames) > 2
 
 
 def test_a_loaded_record_gets_its_summary_as_description(store: Store, tmp_path: Path) -> None:

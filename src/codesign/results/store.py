@@ -67,15 +67,14 @@ def held_files(theta: np.ndarray, cfg: DictConfig, out: Path) -> list[Path]:
     """The design (185,) holding one novel object of each grasp type of ``cfg``'s task set
     at the end of its grasp schedule, ``held_<type>.png`` (640x480) in ``out``; none (and
     a warning) when that task set or protocol cannot be built here."""
-    from codesign.sim.render import film_grasp, picture_tasks  # only when a hand is drawn
+    from codesign.sim.render import held_picture, picture_tasks  # only when a hand is drawn
 
     try:
         protocol, taskset = build_protocol(cfg), build_taskset(cfg)
     except ConfigError as err:
         log.warning("no pictures of the hand holding objects: %s", err)
         return []
-    return artifacts.write_held({g: film_grasp(theta, t, protocol, cfg.fingers, cfg.seed,
-                                               every=None).held
+    return artifacts.write_held({g: held_picture(theta, t, protocol, cfg.fingers)
                                  for g, t in picture_tasks(taskset).items()}, out)
 
 

@@ -15,7 +15,8 @@ import pybullet as pb
 
 from codesign.design import GRASP_TYPES, decode
 from codesign.sim.protocol import Protocol, get_protocol
-from codesign.sim.scene import Scene, load_hand
+from codesign.sim.rollout import Blowup, Rollout
+from codesign.sim.scene import Scene, build_scene, load_hand
 from codesign.sim.tasksets import Task, TaskSet
 from codesign.sim.trial import Simulator
 
@@ -69,9 +70,9 @@ def _grasp_view(client: int, scene: Scene, size: tuple[int, int]) -> np.ndarray:
 
 
 def film_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
-               fingers: int | None = None, seed: int = 0, every: int | None = 40) -> GraspFilm:
-    """One trial of the design on ``task``, filmed every ``every`` steps (None: no frames)
-    and pictured once it holds the object (or has failed to)."""
+               fingers: int | None = None, seed: int = 0, every: int = 40) -> GraspFilm:
+    """One trial of the design on ``task``, filmed every ``every`` steps and pictured once
+    it holds the object (or has failed to)."""
     design = decode(theta, fingers=fingers)
     proto = get_protocol(protocol) if isinstance(protocol, str) else protocol
     frames: list[np.ndarray] = []
@@ -84,9 +85,23 @@ def film_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
         held.append(_grasp_view(client, scene, PICTURE_SIZE))
 
     with Simulator() as sim:
-        sim.run(design, task, proto, seed, None if every is None else observe, every or 0,
-                visual=True, on_held=picture)
+        sim.run(design, task, proto, seed, observe, every, visual=True, on_held=picture)
     return GraspFilm(frames, held[0] if held else None)
+
+
+def held_picture(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
+                 fingers: int | None = None) -> np.ndarray | None:
+    """``GraspFilm.held`` without the frames and the perturbations: the grasp schedule
+    only (it draws no random numbers); None when the simulation blew up."""
+    design = decode(theta, fingers=fingers)
+    proto = get_protocol(protocol) if isinstance(protocol, str) else protocol
+    with Simulator() as sim:
+        scene = build_scene(sim.client, design, task, proto, visual=True)
+        try:
+            Rollout(sim.client, scene, task.grasp, proto).grasp_schedule()
+        except Blowup:
+            return None
+        return _grasp_view(sim.client, scene, PICTURE_SIZE)
 
 
 def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",

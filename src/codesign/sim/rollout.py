@@ -171,6 +171,21 @@ class Rollout:
                         return reward - rewards.OUT_OF_VICINITY_PENALTY * left, failure
         return reward, failure
 
+    def grasp_schedule(self) -> tuple[float, str | None]:
+        """Close, then transfer (unless closing already failed): (reward, failure if it
+        became certain).
+
+        Raises:
+            Blowup: the simulation produced NaN or runaway speeds.
+        """
+        p = self.protocol
+        reward, failure = self.grasp_phase(p.close_steps, None, steps_after=p.transfer_steps)
+        if failure is None:
+            drive = self.grasp.transfer(self.client, self.scene, p)
+            transfer_reward, failure = self.grasp_phase(p.transfer_steps, drive, 0)
+            reward += transfer_reward
+        return reward, failure
+
     def run(self, rng: np.random.Generator) -> tuple[float, bool, str | None]:
         """Run the trial; return (reward summed per simulated step, success, failure reason).
 
@@ -180,11 +195,7 @@ class Rollout:
         p = self.protocol
         if self.observer is not None:
             self.observer(self.client, self.scene)
-        reward, failure = self.grasp_phase(p.close_steps, None, steps_after=p.transfer_steps)
-        if failure is None:
-            drive = self.grasp.transfer(self.client, self.scene, p)
-            transfer_reward, failure = self.grasp_phase(p.transfer_steps, drive, 0)
-            reward += transfer_reward
+        reward, failure = self.grasp_schedule()
         if self.on_held is not None:
             self.on_held(self.client, self.scene)
         if failure is not None:
