@@ -3,8 +3,9 @@
 ``list`` prints one line per record (its progress); ``load`` brings the records into an
 MLflow store (``--tracking-uri``, default the repository's ``mlflow.db``) so that the
 UI shows them: a run per record with its params, tags, per-evaluation metrics, final
-metrics and the best hand (``theta.json``, ``hand.urdf``, ``hand.png``, re-rendered from
-its theta). A second ``load`` adds only what the store lacks.
+metrics, the best hand (``theta.json``, ``hand.urdf``, ``hand.png`` and
+``held_<type>.png``, re-rendered from its theta) and its one-screen summary as the run's
+description. A second ``load`` adds only what the store lacks.
 """
 
 from __future__ import annotations
