@@ -46,9 +46,10 @@ def write_convergence(table: Table, path: Path) -> Path:
 
 
 def write_classes(table: Table, path: Path) -> Path:
-    """The PNG of a per-class table (``tables.by_class``): per complexity class, one bar per
-    row (its mean over seeds) with a line from min to max over seeds."""
-    classes = [c for c in table.columns if c != "overall"]
+    """The PNG of a per-class table (``tables.by_class``): per complexity class the runs
+    have, one bar per row (its mean over seeds) with a line from min to max over seeds."""
+    classes = [c for c in table.columns if c != "overall"
+               and any(not np.isnan(row.ours[c][0]) for row in table.rows)]
     figure = Figure(figsize=(7, 4.5), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.subplots()
