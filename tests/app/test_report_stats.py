@@ -108,6 +108,8 @@ def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
     assert got["LABO 3 fingers > 2 fingers"].verdict.startswith("too few runs")
     assert "LABO (paper) > BO (paper)" not in got, "no runs of the paper's settings"
     assert "LABO 4 fingers > 2 fingers" not in got
+    with pytest.raises(ValueError, match="would compare runs of 2 setups"):
+        paper_claims([*results, replace(results[0], budget=3)])
 
 
 def test_success_per_complexity_class(records: Path) -> None:

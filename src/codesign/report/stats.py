@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.report.collect import RunResult
-from codesign.report.tables import METHODS
+from codesign.report.tables import METHODS, split_setups
 
 RESAMPLES = 10_000
 LEVEL = 0.95
@@ -99,7 +99,16 @@ def _compare(claim: str, measure: str, better: Sequence[RunResult],
 
 
 def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
-    """Every claim of which both sides have runs (of one setup: see ``split_setups``)."""
+    """Every claim of which both sides have runs.
+
+    Raises:
+        ValueError: runs of several setups (task set, protocol, budget): compare them one
+            setup at a time (``split_setups``).
+    """
+    setups = [label for label, _ in split_setups(results)]
+    if len(setups) > 1:
+        raise ValueError(f"the claims would compare runs of {len(setups)} setups "
+                         f"({'; '.join(setups)}): split them with split_setups")
     free: dict[str, list[RunResult]] = {}
     fixed: dict[int, list[RunResult]] = {}
     for r in results:
