@@ -1,0 +1,250 @@
+"""The report's statistics, per-class tables and gallery, on synthetic run records whose
+answers are known: bootstrap intervals of the paper's orderings, success per complexity
+class, each row's best hand re-rendered from the theta in its record; and the one-screen
+description of a run in MLflow (made by the app, or loaded from a record)."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from codesign.app.ledger import Record
+from codesign.design import reference_theta
+from codesign.report.cli import main as report
+from codesign.report.collect import best_theta, from_records
+from codesign.report.gallery import best_run, write_gallery
+from codesign.report.stats import bootstrap_difference, paper_claims
+from codesign.report.tables import by_class, table1
+from codesign.results.cli import main as results_cli
+from codesign.results.describe import NOTE_TAG, of_record
+from codesign.results.record import RunRecord, read
+from codesign.results.store import find_run
+from codesign.sim import film_grasp, load_taskset, picture_tasks
+from codesign.sim.render import PICTURE_SIZE, render_hand
+
+from .conftest import Store
+
+BY_CLASS = {"low": 1.0, "medium": 0.5, "high": 0.0}
+
+
+def write_record(root: Path, method: str, seed: int, overall: float, cost: float,
+                 fingers: int | None = None, by_class: dict[str, float] | None = None) -> None:
+    """A FINISHED record of budget 2 as the app leaves it, with the final evaluation given."""
+    theta = tuple(map(float, reference_theta()))
+    tags = {"method": method, "fingers": "free" if fingers is None else str(fingers),
+            "seed": str(seed), "taskset": "smoke", "protocol": "fast", "budget": "2"}
+    record_id = f"{method}-{tags['fingers']}-s{seed}"
+    params = {"method": {"label": method, "name": method}, "fingers": fingers, "seed": seed,
+              "taskset": {"name": "smoke", "path": None, "seed": 0, "world": {}},
+              "protocol": {"name": "fast", "overrides": {}}, "budget": 2}
+    tasks = {"train": [{"name": "power/a", "grasp_type": "power", "complexity": "low"},
+                       {"name": "pinch/b", "grasp_type": "pinch", "complexity": "high"}],
+             "test": [{"name": "power/c", "grasp_type": "power", "complexity": "low"}]}
+    record = RunRecord.new(root / "synthetic" / record_id, record_id, name=record_id,
+                           experiment="synthetic", params=params, tags=tags, config="",
+                           inputs={}, tasks=tasks)
+    batch = tuple(Record(evaluation=i, theta=theta, score=-float(i), cost=cost, rejection=None,
+                         successes=(1, 0), success={"power": 0.5, "overall": 0.5})
+                  for i in (1, 2))
+    record.checkpoint([batch], None)
+    record.save(status="FINISHED", final={
+        "evaluation": 1, "score": -1.0 - seed, "train_success": 0.5, "cost": cost,
+        "fingers": fingers or 3, "segments": [2, 2, 2], "n_segments": 6, "theta": list(theta),
+        "test_success": {"power": overall, "pinch": overall, "lateral": overall,
+                         "overall": overall},
+        "test_by_class": by_class or BY_CLASS, "test_tasks": None})
+
+
+@pytest.fixture(scope="module")
+def records(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """LABO well above BO; CMA-ES equal to BO; uniform above CMA-ES; LABO cheapest;
+    LABO with 3 fingers (2 runs) against 2 fingers (1 run)."""
+    root = tmp_path_factory.mktemp("records")
+    success = {"labo": [0.6, 0.7, 0.65, 0.55, 0.6], "bo": [0.1, 0.2, 0.15, 0.1, 0.2],
+               "cmaes": [0.1, 0.2, 0.15, 0.1, 0.2], "uniform": [0.5, 0.6, 0.55, 0.5, 0.6]}
+    for method, values in success.items():
+        for seed, overall in enumerate(values):
+            write_record(root, method, seed, overall, 1.0 if method == "labo" else 3.0,
+                         by_class={"low": overall, "medium": overall / 2, "high": 0.0})
+    for seed in (0, 1):
+        write_record(root, "labo", seed, 0.5, 2.0, fingers=3)
+    write_record(root, "labo", 0, 0.2, 1.0, fingers=2)
+    return root
+
+
+def test_bootstrap_difference_has_the_known_answer() -> None:
+    assert bootstrap_difference([1.0, 1.0, 1.0], [0.0, 0.0]) == (1.0, 1.0, 1.0)
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(0.5, 1.0, 400), rng.normal(0.0, 1.0, 300)
+    difference, low, high = bootstrap_difference(a, b)
+    assert difference == pytest.approx(a.mean() - b.mean())
+    # the bootstrap interval of a difference of means, for samples this large: the normal one
+    half = 1.96 * np.sqrt(a.var() / a.size + b.var() / b.size)
+    assert (high - low) / 2 == pytest.approx(half, rel=0.05)
+    assert (low + high) / 2 == pytest.approx(difference, abs=0.02)
+    assert bootstrap_difference(a, b) == (difference, low, high), "seeded: the same every call"
+    assert bootstrap_difference(a, b, seed=2) != (difference, low, high)
+    with pytest.raises(ValueError, match="both sides need runs"):
+        bootstrap_difference([], [1.0])
+
+
+def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
+    results = from_records(records).results
+    got = {c.claim: c for c in paper_claims(results)}
+    assert got["LABO > BO"].verdict == "holds" and got["LABO > BO"].low > 0
+    assert got["LABO > BO"].difference == pytest.approx(0.47)
+    assert (got["LABO > BO"].n_better, got["LABO > BO"].n_worse) == (5, 5)
+    assert got["BO > CMA-ES"].verdict == "not resolved"
+    assert got["BO > CMA-ES"].low < 0 < got["BO > CMA-ES"].high
+    assert got["CMA-ES > Uniform"].verdict == "reversed" and got["CMA-ES > Uniform"].high < 0
+    cheaper = got["LABO cheaper than BO"]
+    assert (cheaper.difference, cheaper.low, cheaper.high, cheaper.verdict) == (2.0, 2.0, 2.0,
+                                                                               "holds")
+    assert got["LABO 3 fingers > 2 fingers"].verdict.startswith("too few runs")
+    assert "LABO (paper) > BO (paper)" not in got, "no runs of the paper's settings"
+    assert "LABO 4 fingers > 2 fingers" not in got
+    with pytest.raises(ValueError, match="would compare runs of 2 setups"):
+        paper_claims([*results, replace(results[0], budget=3)])
+
+
+def test_success_per_complexity_class(records: Path) -> None:
+    table = by_class(table1(from_records(records).results))
+    rows = {row.key: row.ours for row in table.rows}
+    assert rows["labo"]["low"] == pytest.approx((0.62, np.std([0.6, 0.7, 0.65, 0.55, 0.6],
+                                                              ddof=1)))
+    assert rows["labo"]["medium"][0] == pytest.approx(0.31)
+    assert rows["bo"]["high"] == (0.0, 0.0) and rows["bo"]["overall"][0] == pytest.approx(0.15)
+
+
+def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "results.md"
+    assert report([str(records), "--out", str(out), "--no-gallery"]) == 0
+    text = out.read_text()
+    printed = capsys.readouterr().out
+    assert "| LABO > BO | novel success | 5 | 5 | +0.47 |" in text
+    assert "| BO > CMA-ES | novel success | 5 | 5 | +0.00 |" in text
+    assert "| not resolved |" in text and "not resolved" in printed
+    assert "| LABO cheaper than BO | cost (lower) | 5 | 5 | +2.00 | [+2.00, +2.00] | holds |" \
+        in text
+    assert "| LABO | ours | 0.62 ± 0.06 | 0.31 ± 0.03 | 0.00 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
+    for png in ("results-table1-classes.png", "results-table2-classes.png"):
+        assert (tmp_path / png).stat().st_size > 0 and f"]({png})" in text
+    assert "## Best hands" not in text and not (tmp_path / "results-gallery").exists()
+
+
+def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) -> None:
+    """Each row's best run (highest novel success) re-rendered from its record's theta,
+    640x480, alone and holding a novel object of each grasp type (the smoke set's)."""
+    labo = next(row for row in table1(from_records(records).results).rows if row.key == "labo")
+    assert best_run(labo).seed == 1
+    one = tmp_path / "one"
+    shutil.copytree(records / "synthetic" / "labo-3-s1", one / "labo-3-s1")
+    out = tmp_path / "docs" / "results.md"
+    assert report([str(one), "--out", str(out)]) == 0
+    text = out.read_text()
+    entry = tmp_path / "docs" / "results-gallery" / "table2-3"
+    assert sorted(p.name for p in entry.iterdir()) == [
+        "hand.png", "held_lateral.png", "held_pinch.png", "held_power.png"]
+    assert "### LABO 3 fingers" in text and "Run `labo-3-s1` (seed 1)" in text
+    assert "![LABO 3 fingers: hand](results-gallery/table2-3/hand.png)" in text
+    assert "![LABO 3 fingers: holding a pinch object](results-gallery/table2-3/held_pinch.png)" \
+        in text
+    pictures = {}
+    for path in entry.iterdir():
+        with Image.open(path) as image:
+            assert image.size == (640, 480)
+            pictures[path.stem] = np.asarray(image)
+    assert all(p.std() > 5 for p in pictures.values()), "a hand, not a blank picture"
+    assert not np.array_equal(pictures["held_power"], pictures["held_pinch"])
+    # the same picture as the app's, taken within a whole (filmed, perturbed) trial
+    task = picture_tasks(load_taskset("smoke"))["power"]
+    film = film_grasp(reference_theta(), task, "fast", fingers=3, seed=1)
+    assert np.array_equal(film.held, pictures["held_power"]) and len(film.frames) > 2
+
+
+def test_a_loaded_record_gets_its_summary_as_description(store: Store, tmp_path: Path) -> None:
+    """``python -m codesign.results load`` into a real store (the session's, experiment
+    ``synthetic``): the run's description is the record's one-screen summary, its best
+    hand is pictured alone and holding an object of each type; an unfinished record's
+    description says how far it came."""
+    write_record(tmp_path, "labo", 7, 0.4, 1.5, fingers=4,
+                 by_class={"low": 0.5, "medium": 0.25, "high": 0.0})
+    unfinished = tmp_path / "synthetic" / "labo-4-s7"
+    record = read(unfinished)
+    uri = store.uri
+    assert results_cli(["load", str(tmp_path / "synthetic"), "--tracking-uri", uri]) == 0
+    run = find_run(uri, "synthetic", record.id)
+    note = run.tags[NOTE_TAG]
+    assert note == of_record(record)
+    pictures = {f.path for f in store.client.list_artifacts(run.run_id, "best")}
+    assert {f"best/{n}.png" for n in ("hand", "held_power", "held_pinch", "held_lateral")} \
+        <= pictures
+    for line in ("### labo, fingers 4, seed 7",
+                 "| task set | `smoke`: 2 training / 1 novel tasks |",
+                 "| budget reached | 2 of 2 evaluations (FINISHED) |",
+                 "| best training score | -8.0000 (evaluation 1, training success 0.50) |",
+                 "| novel objects | **0.40** overall; power 0.40, pinch 0.40, lateral 0.40 |",
+                 "| by complexity class | low 0.50, medium 0.25, high 0.00 |",
+                 "| morphology cost | 1.50 |", "| fingers | 4 (segments 2-2-2) |",
+                 f"| record | `{unfinished.resolve()}` |"):
+        assert line in note.splitlines()
+    record.save(status="KILLED", final=None)
+    note = of_record(read(unfinished))
+    assert "| budget reached | 2 of 2 evaluations (KILLED) |" in note
+    assert "| best training score | -1.0000 so far (evaluation 1, training success 0.50); " \
+        "not yet tested on novel objects |" in note and "| novel objects |" not in note
+
+
+@pytest.mark.slow
+def test_a_run_of_the_app_gets_its_summary_and_pictures(store: Store, labo_run: str,
+                                                        tmp_path: Path) -> None:
+    """The app's run: its description is its record's summary, and its best hand is
+    pictured at 640x480, alone and holding a novel object of each grasp type."""
+    run = store.client.get_run(labo_run)
+    note = run.data.tags[NOTE_TAG]
+    assert note == of_record(read(store.results / "paper" / run.data.tags["codesign.record"]))
+    assert "| budget reached | 4 of 4 evaluations (FINISHED) |" in note
+    assert f"**{run.data.metrics['test/success']:.2f}** overall" in note
+    local = Path(store.client.download_artifacts(labo_run, "best", str(tmp_path)))
+    for name in ("hand", "held_power", "held_pinch", "held_lateral"):
+        with Image.open(local / f"{name}.png") as image:
+            assert image.size == (640, 480), name
+
+
+@pytest.mark.slow
+def test_the_gallery_of_mlflow_runs_fetches_their_theta(store: Store, sweep: Path,
+                                                       tmp_path: Path) -> None:
+    """From an MLflow experiment the gallery's hands are drawn from each best run's
+    ``best/theta.json``: the same picture as from its record's theta (no held pictures:
+    MLflow runs keep no configuration for them here)."""
+    out = tmp_path / "results.md"
+    assert report(["paper", "--tracking-uri", store.uri, "--no-mlflow", "--out", str(out)]) == 0
+    results = {r.run_id: r for r in from_records(store.results / "paper").results}
+    uniform = next(row for row in table1(list(results.values())).rows if row.key == "uniform")
+    best = best_run(uniform)
+    entry = tmp_path / "results-gallery" / "table1-uniform"
+    assert [p.name for p in entry.iterdir()] == ["hand.png"]
+    assert f"Run `{best.run_id}`" in out.read_text()
+    with Image.open(entry / "hand.png") as image:
+        drawn = np.asarray(image)
+    assert np.array_equal(drawn, render_hand(np.array(best.theta), fingers=best.fingers,
+                                             size=PICTURE_SIZE))
+
+
+def test_a_run_without_a_theta_is_left_out_of_the_gallery(store: Store, records: Path,
+                                                          tmp_path: Path,
+                                                          caplog: pytest.LogCaptureFixture
+                                                          ) -> None:
+    table = table1(from_records(records).results)
+    ghost = replace(best_run(table.rows[0]), theta=None, run_id="no-such-run")
+    with pytest.raises(LookupError, match="run no-such-run has no readable best/theta.json"):
+        best_theta(ghost, store.uri)
+    lonely = replace(table, rows=(replace(table.rows[0], results=(ghost,)),))
+    assert write_gallery([lonely], store.uri, tmp_path) == []
+    assert f"gallery: no hand for {table.rows[0].label}: run no-such-run" in caplog.text
