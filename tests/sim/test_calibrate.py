@@ -23,6 +23,27 @@ def test_calibration_reports_per_type_checks(tmp_path) -> None:
     assert code == (0 if "All targets met: yes" in text else 1)
 
 
+def test_a_resumed_calibration_simulates_only_what_its_records_lack(tmp_path, capsys) -> None:
+    """Cut after the reference and one design (the first batch), resumed to two: the
+    records and report equal one uninterrupted run's, and only the missing design ran."""
+    common = ["--taskset", "smoke", "--protocol", "rapid", "--workers", "1", "--batch", "2",
+              "--types", "lateral"]
+    whole, cut = tmp_path / "whole.csv", tmp_path / "cut.csv"
+    main([*common, "--designs", "2", "--records", str(whole), "--out", str(tmp_path / "w.md")])
+    main([*common, "--designs", "1", "--records", str(cut)])
+    capsys.readouterr()
+    main([*common, "--designs", "2", "--records", str(cut), "--resume",
+          "--out", str(tmp_path / "c.md")])
+    assert "resuming: 2 designs read from" in capsys.readouterr().out
+    assert cut.read_text() == whole.read_text()
+    tables = [(tmp_path / f).read_text().split("World:")[1] for f in ("w.md", "c.md")]
+    assert tables[0] == tables[1] and "random, mean of 2" in tables[0]
+    with pytest.raises(SystemExit):  # other settings than the records were made with
+        main([*common[:3], "fast", *common[4:], "--designs", "2", "--records", str(cut),
+              "--resume"])
+    assert "protocol differ" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("world", ['{"solver_iterations": 5}', "not json", "[1]"])
 def test_calibration_refuses_a_bad_world(world: str, capsys) -> None:
     with pytest.raises(SystemExit):

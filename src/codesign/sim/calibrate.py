@@ -18,7 +18,11 @@ is rewritten after every batch, marked partial until the last, so a run cut
 short still leaves its numbers. ``--world`` overrides world fields for tuning
 rounds (JSON, e.g. ``'{"object_mass": {"pinch": 2.0}}'``: a grasp task's field, per
 grasp type or one number for all; ``Task.retuned``), ``--types`` keeps only some
-grasp types' tasks; ``--records`` keeps every trial's outcome (CSV).
+grasp types' tasks; ``--records`` keeps every trial's outcome (CSV) and, beside it
+(``<records>.json``), the settings that made them and the seconds spent. ``--resume``
+continues such a run: the designs already in the records are read back (checked against
+the settings, the seed's designs and the task list) and only the rest are simulated, so
+a calibration longer than one sitting is done in pieces.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import json
 import time
 from collections import Counter
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 
@@ -38,6 +43,7 @@ from codesign.sim.protocol import get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
 from codesign.sim.tasksets import check_world, load_taskset, retune
 from codesign.sim.termination import FELL_IN_GRASP_PHASE
+from codesign.sim.trial import TrialRecord
 
 REFERENCE_MIN = 0.5  # the reference's success on each grasp type, at least
 RANDOM_MEAN_RANGE = (0.02, 0.15)  # random designs' mean success per grasp type
@@ -128,6 +134,53 @@ def write_records(evals: list[Evaluation], path: str) -> None:
                               int(t.success), t.failure or ""])
 
 
+def settings_path(records: str) -> Path:
+    """The JSON beside a records CSV: the settings that made it and the seconds spent."""
+    return Path(records + ".json")
+
+
+def read_records(path: str, settings: dict, thetas: np.ndarray,
+                 tasks: list) -> tuple[list[Evaluation], float]:
+    """The evaluations kept in a records CSV by an earlier run with the same ``settings``,
+    and the seconds it spent.
+
+    Args:
+        path: the CSV (``write_records``).
+        settings: this run's settings; the saved ones must equal them.
+        thetas: this run's designs, shape (n + 1, 185), the reference first.
+        tasks: this run's training tasks, in order.
+
+    Raises:
+        ValueError: one line saying what does not match or what is malformed.
+    """
+    meta = settings_path(path)
+    if not meta.exists():
+        raise ValueError(f"{meta} is missing: nothing says which settings made {path}")
+    saved = json.loads(meta.read_text())
+    if saved.get("settings") != settings:
+        differ = sorted(k for k in settings if saved.get("settings", {}).get(k) != settings[k])
+        raise ValueError(f"{path} was made with other settings ({', '.join(differ)} differ)")
+    rows: dict[int, list[dict[str, str]]] = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            rows.setdefault(int(row["design"]), []).append(row)
+    names = [t.name for t in tasks]
+    evals = []
+    for i in range(len(rows)):
+        got = rows.get(i)
+        if got is None or i >= len(thetas) or [r["task"] for r in got] != names:
+            raise ValueError(f"{path}: design {i} is missing or has other tasks than {names}")
+        design = decode(thetas[i])
+        if abs(float(got[0]["hand_height"]) - design.hand_height) > 1e-3:
+            raise ValueError(f"{path}: design {i} is not seed {settings['seed']}'s")
+        trials = tuple(TrialRecord(r["task"], r["grasp_type"], r["task"].split("/", 1)[1],
+                                   float("nan"), r["success"] == "1", r["failure"] or None)
+                       for r in got)
+        evals.append(Evaluation(thetas[i], None, float("nan"), design.n_fingers,
+                                tuple(design.segments), None, trials))
+    return evals, float(saved.get("seconds", 0.0))
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m codesign.sim.calibrate",
                                      description=__doc__.split("\n")[0])
@@ -145,7 +198,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", help="write the report (markdown) here, after every batch")
     parser.add_argument("--records", help="write one CSV row per design and task here (design "
                                           "0 is the reference), after every batch")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run whose --records are given: simulate only the "
+                             "designs they lack")
     args = parser.parse_args(argv)
+    if args.resume and not args.records:
+        parser.error("--resume needs --records (the CSV of the run to continue)")
     if args.designs < 1 or args.batch < 1:
         parser.error(f"--designs and --batch must be >= 1, got {args.designs}, {args.batch}")
     try:
@@ -174,13 +232,27 @@ def main(argv: list[str] | None = None) -> int:
         command += f" --world '{json.dumps(world)}'"
     counts = ", ".join(f"{sum(t.grasp_type == g for t in tasks)} {g}" for g in args.types)
     constants = {t.grasp_type: asdict(t.grasp) for t in tasks}
-    start = time.perf_counter()
+    settings = {"taskset": args.taskset, "protocol": args.protocol, "seed": args.seed,
+                "types": args.types, "world": world}
     evals: list[Evaluation] = []
+    earlier = 0.0
+    if args.resume and Path(args.records).exists():
+        try:
+            evals, earlier = read_records(args.records, settings, thetas, tasks)
+        except (ValueError, KeyError) as err:
+            parser.error(f"--resume: {err}")
+        print(f"resuming: {len(evals)} designs read from {args.records}", flush=True)
+    start = time.perf_counter()
     ok = False
     with Evaluator(tasks, protocol, executor, args.workers) as evaluator:
-        for first in range(0, len(thetas), args.batch):
+        for first in range(len(evals), len(thetas), args.batch):
             evals += evaluator(thetas[first:first + args.batch])
             done = len(evals) - 1
+            seconds = earlier + time.perf_counter() - start
+            if args.records:
+                write_records(evals, args.records)
+                settings_path(args.records).write_text(
+                    json.dumps({"settings": settings, "seconds": round(seconds, 1)}))
             if done < 1:
                 continue
             table, ok = report(evals[0], evals[1:])
@@ -190,15 +262,13 @@ def main(argv: list[str] | None = None) -> int:
                 f"# Calibration: task set `{args.taskset}`, protocol `{args.protocol}`\n\n"
                 f"Command: `{command}`\n\n"
                 f"Training tasks: {len(tasks)} ({counts}); {len(evals) * len(tasks)} trials in "
-                f"{time.perf_counter() - start:.0f} s on {args.workers} worker(s).{partial}\n\n"
+                f"{seconds:.0f} s on {args.workers} worker(s).{partial}\n\n"
                 f"World: `{constants}`\n\n{table}\n"
             )
             print(text, flush=True)
             if args.out:
                 with open(args.out, "w") as f:
                     f.write(text)
-            if args.records:
-                write_records(evals, args.records)
     return 0 if ok else 1
 
 
