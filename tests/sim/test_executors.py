@@ -157,6 +157,55 @@ def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
     assert again == records[:1]
 
 
+def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
+    """Serial: the hung trial is interrupted at its 2 s deadline and recorded as an
+    infrastructure error, its PyBullet client replaced; the others are real results,
+    equal to a run without the hang; the caller's SIGALRM handler is put back."""
+    protocol = replace(get_protocol("rapid"), trial_deadline=2.0)
+    jobs = [TrialJob(reference_theta(), None, task, protocol, 0) for task in smoke.train]
+    with SerialExecutor() as executor:
+        expected = executor.run(jobs)
+    workers = []
+
+    def hang_on_lateral(worker, job):
+        workers.append(worker)
+        return _hang_on_lateral(worker, job)
+
+    monkeypatch.setattr(executors_module.TrialWorker, "run", hang_on_lateral)
+    handler = signal.getsignal(signal.SIGALRM)
+    with SerialExecutor() as executor:
+        started = time.monotonic()
+        records = executor.run(jobs)
+        took = time.monotonic() - started
+        again = executor.run(jobs[:1])
+    assert took < 30, "not stalled by the hung trial"
+    assert workers[-1] is not workers[0] and again == expected[:1]
+    assert signal.getsignal(signal.SIGALRM) is handler
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+    for job, rec, want in zip(jobs, records, expected, strict=True):
+        if job.task.grasp_type == "lateral":
+            assert rec.infra_error and not rec.success and rec.steps == 0
+            assert rec.failure == ("trial ran past protocol.trial_deadline (2 s); the trial "
+                                   "was interrupted and its PyBullet client replaced")
+        else:
+            assert rec == want
+
+
+def test_serial_outside_the_main_thread_warns_that_the_deadline_is_not_enforced(
+        smoke, caplog) -> None:
+    protocol = replace(get_protocol("rapid"), trial_deadline=600.0)
+    job = TrialJob(reference_theta(), None, smoke.train[0], protocol, 0)
+    out = []
+    with SerialExecutor() as executor, caplog.at_level("WARNING", logger=executors_module.__name__):
+        thread = threading.Thread(target=lambda: out.extend(executor.run([job, job])))
+        thread.start()
+        thread.join(timeout=120)
+    assert len(out) == 2 and out[0] == out[1] and not out[0].infra_error
+    warnings = [r.getMessage() for r in caplog.records]
+    assert warnings == ["protocol.trial_deadline (600 s) is not enforced by the serial "
+                        "executor here: evaluations run outside the main thread"]
+
+
 class _Interrupted(Exception):
     pass
 

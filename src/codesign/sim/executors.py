@@ -12,13 +12,18 @@ affected trial is re-run alone; one that kills its worker again is recorded as a
 failed trial with the reason (so is a trial that kills a Ray worker twice). Such
 records, those of trials that raised and those of trials past their deadline
 (``Protocol.trial_deadline``: the worker is killed and replaced) are infrastructure
-errors (``TrialRecord.infra_error``): they say nothing about the design. Every
-executor can replace its workers after ``max_trials_per_worker`` trials.
+errors (``TrialRecord.infra_error``): they say nothing about the design. The serial
+executor enforces the deadline with ``SIGALRM`` (main thread, POSIX) and replaces its
+PyBullet client. Every executor can replace its workers after ``max_trials_per_worker``
+trials.
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
+import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -35,6 +40,8 @@ from codesign.sim.tasksets import Task
 from codesign.sim.trial import Simulator, TrialRecord
 
 EXECUTORS = ("serial", "process", "ray")
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -93,8 +100,23 @@ class Executor:
         self.close()
 
 
+class _Overdue(BaseException):  # noqa: N818 - not an Exception: TrialWorker.run must not catch it
+    """Raised by the serial executor's alarm in a trial past its deadline."""
+
+
+def _raise_overdue(signum: int, frame: object) -> None:
+    raise _Overdue
+
+
 class SerialExecutor(Executor):
     """Every trial in this process, one after another, in one PyBullet client.
+
+    ``protocol.trial_deadline`` is enforced with a ``SIGALRM`` timer where this process can
+    have one (POSIX, ``run`` called from the main thread, no timer of the caller's
+    running): a trial past it is interrupted (at its next Python bytecode: a single
+    PyBullet call that never returns is not), recorded as an infrastructure error, and the
+    PyBullet client is replaced. Elsewhere the deadline is not enforced, and a warning
+    says so once.
 
     Args:
         max_trials_per_worker: trials after which the client is replaced by a fresh one
@@ -107,6 +129,7 @@ class SerialExecutor(Executor):
         self.max_trials_per_worker = _check_max_trials(max_trials_per_worker)
         self._worker: TrialWorker | None = None
         self._trials = 0  # run by the current worker
+        self._warned = False
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         out = []
@@ -115,9 +138,36 @@ class SerialExecutor(Executor):
                 self.close()
             if self._worker is None:
                 self._worker = TrialWorker()
-            out.append(self._worker.run(job))
+            out.append(self._run_timed(self._worker, job))
             self._trials += 1
         return out
+
+    def _run_timed(self, worker: TrialWorker, job: TrialJob) -> TrialRecord:
+        """``worker.run(job)`` under an alarm at ``job.protocol.trial_deadline``, if one
+        can be set; an overdue trial gives its infrastructure record (the client replaced)."""
+        deadline = job.protocol.trial_deadline
+        if deadline <= 0:
+            return worker.run(job)
+        why_not = _why_no_alarm()
+        if why_not is not None:
+            if not self._warned:
+                log.warning("protocol.trial_deadline (%g s) is not enforced by the serial "
+                            "executor here: %s", deadline, why_not)
+                self._warned = True
+            return worker.run(job)
+        previous = signal.signal(signal.SIGALRM, _raise_overdue)
+        try:
+            signal.setitimer(signal.ITIMER_REAL, deadline)
+            try:
+                return worker.run(job)
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+        except _Overdue:
+            self.close()  # the client was left mid-trial
+            return _overdue_record(job, "the trial was interrupted and its PyBullet "
+                                        "client replaced")
+        finally:
+            signal.signal(signal.SIGALRM, previous)
 
     def close(self) -> None:
         if self._worker is not None:
@@ -163,9 +213,20 @@ def _crash_record(job: TrialJob, detail: str) -> TrialRecord:
     return _infra_record(job, f"worker process died during the trial ({detail})")
 
 
-def _overdue_record(job: TrialJob) -> TrialRecord:
+def _overdue_record(job: TrialJob, what: str = "its worker was killed") -> TrialRecord:
     return _infra_record(job, f"trial ran past protocol.trial_deadline "
-                              f"({job.protocol.trial_deadline:g} s); its worker was killed")
+                              f"({job.protocol.trial_deadline:g} s); {what}")
+
+
+def _why_no_alarm() -> str | None:
+    """Why the serial executor cannot time a trial with ``SIGALRM`` here; None: it can."""
+    if not hasattr(signal, "setitimer"):
+        return "this platform has no SIGALRM timer"
+    if threading.current_thread() is not threading.main_thread():
+        return "evaluations run outside the main thread"
+    if signal.getitimer(signal.ITIMER_REAL)[0] > 0:
+        return "the caller's own SIGALRM timer is running"
+    return None
 
 
 def _time_left(jobs: Sequence[TrialJob], running: Iterable[tuple[int, float]]) -> float | None:

@@ -59,11 +59,12 @@ class Protocol:
         reward_stride: reward terms (contacts) are computed every this many steps.
         stop_when_decided: end the trial once its failure is certain.
         max_speed: object or link speed (m/s) beyond which the trial has blown up.
-        trial_deadline: wall time (s) a trial may take in a ``process`` or ``ray`` worker,
-            counted from its submission (a fresh worker's start included); past it the
-            worker is killed and replaced and the trial is an infrastructure error
-            (``TrialRecord.infra_error``). 0: no deadline. Not enforced by the serial
-            executor (it cannot kill its own process).
+        trial_deadline: wall time (s) a trial may take, counted from its submission in a
+            ``process`` or ``ray`` worker (a fresh worker's start included); past it the
+            worker is killed and replaced (``serial``: the trial is interrupted by
+            ``SIGALRM`` where the process can set one, and the PyBullet client replaced)
+            and the trial is an infrastructure error (``TrialRecord.infra_error``). 0: no
+            deadline.
     """
 
     name: str
