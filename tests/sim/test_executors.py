@@ -7,6 +7,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -104,6 +105,63 @@ def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
     os.kill(victim.pid, signal.SIGKILL)
     thread.join(timeout=120)
     assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
+
+
+_KILL_PLAN: dict[str, object] = {}  # set by the test below, read in its forked workers
+
+
+def _kill_one_beside_another(self, job):  # runs inside a forked worker
+    """Log each trial's start and end (with the pid); the victim's first attempt waits
+    until the innocent trial has started, then SIGKILLs its own worker; the innocent's
+    first attempt lingers, so it is in flight when the pool breaks."""
+    log, killed = Path(_KILL_PLAN["log"]), Path(_KILL_PLAN["killed"])
+    key = job.task.name
+    with log.open("a") as f:
+        f.write(f"start {key} {os.getpid()}\n")
+    if not killed.exists():
+        if key == _KILL_PLAN["victim"]:
+            deadline = time.time() + 60
+            while f"start {_KILL_PLAN['innocent']} " not in log.read_text():
+                assert time.time() < deadline
+                time.sleep(0.02)
+            killed.touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+        if key == _KILL_PLAN["innocent"]:
+            time.sleep(30)  # killed with the broken pool long before this ends
+    record = _ORIGINAL_RUN(self, job)
+    with log.open("a") as f:
+        f.write(f"end {key} {os.getpid()}\n")
+    return record
+
+
+def test_innocent_trials_beside_a_killed_worker_are_rerun_exactly(smoke, monkeypatch,
+                                                                     tmp_path) -> None:
+    """One worker is SIGKILLed mid-batch while another runs an innocent trial: every
+    trial of the batch gets the record the serial executor gives, each from exactly one
+    trial that ran to its end; the innocent one was rerun in another process, none is an
+    infrastructure error or scored from a dead worker."""
+    jobs = [TrialJob(reference_theta(), None, task, get_protocol("rapid"), 0)
+            for task in smoke.train]
+    with SerialExecutor() as serial:
+        expected = serial.run(jobs)
+    victim, innocent = jobs[0].task.name, jobs[1].task.name
+    monkeypatch.setattr(sys.modules[__name__], "_KILL_PLAN", {
+        "log": str(tmp_path / "trials.log"), "killed": str(tmp_path / "killed"),
+        "victim": victim, "innocent": innocent})
+    monkeypatch.setattr(executors_module.TrialWorker, "run", _kill_one_beside_another)
+    with ProcessExecutor(2, start_method="fork") as executor:
+        records = executor.run(jobs)
+    assert (tmp_path / "killed").exists()
+    assert records == expected and not any(r.infra_error for r in records)
+    lines = [line.split() for line in (tmp_path / "trials.log").read_text().splitlines()]
+    ends = [key for event, key, _ in lines if event == "end"]
+    assert sorted(ends) == sorted(j.task.name for j in jobs)  # each once: none lost or twice
+    starts = {key: [pid for event, k, pid in lines if event == "start" and k == key]
+              for key in (victim, innocent)}
+    assert len(starts[innocent]) == 2 and starts[innocent][0] != starts[innocent][1]
+    assert len(starts[victim]) == 2
+    ended_in = {pid for event, key, pid in lines if event == "end" and key == innocent}
+    assert ended_in == {starts[innocent][1]}  # its record is from the rerun, not the dead pool
 
 
 def _crash_on_lateral(self, job):  # runs inside a forked worker
