@@ -5,13 +5,17 @@ one folder per kind (``objects``, ``labo``). Entries are keyed by a digest of wh
 them and written atomically, so concurrent runs may race to write one without ever
 reading (or leaving) a half-written entry. An entry also carries the digest of its own
 content, checked when it is read: one damaged afterwards (a truncated copy, a full disk)
-is rebuilt with a warning, never trusted; temporary files a killed writer left are
-removed once they are an hour old (``remove_stale``).
+is rebuilt with a warning, never trusted: the rebuilt entry replaces it in one atomic
+step (``atomic_dir(replace=True)``), so a reader sees the old entry or the new one, never
+none; temporary files a killed writer left are removed once they are an hour old
+(``remove_stale``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
 import hashlib
 import json
 import os
@@ -74,11 +78,12 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_dir(final: Path, marker: str = "meta.json") -> Iterator[Path]:
+def atomic_dir(final: Path, marker: str = "meta.json", replace: bool = False) -> Iterator[Path]:
     """Yield a temporary sibling of ``final``; rename it to ``final`` when the body ends.
 
-    If another process created ``final`` meanwhile (it holds ``marker``), its copy is
-    kept and ours dropped.
+    If ``final`` exists (another process created it meanwhile: it holds ``marker``), its
+    copy is kept and ours dropped; with ``replace`` (``final`` is a damaged entry being
+    rebuilt) ours replaces it atomically (``swap_dirs``) and the old one is removed.
     """
     tmp = Path(tempfile.mkdtemp(prefix=f".tmp-{final.name}-", dir=final.parent))
     try:
@@ -86,11 +91,52 @@ def atomic_dir(final: Path, marker: str = "meta.json") -> Iterator[Path]:
         tmp.chmod(0o755)  # mkdtemp makes it private; the cache is readable like any folder
         try:
             os.rename(tmp, final)
-        except OSError:
-            if not (final / marker).exists():
+        except OSError as err:
+            if replace and err.errno in (errno.ENOTEMPTY, errno.EEXIST):
+                swap_dirs(tmp, final)  # the old entry is now at tmp, removed below
+            elif not (final / marker).exists():
                 raise
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
+
+
+_AT_FDCWD = -100  # renameat2's "relative to the working directory"
+_SWAP_FLAG = 2  # Linux renameat2 RENAME_EXCHANGE and macOS renamex_np RENAME_SWAP
+
+
+def _native_swap(a: bytes, b: bytes) -> int | None:
+    """Swap two paths with the system's call: 0 when done, the errno when it refused,
+    None when the C library has no such call."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if (renameat2 := getattr(libc, "renameat2", None)) is not None:
+        status = renameat2(_AT_FDCWD, a, _AT_FDCWD, b, _SWAP_FLAG)
+    elif (renamex_np := getattr(libc, "renamex_np", None)) is not None:
+        status = renamex_np(a, b, _SWAP_FLAG)
+    else:
+        return None
+    return 0 if status == 0 else ctypes.get_errno()
+
+
+def swap_dirs(a: Path, b: Path) -> None:
+    """Exchange two existing folders atomically: every reader of either path sees one of
+    the two folders, never none (Linux ``renameat2(RENAME_EXCHANGE)``, macOS
+    ``renamex_np(RENAME_SWAP)``). Where neither exists (another system, a file system
+    without it), ``b`` is moved aside and ``a`` renamed to it: then ``b`` is missing for
+    the instant between the two renames.
+
+    Raises:
+        OSError: a rename failed.
+    """
+    code = _native_swap(os.fsencode(a), os.fsencode(b))
+    if code == 0:
+        return
+    if code not in (None, errno.EINVAL, errno.ENOSYS, errno.ENOTSUP):
+        raise OSError(code, os.strerror(code), str(a), None, str(b))
+    aside = Path(tempfile.mkdtemp(prefix=f".tmp-{b.name}-", dir=b.parent))
+    os.rename(b, aside / b.name)
+    os.rename(a, b)
+    os.rename(aside / b.name, a)
+    aside.rmdir()
 
 
 def file_digest(path: Path) -> str:

@@ -262,6 +262,34 @@ def test_a_damaged_cache_entry_is_rebuilt_not_trusted(paper_objects, tmp_path, c
         assert not mismatch and not errors, (asset.name, mismatch, errors)
 
 
+def test_an_entry_being_rebuilt_stays_readable_until_replaced(tmp_path, monkeypatch, caplog):
+    """While an entry without digests is rebuilt, a run reading it (a real PyBullet load
+    of its URDF, in the middle of the rebuild) still finds the old entry; afterwards the
+    new one is in its place, with digests, and no temporary folder is left."""
+    (asset,) = generate_objects(0, names=["box_01"], cache_dir=tmp_path)
+    folder = _folder(asset)
+    meta = json.loads((folder / "meta.json").read_text())
+    del meta["files"]
+    (folder / "meta.json").write_text(json.dumps(meta))
+    loaded = []
+
+    def build_while_a_run_reads(spec):
+        client = pb.connect(pb.DIRECT)
+        try:
+            loaded.append(pb.loadURDF(asset.sim_urdf_path, physicsClientId=client))
+        finally:
+            pb.disconnect(client)
+        return build_shape(spec)
+
+    monkeypatch.setattr(shapes, "build_shape", build_while_a_run_reads)
+    with caplog.at_level("WARNING", logger="codesign.sim.objects"):
+        (again,) = generate_objects(0, names=["box_01"], cache_dir=tmp_path)
+    assert "box_01 has no readable digests" in caplog.text
+    assert loaded == [0] and again == asset
+    assert objects.entry_problem(folder) is None
+    assert [p.name for p in folder.parent.iterdir()] == ["box_01"]
+
+
 def test_meta_records_what_the_simulator_needs(paper_objects):
     meta = json.loads((_folder(paper_objects[0]) / "meta.json").read_text())
     assert {"complexity", "n_vertices", "convex", "extents", "family", "inertia"} <= set(meta)

@@ -22,13 +22,13 @@ import numpy as np
 import pybullet
 import trimesh
 
-from codesign.cache import atomic_dir
 from codesign.sim import _meshgen
 from codesign.sim.object_files import solidity, write_obj, write_object
 from codesign.sim.objects import (
     ObjectAsset,
     complexity_class,
     load_asset,
+    rebuild,
     usable_entry,
     version_root,
 )
@@ -193,7 +193,7 @@ def _import_mesh(name: str, path: Path, target: Path, max_faces: int) -> tuple[s
             parts = _decompose(mesh, Path(scratch))
         plate = bool(mesh.extents.min() < THIN_RATIO * mesh.extents.max())
         convex = solidity(mesh) > 0.99
-        with atomic_dir(target) as tmp:
+        with rebuild(target) as tmp:
             write_object(tmp, name, "mesh", plate, convex, _meshgen.Shape(mesh, parts), str(path))
     except ValueError as err:
         return str(path), str(err)

@@ -11,8 +11,9 @@ Both cache under ``<cache>/v<GENERATOR_VERSION>/``, the ``objects`` folder of th
 cache that LABO shares (:mod:`codesign.cache`): ``seed<seed>/<name>/`` for generated
 objects, ``folder/<name>-<digest>/`` for a user's meshes. An entry's ``meta.json``
 holds the SHA-256 of each of its files; ``usable_entry`` checks them before an entry
-is used and removes one that fails (damaged, or written before the digests were kept)
-so that it is rebuilt.
+is used; one that fails (damaged, or written before the digests were kept) is rebuilt
+into a temporary folder that then replaces it atomically (``cache.atomic_dir`` with
+``replace=True``), so a run reading the entry meanwhile never finds it missing.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-import shutil
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -122,8 +123,8 @@ def entry_problem(folder: Path) -> str | None:
 
 def usable_entry(folder: Path) -> bool:
     """Whether the cache entry ``folder`` exists and passes ``entry_problem``; one that
-    exists and fails is removed with a warning (to be rebuilt), as are temporary folders
-    of killed writers beside it."""
+    exists and fails is logged as a warning and left for readers until its rebuilt copy
+    replaces it (``rebuild``); temporary folders of killed writers beside it are removed."""
     cache.remove_stale(folder.parent, ".tmp-*")
     if not folder.exists():
         return False
@@ -131,8 +132,14 @@ def usable_entry(folder: Path) -> bool:
     if problem is None:
         return True
     log.warning("object cache entry %s %s; rebuilding it", folder, problem)
-    shutil.rmtree(folder, ignore_errors=True)
     return False
+
+
+def rebuild(folder: Path) -> AbstractContextManager[Path]:
+    """A temporary folder to write the entry ``folder`` into; when the block ends it
+    takes ``folder``'s place in one atomic step, replacing a damaged entry there (a
+    complete one another process wrote meanwhile is replaced by ours, equal to it)."""
+    return cache.atomic_dir(folder, replace=True)
 
 
 def load_asset(folder: Path) -> ObjectAsset:

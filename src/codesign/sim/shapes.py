@@ -43,10 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from codesign.cache import atomic_dir
 from codesign.sim import _meshgen
 from codesign.sim.object_files import write_object
-from codesign.sim.objects import ObjectAsset, load_asset, usable_entry, version_root
+from codesign.sim.objects import ObjectAsset, load_asset, rebuild, usable_entry, version_root
 
 VERTEX_BANDS: dict[str, tuple[int, int]] = {
     "low": (400, 4500),
@@ -252,7 +251,7 @@ def generate_objects(
     for spec in specs:
         if not usable_entry(root / spec.name):
             shape = build_shape(spec)
-            with atomic_dir(root / spec.name) as tmp:
+            with rebuild(root / spec.name) as tmp:
                 write_object(
                     tmp, spec.name, spec.family, spec.plate, spec.convex, shape, "generated"
                 )
