@@ -104,6 +104,10 @@ def test_every_protocol_builds_with_its_overrides(hydra_ctx, protocol: str) -> N
                                                ("budget=10001", "budget"), ("batch=257", "batch"),
                                                ("executor.workers=1025", "executor.workers"),
                                                ("executor.workers=0", "executor.workers"),
+                                               ("executor.max_infra_retries=-1",
+                                                "executor.max_infra_retries"),
+                                               ("executor.max_infra_retries=101",
+                                                "executor.max_infra_retries"),
                                                ("resume=' '", "resume")])
 def test_out_of_range_values_are_refused(hydra_ctx, override: str, key: str) -> None:
     with pytest.raises(ConfigError) as err:

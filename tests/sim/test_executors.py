@@ -11,6 +11,7 @@ import sys
 import tempfile
 import threading
 import time
+import types
 from dataclasses import replace
 from pathlib import Path
 
@@ -59,6 +60,35 @@ def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> Non
     assert [e.trials for e in serial] == [e.trials for e in remote]
     assert late.infra_error and late.failure.startswith("trial ran past protocol.trial_deadline")
     assert again.trials == serial[0].trials
+
+
+@pytest.mark.parametrize("failure", ["init", "wait"])
+def test_ray_itself_failing_is_executor_lost(smoke, failure) -> None:
+    """In isolation (a stand-in for the ray module with Ray's own exception classes): a
+    cluster that cannot be reached (``ray.init`` raises ConnectionError) or that the
+    driver lost while trials run (``ray.wait`` raises RaySystemError) raises
+    ExecutorLost with one line, not a Ray traceback. tests/app/test_infra_errors.py
+    makes a real local Ray vanish mid-batch."""
+    import ray
+
+    def refuse(*args, **kwargs):
+        if failure == "init":
+            raise ConnectionError("Could not find any running Ray instance.\nmore")
+        raise ray.exceptions.RaySystemError("Ray has not been started yet.")
+
+    lost = types.SimpleNamespace(
+        exceptions=ray.exceptions, is_initialized=lambda: failure == "wait", init=refuse,
+        remote=lambda **options: lambda f: types.SimpleNamespace(remote=lambda job: object()),
+        wait=refuse, cancel=refuse)
+    executor = make_executor("ray", workers=1, address="127.0.0.1:6390")
+    executor._ray = lost
+    job = TrialJob(reference_theta(), None, smoke.train[0], FAST, 0)
+    with pytest.raises(executors_module.ExecutorLost) as err:
+        executor.run([job])
+    assert str(err.value).startswith("the Ray cluster at 127.0.0.1:6390 is gone or unreachable (")
+    assert ("ConnectionError: Could not find any running Ray instance.)" if failure == "init"
+            else "RaySystemError: System error: Ray has not been started yet.)") in str(err.value)
+    assert "\n" not in str(err.value)
 
 
 def test_one_evaluator_per_run_keeps_its_workers(smoke) -> None:
@@ -216,11 +246,15 @@ def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
 
 
 def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
-    """Serial: the hung trial is interrupted at its 2 s deadline and recorded as an
-    infrastructure error, its PyBullet client replaced; the others are real results,
-    equal to a run without the hang; the caller's SIGALRM handler is put back."""
-    protocol = replace(get_protocol("rapid"), trial_deadline=2.0)
-    jobs = [TrialJob(reference_theta(), None, task, protocol, 0) for task in smoke.train]
+    """Serial: the hung trial is interrupted at its 1 s deadline and recorded as an
+    infrastructure error, its PyBullet client replaced; the others (under the default
+    deadline, so a loaded machine cannot make them late) are real results, equal to a
+    run without the hang; the caller's SIGALRM handler is put back."""
+    rapid = get_protocol("rapid")
+    hurried = replace(rapid, trial_deadline=1.0)
+    jobs = [TrialJob(reference_theta(), None, task,
+                     hurried if task.grasp_type == "lateral" else rapid, 0)
+            for task in smoke.train]
     with SerialExecutor() as executor:
         expected = executor.run(jobs)
     workers = []
@@ -243,7 +277,7 @@ def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
     for job, rec, want in zip(jobs, records, expected, strict=True):
         if job.task.grasp_type == "lateral":
             assert rec.infra_error and not rec.success and rec.steps == 0
-            assert rec.failure == ("trial ran past protocol.trial_deadline (2 s); the trial "
+            assert rec.failure == ("trial ran past protocol.trial_deadline (1 s); the trial "
                                    "was interrupted and its PyBullet client replaced")
         else:
             assert rec == want

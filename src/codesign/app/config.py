@@ -46,6 +46,7 @@ REFERENCE = "reference"
 MAX_BUDGET = 10_000  # evaluations: 50 times the paper's 200
 MAX_BATCH = 256  # designs per iteration
 MAX_WORKERS = 1024  # evaluation workers (processes or Ray actors)
+MAX_INFRA_RETRIES = 100  # resumes that retry a trial with an infrastructure error
 
 
 class ConfigError(ValueError):
@@ -146,12 +147,15 @@ class ProtocolConfig:
 @dataclass
 class ExecutorConfig:
     """Where evaluations run: ``serial``, ``process`` or ``ray`` (``address`` for a cluster);
-    ``max_trials_per_worker``: trials after which a worker is replaced (0: never)."""
+    ``max_trials_per_worker``: trials after which a worker is replaced (0: never);
+    ``max_infra_retries``: how many times a trial's infrastructure error stops the run
+    (to be resumed) before that trial (design and task) is scored as failed instead."""
 
     name: str = MISSING
     workers: int = 1
     address: str | None = None
     max_trials_per_worker: int = 0
+    max_infra_retries: int = 2
 
 
 @dataclass
@@ -255,6 +259,11 @@ def validate(cfg: DictConfig) -> None:
     _require(cfg.executor.max_trials_per_worker >= 0, "executor.max_trials_per_worker",
              f"{cfg.executor.max_trials_per_worker} is not allowed; use an integer >= 0 "
              "(0: never replace a worker)")
+    _require(0 <= cfg.executor.max_infra_retries <= MAX_INFRA_RETRIES,
+             "executor.max_infra_retries",
+             f"{cfg.executor.max_infra_retries} is not allowed; use an integer "
+             f"0..{MAX_INFRA_RETRIES} (0: score an infrastructure error as a failed trial "
+             "at once)")
     _require(cfg.resume is None or bool(str(cfg.resume).strip()), "resume",
              "must be an MLflow run id, a run record's folder, auto, or null for a new run")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")

@@ -28,7 +28,14 @@ from codesign.app.config import (
 )
 from codesign.app.lease import HEARTBEAT_TAG, OWNER_TAG, Lease, RunHeld, Stopped, StopSignals
 from codesign.app.ledger import Ledger, Record, class_summary, success_summary
-from codesign.app.loop import Optimizer, optimize, restore, stop_on_infra_errors
+from codesign.app.loop import (
+    ATTEMPTS_ARTIFACT,
+    InfraRetries,
+    Optimizer,
+    executor_lost_stops,
+    optimize,
+    restore,
+)
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
@@ -53,6 +60,8 @@ AUTO = "auto"  # resume=auto: this configuration's record, if results_dir holds 
 RUNS_DIR = "runs"  # in the job's output folder: one folder per MLflow run id
 RUN_FILE = "run.json"  # in the run's folder: where its MLflow run lives (for the report)
 SUMMARY_FILE = "summary.txt"  # the printed summary, in the run's folder and as an artifact
+TEST_INFRA_METRIC = "test/infra_errors"  # the novel-object evaluation's infrastructure errors
+ATTEMPTS_KEY = "infra_attempts"  # in a run record's record.json: InfraRetries.attempts
 
 
 @dataclass(frozen=True)
@@ -157,8 +166,10 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
 
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
-             staging: Path, evaluator: Evaluator) -> Outcome:
+             staging: Path, evaluator: Evaluator, retries: InfraRetries) -> Outcome:
     """Evaluate the best design on the novel objects; log its metrics and all artifacts.
+
+    Its infrastructure errors stop the run as a batch's do (``retries``).
 
     Run again on a resume (a kill during it, or ``resume_finished=true``), it reuses the
     novel-object results already logged and logs no metric twice.
@@ -185,9 +196,12 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         test_success = {k: float(logged[key]) for k, key in names.items()}
         by_class = {k: float(logged[key]) for k, key in class_names.items()}
     else:
-        (test,) = evaluator([theta], ts.test)
-        stop_on_infra_errors(run, [test], "test/infra_errors", step,
-                             "the best design's novel-object evaluation")
+        what = "the best design's novel-object evaluation"
+        with executor_lost_stops(run, what):
+            (test,) = evaluator([theta], ts.test)
+        scored = retries.screen(run, [test], TEST_INFRA_METRIC, step, what)
+        if scored:
+            run.log_metrics([(TEST_INFRA_METRIC, float(scored), step)])
         test_success = success_summary(test.successes, test_types)
         by_class = class_summary(test.successes, test_classes)
         test_tasks = {t.name: int(s) for t, s in zip(ts.test, test.successes, strict=True)}
@@ -380,6 +394,39 @@ def open_record(cfg: DictConfig, run: Run, ts: TaskSet,
     return kept
 
 
+def infra_retries(cfg: DictConfig, run: Run, staging: Path,
+                  kept: RunRecord | None) -> InfraRetries:
+    """The run's infrastructure errors so far and how new ones are saved (as the run's
+    ``infra/attempts.json`` artifact and in its record).
+
+    The list only grows, so of the artifact's and the record's the longer is the newer
+    (a record resumed into a fresh store brings only its own).
+    """
+    found: object = []
+    path = run.download(ATTEMPTS_ARTIFACT, staging) if cfg.resume else None
+    if path is not None:
+        try:
+            found = json.loads(path.read_text())
+        except (OSError, ValueError) as err:
+            log.warning("%s unreadable (%s); counting infrastructure errors afresh",
+                        ATTEMPTS_ARTIFACT, err)
+    recorded = kept.meta.get(ATTEMPTS_KEY, []) if kept is not None else []
+    lists = [x for x in (found, recorded) if isinstance(x, list)]
+    attempts = [a for a in max(lists, key=len, default=[])
+                if isinstance(a, dict) and all(isinstance(a.get(k), str)
+                                               for k in ("design", "task"))]
+
+    def save(now: list[dict[str, str]]) -> None:
+        target = staging / ATTEMPTS_ARTIFACT
+        text = json.dumps(now, indent=0)
+        write_atomic(target, lambda tmp: tmp.write_text(text))
+        run.log_artifact(target, str(Path(ATTEMPTS_ARTIFACT).parent))
+        if kept is not None:
+            kept.save(**{ATTEMPTS_KEY: list(now)})
+
+    return InfraRetries(cfg.executor.max_infra_retries, attempts, save)
+
+
 def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: TaskSet,
           optimizer: Optimizer, lease: Lease, signals: StopSignals,
           kept: RunRecord | None) -> float:
@@ -415,11 +462,12 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         ledger = restore(run, optimizer, staging) if cfg.resume else \
             Ledger(staging / "ledger", run.run_id)
         recorded = len(ledger)
+        retries = infra_retries(cfg, run, staging, kept)
         checkpoint()
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
-                     [t.grasp_type for t in ts.train], progress, recording)
-        outcome = finalize(cfg, run, ledger, ts, protocol, staging, evaluator)
+                     [t.grasp_type for t in ts.train], progress, retries, recording)
+        outcome = finalize(cfg, run, ledger, ts, protocol, staging, evaluator, retries)
         text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
                        time.monotonic() - started)
         (staging / SUMMARY_FILE).write_text(text + "\n")

@@ -42,6 +42,8 @@ class Record:
         success: success rate per grasp type and ``overall``.
         failures: why each training task's trial failed (None for a success), in task
             order; empty for a rejected design and in batches written before it was kept.
+        infra_errors: the (0-based) task indices whose trial is scored as failed after
+            its infrastructure errors (``executor.max_infra_retries``); mostly empty.
     """
 
     evaluation: int
@@ -52,6 +54,7 @@ class Record:
     successes: tuple[int, ...]
     success: dict[str, float]
     failures: tuple[str | None, ...] = ()
+    infra_errors: tuple[int, ...] = ()
 
     @classmethod
     def from_json(cls, data: dict) -> Record:
@@ -61,7 +64,8 @@ class Record:
                    successes=tuple(map(int, data["successes"])),
                    success={k: float(v) for k, v in data["success"].items()},
                    failures=tuple(None if f is None else str(f)
-                                  for f in data.get("failures", ())))
+                                  for f in data.get("failures", ())),
+                   infra_errors=tuple(map(int, data.get("infra_errors", ()))))
 
 
 def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:

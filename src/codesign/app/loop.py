@@ -10,14 +10,21 @@ optimizer state and re-tells the batches recorded after it.
 A batch with infrastructure errors (trials that raised, lost their worker or ran
 past their deadline: ``TrialRecord.infra_error``) is neither recorded nor told:
 its count is logged (``train/infra_errors``) and ``InfrastructureError`` stops the
-run, so a resume evaluates that batch again.
+run, so a resume evaluates that batch again. ``InfraRetries`` remembers every such
+error of the run; a trial (one design on one task) that has had
+``executor.max_infra_retries`` of them already is scored as a failed trial instead
+(its task's index in ``Record.infra_errors``, counted in ``train/infra_errors``), so
+a design that always breaks its trial cannot block the run on every resume. An
+executor that is gone as a whole (``ExecutorLost``: a Ray cluster vanished) stops the
+run the same way (``executor_lost_stops``).
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -27,7 +34,8 @@ from codesign.app import state as state_file
 from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, success_summary
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run
-from codesign.cache import write_atomic
+from codesign.cache import key_digest, write_atomic
+from codesign.sim.executors import ExecutorLost
 
 if TYPE_CHECKING:
     from codesign.sim import Evaluation
@@ -37,36 +45,96 @@ log = logging.getLogger(__name__)
 STATE_ARTIFACT = "optimizer/state.json"
 PICKLED_STATE = "optimizer/state.pkl"  # written before state.json; never loaded (it could run code)
 CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
-INFRA_METRIC = "train/infra_errors"  # per batch, at its last evaluation: 0 for every recorded one
+INFRA_METRIC = "train/infra_errors"  # per batch, at its last evaluation: those it scored (mostly 0)
+ATTEMPTS_ARTIFACT = "infra/attempts.json"  # every infrastructure error of the run (InfraRetries)
 
 
 class InfrastructureError(RuntimeError):
     """Trials failed for reasons outside their designs; nothing of their batch was recorded."""
 
 
-def stop_on_infra_errors(run: Run, evals: Sequence[Evaluation], metric: str, step: int,
-                         what: str) -> None:
-    """Log and raise the infrastructure errors of ``evals``, if any (none: do nothing).
+def _stopped(run: Run, what: str, detail: str) -> InfrastructureError:
+    """The one-line error of a run stopped on ``what`` (a batch) because of ``detail``."""
+    return InfrastructureError(
+        f"run {run.run_id} stopped: {what} {detail}; nothing of that batch was recorded (the "
+        f"run is FAILED); fix the cause and continue it with: "
+        f"python -m codesign resume={run.run_id}")
 
-    Args:
-        run: the run (its id goes into the message).
-        evals: the evaluations of one batch.
-        metric: the metric their count is logged as, at ``step``.
-        what: the batch, as the message names it (``evaluations 3-4``).
 
-    Raises:
-        InfrastructureError: one line naming the first failed task, its reason and how to
-            resume.
+@contextmanager
+def executor_lost_stops(run: Run, what: str) -> Iterator[None]:
+    """Turn an ``ExecutorLost`` raised in the block (evaluating ``what``) into the run's
+    ``InfrastructureError``: FAILED, one line, resumable."""
+    try:
+        yield
+    except ExecutorLost as err:
+        raise _stopped(run, what, f"lost its executor: {err}") from err
+
+
+def design_key(theta: Sequence[float]) -> str:
+    """A digest of a design vector (rounded to 9 decimals: the same design re-asked on
+    resume after a state round trip has the same key)."""
+    return key_digest({"theta": [round(float(v), 9) for v in theta]})
+
+
+@dataclass
+class InfraRetries:
+    """The run's infrastructure errors so far, and when one stops the run.
+
+    A trial whose design and task have had ``limit`` infrastructure errors before (over
+    every call of the run) is scored as a failed trial with its reason; any other stops
+    the run (``screen``). ``limit`` 0 scores every one at once.
+
+    Attributes:
+        limit: ``executor.max_infra_retries``: the resumes that retry such a trial.
+        attempts: one dict per infrastructure error seen: ``design`` (``design_key``),
+            ``task``, ``reason``, ``where`` (the batch, as the message names it).
+        save: persists ``attempts`` (the job's: a run artifact and the run record).
     """
-    errors = [t for ev in evals for t in ev.infra_errors]
-    if not errors:
-        return
-    run.log_metrics([(metric, float(len(errors)), step)])
-    reason = " ".join(str(errors[0].failure).split())
-    raise InfrastructureError(
-        f"run {run.run_id} stopped: {what} had {len(errors)} infrastructure error(s), first "
-        f"task {errors[0].task}: {reason}; nothing of that batch was recorded (the run is "
-        f"FAILED); fix the cause and continue it with: python -m codesign resume={run.run_id}")
+
+    limit: int
+    attempts: list[dict[str, str]] = field(default_factory=list)
+    save: Callable[[list[dict[str, str]]], None] = lambda attempts: None
+
+    def seen(self, theta: Sequence[float], task: str) -> int:
+        """Infrastructure errors recorded so far of design ``theta`` on ``task``."""
+        key = design_key(theta)
+        return sum(a["design"] == key and a["task"] == task for a in self.attempts)
+
+    def screen(self, run: Run, evals: Sequence[Evaluation], metric: str, step: int,
+               what: str) -> int:
+        """Record the infrastructure errors of ``evals``, and stop the run unless each is a
+        trial out of retries; return how many are scored (0 when there are none).
+
+        Args:
+            run: the run (its id goes into the message).
+            evals: the evaluations of one batch.
+            metric: where their count is logged at ``step`` when they stop the run.
+            what: the batch, as the message names it (``evaluations 3-4``).
+
+        Raises:
+            InfrastructureError: one line naming the first task to retry, its reason and
+                how to resume.
+        """
+        errors = [(ev, t) for ev in evals for t in ev.infra_errors]
+        if not errors:
+            return 0
+        retried = [(ev, t) for ev, t in errors if self.seen(ev.theta, t.task) < self.limit]
+        self.attempts += [{"design": design_key(ev.theta), "task": t.task,
+                           "reason": str(t.failure), "where": what} for ev, t in errors]
+        self.save(self.attempts)
+        if not retried:
+            log.warning("%s: %d trial(s) scored as failed, out of retries for their "
+                        "infrastructure errors (executor.max_infra_retries=%d), first %s: %s",
+                        what, len(errors), self.limit, errors[0][1].task,
+                        " ".join(str(errors[0][1].failure).split()))
+            return len(errors)
+        run.log_metrics([(metric, float(len(errors)), step)])
+        first = retried[0][1]
+        raise _stopped(run, what, f"had {len(errors)} infrastructure error(s), first task "
+                                  f"{first.task}: {' '.join(str(first.failure).split())} (a "
+                                  f"trial failing so {self.limit + 1} times is scored as "
+                                  f"failed: executor.max_infra_retries={self.limit})")
 
 
 class Optimizer(Protocol):
@@ -99,7 +167,9 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
                               score=ev.score, cost=float(ev.cost), rejection=ev.rejection,
                               successes=tuple(int(s) for s in successes),
                               success=success_summary(successes, task_types),
-                              failures=tuple(t.failure for t in ev.trials)))
+                              failures=tuple(t.failure for t in ev.trials),
+                              infra_errors=tuple(i for i, t in enumerate(ev.trials)
+                                                 if t.infra_error)))
     return records
 
 
@@ -114,7 +184,8 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
     Step is the evaluation number. ``train/best_score`` is the best score so far
     (absent until a design is simulated), ``train/best_success`` the best-of-all
     overall training success so far (the paper's convergence curve);
-    ``train/infra_errors`` is 0 at the batch's last evaluation (a recorded batch has none).
+    ``train/infra_errors`` at the batch's last evaluation counts its trials scored as
+    failed after their infrastructure errors (``InfraRetries``; mostly 0).
     """
     history = list(before)
     rows: list[tuple[str, float, int]] = []
@@ -132,7 +203,8 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
             rows.append(("train/best_score", max(scores), step))
         rows.append(("train/best_success", max(h.success["overall"] for h in history), step))
     if batch:
-        rows.append((INFRA_METRIC, 0.0, batch[-1].evaluation))
+        rows.append((INFRA_METRIC, float(sum(len(r.infra_errors) for r in batch)),
+                     batch[-1].evaluation))
     return rows
 
 
@@ -208,7 +280,7 @@ def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
 
 
 def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Run, budget: int,
-             batch: int, task_types: Sequence[str], progress: Progress,
+             batch: int, task_types: Sequence[str], progress: Progress, retries: InfraRetries,
              recording: Callable[[], AbstractContextManager[object]] = nullcontext) -> Ledger:
     """Ask, evaluate, record and tell until the ledger holds ``budget`` evaluations.
 
@@ -221,6 +293,7 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         batch: designs per iteration (the last one may be smaller).
         task_types: grasp type of each training task, in task order.
         progress: the progress display.
+        retries: the run's infrastructure errors so far, and when one stops it.
         recording: a context entered around the recording of each evaluated batch (the
             job's: check the run is still ours, and hold SIGTERM/SIGINT until the batch,
             the optimizer's tell and its state are all saved).
@@ -229,14 +302,17 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         The ledger, now of ``budget`` evaluations.
 
     Raises:
-        InfrastructureError: a batch had infrastructure errors (it is not recorded).
+        InfrastructureError: a batch had infrastructure errors of trials not yet out of
+            retries, or the executor was lost (the batch is not recorded).
     """
     while len(ledger) < budget:
         X = np.asarray(optimizer.ask(min(batch, budget - len(ledger))), dtype=float)
-        evals = evaluator(X)
         before = ledger.records
         first, last = len(before) + 1, len(before) + len(X)
-        stop_on_infra_errors(run, evals, INFRA_METRIC, last, f"evaluations {first}-{last}")
+        what = f"evaluations {first}-{last}"
+        with executor_lost_stops(run, what):
+            evals = evaluator(X)
+        retries.screen(run, evals, INFRA_METRIC, last, what)
         records = to_records(X, evals, first, task_types)
         with recording():
             run.log_artifact(ledger.append(records), ARTIFACT_DIR)

@@ -3,12 +3,12 @@
 Public API: ``load_taskset``, ``Task``, ``TaskSet``, ``GraspTask`` (and ``GRASPS``,
 ``get_grasp``), ``get_protocol``, ``Protocol``, ``Evaluator``, ``evaluate``,
 ``Evaluation``, ``TrialRecord``, ``Simulator``, ``make_executor``, ``Executor``,
-``EXECUTORS``, ``render_hand``, ``record_grasp``, ``film_grasp`` (``GraspFilm``),
-``picture_tasks``.
+``EXECUTORS``, ``ExecutorLost``, ``render_hand``, ``record_grasp``, ``film_grasp``
+(``GraspFilm``), ``picture_tasks``.
 """
 
 from codesign.sim.evaluator import Evaluation, Evaluator, evaluate
-from codesign.sim.executors import EXECUTORS, Executor, make_executor
+from codesign.sim.executors import EXECUTORS, Executor, ExecutorLost, make_executor
 from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
 from codesign.sim.protocol import PROTOCOLS, Protocol, get_protocol
 from codesign.sim.render import GraspFilm, film_grasp, picture_tasks, record_grasp, render_hand
@@ -24,6 +24,7 @@ __all__ = [
     "Evaluation",
     "Evaluator",
     "Executor",
+    "ExecutorLost",
     "GraspFilm",
     "GraspTask",
     "Protocol",

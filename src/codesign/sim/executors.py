@@ -82,6 +82,11 @@ class TrialWorker:
         self.sim.close()
 
 
+class ExecutorLost(RuntimeError):
+    """The executor itself is gone (a Ray cluster vanished or cannot be reached): no
+    trial of the call has a record; the message is one line saying what was lost."""
+
+
 class Executor:
     """Runs trial jobs; records come back in job order. A context manager."""
 
@@ -226,6 +231,8 @@ def _why_no_alarm() -> str | None:
         return "evaluations run outside the main thread"
     if signal.getitimer(signal.ITIMER_REAL)[0] > 0:
         return "the caller's own SIGALRM timer is running"
+    if signal.getsignal(signal.SIGALRM) is None:
+        return "SIGALRM has a handler set outside Python, which could not be put back"
     return None
 
 
@@ -352,7 +359,9 @@ class RayExecutor(Executor):
     submission). Every Ray failure of a trial (its worker or node died, out of memory,
     its object lost, cancelled, past its ``protocol.trial_deadline``: then it is
     cancelled, its worker killed) is recorded as an infrastructure error, as a dead
-    process worker is; the run goes on.
+    process worker is. A failure of Ray itself (``ray.init``, submitting or waiting
+    raises: the cluster vanished, cannot be reached, or this driver lost it) raises
+    ``ExecutorLost`` instead, with no record.
 
     Args:
         workers: trials at once, and the CPUs of a local Ray started here.
@@ -380,6 +389,21 @@ class RayExecutor(Executor):
         self._started = False
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
+        """The jobs' records, in order.
+
+        Raises:
+            ExecutorLost: Ray itself failed (not one trial): the cluster is gone.
+        """
+        ray = self._ray
+        try:
+            return self._run(jobs)
+        except (ConnectionError, ray.exceptions.RayError) as err:  # outside a trial's ray.get
+            where = f"at {self.address}" if self.address else "started here"
+            first_line = (str(err).splitlines() or [""])[0][:200]
+            raise ExecutorLost(f"the Ray cluster {where} is gone or unreachable "
+                               f"({type(err).__name__}: {first_line})") from err
+
+    def _run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         ray = self._ray
         if not ray.is_initialized():
             kwargs = {"address": self.address} if self.address else {"num_cpus": self.workers}
@@ -392,11 +416,13 @@ class RayExecutor(Executor):
         running: dict[Any, tuple[int, float]] = {}
         try:
             while waiting or running:
+                self._check_connected()
                 while waiting and len(running) < self.workers:
                     i = waiting.popleft()
                     running[remote.remote(jobs[i])] = (i, time.monotonic())
                 done, _ = ray.wait(list(running), num_returns=1,
                                    timeout=_time_left(jobs, running.values()))
+                self._check_connected()
                 for ref in done:
                     i, _ = running.pop(ref)
                     try:
@@ -410,10 +436,18 @@ class RayExecutor(Executor):
                     ray.cancel(ref, force=True)
                     results[i] = _overdue_record(jobs[i])
         except BaseException:  # SIGTERM, Ctrl-C: stop what runs, a hung trial included
-            for ref in running:
-                ray.cancel(ref, force=True)
+            if ray.is_initialized():  # not when this driver has lost Ray
+                for ref in running:
+                    ray.cancel(ref, force=True)
             raise
         return [r for r in results if r is not None]
+
+    def _check_connected(self) -> None:
+        """Raise RaySystemError if this driver lost Ray mid-call (Ray's own calls would
+        then start a new local Ray of their own and fail on the old session's objects)."""
+        if not self._ray.is_initialized():
+            raise self._ray.exceptions.RaySystemError("this driver lost its Ray session "
+                                                      "while trials ran")
 
     def close(self) -> None:
         """Shut Ray down if this executor started it."""
