@@ -7,9 +7,11 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import tempfile
 import threading
 import time
+import types
 from dataclasses import replace
 from pathlib import Path
 
@@ -60,6 +62,35 @@ def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> Non
     assert again.trials == serial[0].trials
 
 
+@pytest.mark.parametrize("failure", ["init", "wait"])
+def test_ray_itself_failing_is_executor_lost(smoke, failure) -> None:
+    """In isolation (a stand-in for the ray module with Ray's own exception classes): a
+    cluster that cannot be reached (``ray.init`` raises ConnectionError) or that the
+    driver lost while trials run (``ray.wait`` raises RaySystemError) raises
+    ExecutorLost with one line, not a Ray traceback. tests/app/test_infra_errors.py
+    makes a real local Ray vanish mid-batch."""
+    import ray
+
+    def refuse(*args, **kwargs):
+        if failure == "init":
+            raise ConnectionError("Could not find any running Ray instance.\nmore")
+        raise ray.exceptions.RaySystemError("Ray has not been started yet.")
+
+    lost = types.SimpleNamespace(
+        exceptions=ray.exceptions, is_initialized=lambda: failure == "wait", init=refuse,
+        remote=lambda **options: lambda f: types.SimpleNamespace(remote=lambda job: object()),
+        wait=refuse, cancel=refuse)
+    executor = make_executor("ray", workers=1, address="127.0.0.1:6390")
+    executor._ray = lost
+    job = TrialJob(reference_theta(), None, smoke.train[0], FAST, 0)
+    with pytest.raises(executors_module.ExecutorLost) as err:
+        executor.run([job])
+    assert str(err.value).startswith("the Ray cluster at 127.0.0.1:6390 is gone or unreachable (")
+    assert ("ConnectionError: Could not find any running Ray instance.)" if failure == "init"
+            else "RaySystemError: System error: Ray has not been started yet.)") in str(err.value)
+    assert "\n" not in str(err.value)
+
+
 def test_one_evaluator_per_run_keeps_its_workers(smoke) -> None:
     """An evaluator built once runs every batch (and the novel tasks) on the same worker
     processes; the results match the serial executor's; closing it stops them."""
@@ -104,6 +135,63 @@ def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
     os.kill(victim.pid, signal.SIGKILL)
     thread.join(timeout=120)
     assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
+
+
+_KILL_PLAN: dict[str, object] = {}  # set by the test below, read in its forked workers
+
+
+def _kill_one_beside_another(self, job):  # runs inside a forked worker
+    """Log each trial's start and end (with the pid); the victim's first attempt waits
+    until the innocent trial has started, then SIGKILLs its own worker; the innocent's
+    first attempt lingers, so it is in flight when the pool breaks."""
+    log, killed = Path(_KILL_PLAN["log"]), Path(_KILL_PLAN["killed"])
+    key = job.task.name
+    with log.open("a") as f:
+        f.write(f"start {key} {os.getpid()}\n")
+    if not killed.exists():
+        if key == _KILL_PLAN["victim"]:
+            deadline = time.time() + 60
+            while f"start {_KILL_PLAN['innocent']} " not in log.read_text():
+                assert time.time() < deadline
+                time.sleep(0.02)
+            killed.touch()
+            os.kill(os.getpid(), signal.SIGKILL)
+        if key == _KILL_PLAN["innocent"]:
+            time.sleep(30)  # killed with the broken pool long before this ends
+    record = _ORIGINAL_RUN(self, job)
+    with log.open("a") as f:
+        f.write(f"end {key} {os.getpid()}\n")
+    return record
+
+
+def test_innocent_trials_beside_a_killed_worker_are_rerun_exactly(smoke, monkeypatch,
+                                                                     tmp_path) -> None:
+    """One worker is SIGKILLed mid-batch while another runs an innocent trial: every
+    trial of the batch gets the record the serial executor gives, each from exactly one
+    trial that ran to its end; the innocent one was rerun in another process, none is an
+    infrastructure error or scored from a dead worker."""
+    jobs = [TrialJob(reference_theta(), None, task, get_protocol("rapid"), 0)
+            for task in smoke.train]
+    with SerialExecutor() as serial:
+        expected = serial.run(jobs)
+    victim, innocent = jobs[0].task.name, jobs[1].task.name
+    monkeypatch.setattr(sys.modules[__name__], "_KILL_PLAN", {
+        "log": str(tmp_path / "trials.log"), "killed": str(tmp_path / "killed"),
+        "victim": victim, "innocent": innocent})
+    monkeypatch.setattr(executors_module.TrialWorker, "run", _kill_one_beside_another)
+    with ProcessExecutor(2, start_method="fork") as executor:
+        records = executor.run(jobs)
+    assert (tmp_path / "killed").exists()
+    assert records == expected and not any(r.infra_error for r in records)
+    lines = [line.split() for line in (tmp_path / "trials.log").read_text().splitlines()]
+    ends = [key for event, key, _ in lines if event == "end"]
+    assert sorted(ends) == sorted(j.task.name for j in jobs)  # each once: none lost or twice
+    starts = {key: [pid for event, k, pid in lines if event == "start" and k == key]
+              for key in (victim, innocent)}
+    assert len(starts[innocent]) == 2 and starts[innocent][0] != starts[innocent][1]
+    assert len(starts[victim]) == 2
+    ended_in = {pid for event, key, pid in lines if event == "end" and key == innocent}
+    assert ended_in == {starts[innocent][1]}  # its record is from the rerun, not the dead pool
 
 
 def _crash_on_lateral(self, job):  # runs inside a forked worker
@@ -155,6 +243,59 @@ def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
         else:
             assert not rec.infra_error and rec.steps > 0
     assert again == records[:1]
+
+
+def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
+    """Serial: the hung trial is interrupted at its 1 s deadline and recorded as an
+    infrastructure error, its PyBullet client replaced; the others (under the default
+    deadline, so a loaded machine cannot make them late) are real results, equal to a
+    run without the hang; the caller's SIGALRM handler is put back."""
+    rapid = get_protocol("rapid")
+    hurried = replace(rapid, trial_deadline=1.0)
+    jobs = [TrialJob(reference_theta(), None, task,
+                     hurried if task.grasp_type == "lateral" else rapid, 0)
+            for task in smoke.train]
+    with SerialExecutor() as executor:
+        expected = executor.run(jobs)
+    workers = []
+
+    def hang_on_lateral(worker, job):
+        workers.append(worker)
+        return _hang_on_lateral(worker, job)
+
+    monkeypatch.setattr(executors_module.TrialWorker, "run", hang_on_lateral)
+    handler = signal.getsignal(signal.SIGALRM)
+    with SerialExecutor() as executor:
+        started = time.monotonic()
+        records = executor.run(jobs)
+        took = time.monotonic() - started
+        again = executor.run(jobs[:1])
+    assert took < 30, "not stalled by the hung trial"
+    assert workers[-1] is not workers[0] and again == expected[:1]
+    assert signal.getsignal(signal.SIGALRM) is handler
+    assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
+    for job, rec, want in zip(jobs, records, expected, strict=True):
+        if job.task.grasp_type == "lateral":
+            assert rec.infra_error and not rec.success and rec.steps == 0
+            assert rec.failure == ("trial ran past protocol.trial_deadline (1 s); the trial "
+                                   "was interrupted and its PyBullet client replaced")
+        else:
+            assert rec == want
+
+
+def test_serial_outside_the_main_thread_warns_that_the_deadline_is_not_enforced(
+        smoke, caplog) -> None:
+    protocol = replace(get_protocol("rapid"), trial_deadline=600.0)
+    job = TrialJob(reference_theta(), None, smoke.train[0], protocol, 0)
+    out = []
+    with SerialExecutor() as executor, caplog.at_level("WARNING", logger=executors_module.__name__):
+        thread = threading.Thread(target=lambda: out.extend(executor.run([job, job])))
+        thread.start()
+        thread.join(timeout=120)
+    assert len(out) == 2 and out[0] == out[1] and not out[0].infra_error
+    warnings = [r.getMessage() for r in caplog.records]
+    assert warnings == ["protocol.trial_deadline (600 s) is not enforced by the serial "
+                        "executor here: evaluations run outside the main thread"]
 
 
 class _Interrupted(Exception):

@@ -12,13 +12,18 @@ affected trial is re-run alone; one that kills its worker again is recorded as a
 failed trial with the reason (so is a trial that kills a Ray worker twice). Such
 records, those of trials that raised and those of trials past their deadline
 (``Protocol.trial_deadline``: the worker is killed and replaced) are infrastructure
-errors (``TrialRecord.infra_error``): they say nothing about the design. Every
-executor can replace its workers after ``max_trials_per_worker`` trials.
+errors (``TrialRecord.infra_error``): they say nothing about the design. The serial
+executor enforces the deadline with ``SIGALRM`` (main thread, POSIX) and replaces its
+PyBullet client. Every executor can replace its workers after ``max_trials_per_worker``
+trials.
 """
 
 from __future__ import annotations
 
+import logging
 import multiprocessing as mp
+import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -35,6 +40,8 @@ from codesign.sim.tasksets import Task
 from codesign.sim.trial import Simulator, TrialRecord
 
 EXECUTORS = ("serial", "process", "ray")
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -75,6 +82,11 @@ class TrialWorker:
         self.sim.close()
 
 
+class ExecutorLost(RuntimeError):
+    """The executor itself is gone (a Ray cluster vanished or cannot be reached): no
+    trial of the call has a record; the message is one line saying what was lost."""
+
+
 class Executor:
     """Runs trial jobs; records come back in job order. A context manager."""
 
@@ -93,8 +105,23 @@ class Executor:
         self.close()
 
 
+class _Overdue(BaseException):  # noqa: N818 - not an Exception: TrialWorker.run must not catch it
+    """Raised by the serial executor's alarm in a trial past its deadline."""
+
+
+def _raise_overdue(signum: int, frame: object) -> None:
+    raise _Overdue
+
+
 class SerialExecutor(Executor):
     """Every trial in this process, one after another, in one PyBullet client.
+
+    ``protocol.trial_deadline`` is enforced with a ``SIGALRM`` timer where this process can
+    have one (POSIX, ``run`` called from the main thread, no timer of the caller's
+    running): a trial past it is interrupted (at its next Python bytecode: a single
+    PyBullet call that never returns is not), recorded as an infrastructure error, and the
+    PyBullet client is replaced. Elsewhere the deadline is not enforced, and a warning
+    says so once.
 
     Args:
         max_trials_per_worker: trials after which the client is replaced by a fresh one
@@ -107,6 +134,7 @@ class SerialExecutor(Executor):
         self.max_trials_per_worker = _check_max_trials(max_trials_per_worker)
         self._worker: TrialWorker | None = None
         self._trials = 0  # run by the current worker
+        self._warned = False
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         out = []
@@ -115,9 +143,36 @@ class SerialExecutor(Executor):
                 self.close()
             if self._worker is None:
                 self._worker = TrialWorker()
-            out.append(self._worker.run(job))
+            out.append(self._run_timed(self._worker, job))
             self._trials += 1
         return out
+
+    def _run_timed(self, worker: TrialWorker, job: TrialJob) -> TrialRecord:
+        """``worker.run(job)`` under an alarm at ``job.protocol.trial_deadline``, if one
+        can be set; an overdue trial gives its infrastructure record (the client replaced)."""
+        deadline = job.protocol.trial_deadline
+        if deadline <= 0:
+            return worker.run(job)
+        why_not = _why_no_alarm()
+        if why_not is not None:
+            if not self._warned:
+                log.warning("protocol.trial_deadline (%g s) is not enforced by the serial "
+                            "executor here: %s", deadline, why_not)
+                self._warned = True
+            return worker.run(job)
+        previous = signal.signal(signal.SIGALRM, _raise_overdue)
+        try:
+            signal.setitimer(signal.ITIMER_REAL, deadline)
+            try:
+                return worker.run(job)
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+        except _Overdue:
+            self.close()  # the client was left mid-trial
+            return _overdue_record(job, "the trial was interrupted and its PyBullet "
+                                        "client replaced")
+        finally:
+            signal.signal(signal.SIGALRM, previous)
 
     def close(self) -> None:
         if self._worker is not None:
@@ -163,9 +218,22 @@ def _crash_record(job: TrialJob, detail: str) -> TrialRecord:
     return _infra_record(job, f"worker process died during the trial ({detail})")
 
 
-def _overdue_record(job: TrialJob) -> TrialRecord:
+def _overdue_record(job: TrialJob, what: str = "its worker was killed") -> TrialRecord:
     return _infra_record(job, f"trial ran past protocol.trial_deadline "
-                              f"({job.protocol.trial_deadline:g} s); its worker was killed")
+                              f"({job.protocol.trial_deadline:g} s); {what}")
+
+
+def _why_no_alarm() -> str | None:
+    """Why the serial executor cannot time a trial with ``SIGALRM`` here; None: it can."""
+    if not hasattr(signal, "setitimer"):
+        return "this platform has no SIGALRM timer"
+    if threading.current_thread() is not threading.main_thread():
+        return "evaluations run outside the main thread"
+    if signal.getitimer(signal.ITIMER_REAL)[0] > 0:
+        return "the caller's own SIGALRM timer is running"
+    if signal.getsignal(signal.SIGALRM) is None:
+        return "SIGALRM has a handler set outside Python, which could not be put back"
+    return None
 
 
 def _time_left(jobs: Sequence[TrialJob], running: Iterable[tuple[int, float]]) -> float | None:
@@ -291,7 +359,9 @@ class RayExecutor(Executor):
     submission). Every Ray failure of a trial (its worker or node died, out of memory,
     its object lost, cancelled, past its ``protocol.trial_deadline``: then it is
     cancelled, its worker killed) is recorded as an infrastructure error, as a dead
-    process worker is; the run goes on.
+    process worker is. A failure of Ray itself (``ray.init``, submitting or waiting
+    raises: the cluster vanished, cannot be reached, or this driver lost it) raises
+    ``ExecutorLost`` instead, with no record.
 
     Args:
         workers: trials at once, and the CPUs of a local Ray started here.
@@ -319,6 +389,21 @@ class RayExecutor(Executor):
         self._started = False
 
     def run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
+        """The jobs' records, in order.
+
+        Raises:
+            ExecutorLost: Ray itself failed (not one trial): the cluster is gone.
+        """
+        ray = self._ray
+        try:
+            return self._run(jobs)
+        except (ConnectionError, ray.exceptions.RayError) as err:  # outside a trial's ray.get
+            where = f"at {self.address}" if self.address else "started here"
+            first_line = (str(err).splitlines() or [""])[0][:200]
+            raise ExecutorLost(f"the Ray cluster {where} is gone or unreachable "
+                               f"({type(err).__name__}: {first_line})") from err
+
+    def _run(self, jobs: Sequence[TrialJob]) -> list[TrialRecord]:
         ray = self._ray
         if not ray.is_initialized():
             kwargs = {"address": self.address} if self.address else {"num_cpus": self.workers}
@@ -331,11 +416,13 @@ class RayExecutor(Executor):
         running: dict[Any, tuple[int, float]] = {}
         try:
             while waiting or running:
+                self._check_connected()
                 while waiting and len(running) < self.workers:
                     i = waiting.popleft()
                     running[remote.remote(jobs[i])] = (i, time.monotonic())
                 done, _ = ray.wait(list(running), num_returns=1,
                                    timeout=_time_left(jobs, running.values()))
+                self._check_connected()
                 for ref in done:
                     i, _ = running.pop(ref)
                     try:
@@ -349,10 +436,18 @@ class RayExecutor(Executor):
                     ray.cancel(ref, force=True)
                     results[i] = _overdue_record(jobs[i])
         except BaseException:  # SIGTERM, Ctrl-C: stop what runs, a hung trial included
-            for ref in running:
-                ray.cancel(ref, force=True)
+            if ray.is_initialized():  # not when this driver has lost Ray
+                for ref in running:
+                    ray.cancel(ref, force=True)
             raise
         return [r for r in results if r is not None]
+
+    def _check_connected(self) -> None:
+        """Raise RaySystemError if this driver lost Ray mid-call (Ray's own calls would
+        then start a new local Ray of their own and fail on the old session's objects)."""
+        if not self._ray.is_initialized():
+            raise self._ray.exceptions.RaySystemError("this driver lost its Ray session "
+                                                      "while trials ran")
 
     def close(self) -> None:
         """Shut Ray down if this executor started it."""
