@@ -579,7 +579,9 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
             for problem, ok, text in per_problem:
                 mark = {True: "pass", False: "fail", None: "undecided"}[ok]
                 lines.append(f"  - {problem}: {mark}: {text}")
-        both = "MET" if set(verdicts.values()) == {"MET"} else "not met (yet)"
+        outcomes = set(verdicts.values())
+        both = ("MET" if outcomes == {"MET"} else "NOT MET" if "NOT MET" in outcomes
+                else "not met (yet)")
         lines.append(f"  - overall for {method}: {both}")
     if len(problems) < len(BENCH_PROBLEMS):
         lines.append(f"- Only {len(problems)} of the {len(BENCH_PROBLEMS)} problems have runs.")
