@@ -81,9 +81,11 @@ def test_targets_need_medians_and_eight_wins_of_ten_on_every_problem() -> None:
     assert "- **bo at 200 evaluations** (needs 4 of 4 problems): **MET**" in lines
     assert "  - overall for bo: MET" in lines
     seven = {**good, "bo": [1.0] * 7 + [0.0] * 3}
-    assert "  - overall for bo: not met (yet)" in bench.check_targets(_cells(seven, problems))
+    assert "  - overall for bo: NOT MET" in bench.check_targets(_cells(seven, problems))
     few = {m: v[:5] for m, v in good.items()}
-    assert any("UNDECIDED" in line for line in bench.check_targets(_cells(few, problems)))
+    undecided = bench.check_targets(_cells(few, problems))
+    assert any("UNDECIDED" in line for line in undecided)
+    assert "  - overall for bo: not met (yet)" in undecided
 
 
 def test_cells_never_mix_configs_or_code() -> None:
