@@ -17,7 +17,10 @@ from codesign.app.main import cli
 TINY_LABO = ("method=labo", "method.options.n_init=2", "method.options.pretrain_samples=256",
              "method.options.pretrain_steps=50", "method.options.train_steps=20",
              "method.options.num_restarts=2", "method.options.raw_samples=64")
-SMOKE = ("taskset=smoke", "protocol=fast", "executor=serial")
+# Real PyBullet trials on the smoke set, on a cheap schedule (1/120 s steps, 50 solver
+# iterations): the app's bookkeeping, not the grasp physics, is under test here.
+CHEAP_TRIALS = ("protocol=rapid", "+protocol.overrides.solver_iterations=50")
+SMOKE = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial")
 
 
 @dataclass(frozen=True)

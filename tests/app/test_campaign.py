@@ -26,11 +26,11 @@ def test_durations_and_a_bad_deadline(capsys: pytest.CaptureFixture) -> None:
 @pytest.mark.slow
 def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
                                                      monkeypatch: pytest.MonkeyPatch) -> None:
-    """Two runs of budget 4 (batches of 2): the first call's deadline passes after each
+    """Two runs of budget 2 (batches of 1): the first call's deadline passes after each
     run's first batch; the second call continues both from their records to the end; a
     third finds them finished and simulates nothing."""
     store = Store(tmp_path)
-    sweep = [*SMOKE, "method=uniform", "seed=0,1", "budget=4",
+    sweep = [*SMOKE, "method=uniform", "seed=0,1", "budget=2", "batch=1",
              f"results_dir={store.results}", f"tracking.uri={store.uri}"]
     jobs = campaign.sweep_jobs(sweep)
     assert [j.name for j in jobs] == ["uniform-free-s0", "uniform-free-s1"]
@@ -45,14 +45,14 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
         assert store.app(*overrides, out="call1", sweep=True) == 0
     stopped = [j.record() for j in jobs]
     assert [(r.meta["status"], r.meta["stopped"], len(r.records)) for r in stopped] == \
-        [("KILLED", "deadline", 2)] * 2
-    assert all(" 2/4 " in line and "KILLED (deadline)" in line
+        [("KILLED", "deadline", 1)] * 2
+    assert all(" 1/2 " in line and "KILLED (deadline)" in line
                for line in campaign.progress(jobs))
 
     assert store.app(*overrides, out="call2", sweep=True) == 0
     done = [j.record() for j in jobs]
-    assert all(r.finished and len(r.records) == 4 for r in done)
-    assert [r.records[:2] for r in done] == [r.records for r in stopped]
+    assert all(r.finished and len(r.records) == 2 for r in done)
+    assert [r.records[:1] for r in done] == [r.records for r in stopped]
     assert {r.folder for r in done} == {r.folder for r in stopped}
 
     def refuse(*args: object, **kwargs: object) -> None:

@@ -16,9 +16,9 @@ from codesign.app.config import REPO_ROOT
 from codesign.app.faults import fingerprint, run_chain
 from codesign.app.tracking import ensure_experiment
 
-from .conftest import Store
+from .conftest import CHEAP_TRIALS, Store
 
-SEEDED = ("taskset=smoke", "protocol=rapid", "executor=serial", "method=uniform", "budget=4",
+SEEDED = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "budget=4",
           "batch=1", "seed=3")
 
 

@@ -12,9 +12,9 @@ from codesign.app import loop
 from codesign.app.ledger import Ledger, Record
 from codesign.sim import load_taskset
 
-from .conftest import Store
+from .conftest import CHEAP_TRIALS, Store
 
-SEEDED = ("taskset=smoke", "protocol=rapid", "executor=serial", "method=uniform", "budget=2",
+SEEDED = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "budget=2",
           "batch=1", "seed=3", "tracking.experiment=infra",
           "executor.max_trials_per_worker=3")  # a fresh PyBullet client (file cache) per batch
 

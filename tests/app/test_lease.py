@@ -26,9 +26,9 @@ from codesign.app.lease import (
 )
 from codesign.app.tracking import Run
 
-from .conftest import Store
+from .conftest import CHEAP_TRIALS, Store
 
-FAST_UNIFORM = ("taskset=smoke", "protocol=rapid", "executor=serial", "method=uniform", "batch=1")
+FAST_UNIFORM = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "batch=1")
 
 
 def test_holder_is_a_live_process_or_a_fresh_heartbeat() -> None:

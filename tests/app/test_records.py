@@ -88,19 +88,20 @@ class _Counting(Evaluator):
 @pytest.mark.slow
 def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
-    """A run stopped at its deadline after one batch (2 of 4) continues from its record on
-    a "new machine" (the records copied, an empty MLflow store): evaluations 1-2 are kept
-    as they were and only 2 more designs (and the final test) are simulated; loading the
-    record twice into another store makes one run."""
+    """A run stopped at its deadline after one batch (1 of 2) continues from its record on
+    a "new machine" (the records copied, an empty MLflow store): evaluation 1 is kept as
+    it was and only 1 more design (and the final test) is simulated; loading the record
+    twice into another store makes one run."""
     store = Store(tmp_path)
     passed = iter([False, True])  # not at the job's start, then after the first batch
     with monkeypatch.context() as patched:
         patched.setattr(job, "_past", lambda deadline: next(passed, True))
-        assert store.app(*SMOKE, "method=uniform", "budget=4", "seed=3", out="first") == 0
+        assert store.app(*SMOKE, "method=uniform", "budget=2", "batch=1", "seed=3",
+                         out="first") == 0
     (folder,) = (store.results / "codesign").iterdir()
     stopped = read(folder)
     assert (stopped.meta["status"], stopped.meta["stopped"]) == ("KILLED", "deadline")
-    assert len(stopped.records) == 2 and stopped.optimizer_state()[0] == 2
+    assert len(stopped.records) == 1 and stopped.optimizer_state()[0] == 1
     # a new machine: a clone with the records (results/) and an empty MLflow store
     elsewhere = Store(tmp_path / "elsewhere")
     shutil.copytree(store.results, elsewhere.results)
@@ -110,15 +111,14 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     monkeypatch.setattr(job, "Evaluator", _Counting)
     assert elsewhere.app(*SMOKE, "method=uniform", f"resume={folder}", out="again") == 0
     done = read(folder)
-    assert done.meta["status"] == "FINISHED" and [r.evaluation for r in done.records] == [1, 2,
-                                                                                           3, 4]
-    assert done.records[:2] == stopped.records
-    assert _Counting.designs == 2 + 1  # two new designs on the training tasks, one test
+    assert done.meta["status"] == "FINISHED" and [r.evaluation for r in done.records] == [1, 2]
+    assert done.records[:1] == stopped.records
+    assert _Counting.designs == 1 + 1  # one new design on the training tasks, one test
     assert set(done.meta["final"]["test_tasks"]) == {t["name"] for t in done.meta["tasks"]["test"]}
     client = elsewhere.client
     (run,) = client.search_runs([client.get_experiment_by_name("codesign").experiment_id])
     history = client.get_metric_history(run.info.run_id, "train/cost")
-    assert sorted(m.step for m in history) == [1, 2, 3, 4]
+    assert sorted(m.step for m in history) == [1, 2]
     assert run.data.tags["codesign.record"] == folder.name
 
     other = f"sqlite:///{tmp_path / 'other.db'}"
@@ -131,8 +131,8 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
         return {k: v for k, v in params.items() if k.split(".")[0] not in RUNTIME_KEYS}
 
     assert copy.info.status == "FINISHED" and setup(copy.data.params) == setup(run.data.params)
-    assert setup(copy.data.params)["budget"] == "4"
-    assert len(client.get_metric_history(copy.info.run_id, "train/cost")) == 4
+    assert setup(copy.data.params)["budget"] == "2"
+    assert len(client.get_metric_history(copy.info.run_id, "train/cost")) == 2
     assert copy.data.metrics["test/success"] == run.data.metrics["test/success"]
     best = {f.path for f in client.list_artifacts(copy.info.run_id, "best")}
     assert {"best/hand.urdf", "best/hand.png", "best/theta.json"} <= best

@@ -47,14 +47,15 @@ def test_executors_agree(smoke) -> None:
 
 def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> None:
     """Ray gives the serial records; a paper trial under a 0.5 s deadline is cancelled (its
-    worker killed) and recorded as an infrastructure error; Ray then goes on as before."""
+    worker killed) and recorded as an infrastructure error; Ray then goes on as before.
+    (``rapid`` trials: the executors run any protocol the same way.)"""
     thetas = [reference_theta(), _random_feasible(4)]
-    serial = evaluate(thetas, smoke.train, "fast")
+    serial = evaluate(thetas, smoke.train, "rapid")
     with make_executor("ray", workers=2) as ray_executor:
-        remote = evaluate(thetas, smoke.train, "fast", executor=ray_executor)
+        remote = evaluate(thetas, smoke.train, "rapid", executor=ray_executor)
         hurried = replace(get_protocol("paper"), trial_deadline=0.5)
         [late] = ray_executor.run([TrialJob(reference_theta(), None, smoke.train[0], hurried, 0)])
-        [again] = evaluate(thetas[:1], smoke.train, "fast", executor=ray_executor)
+        [again] = evaluate(thetas[:1], smoke.train, "rapid", executor=ray_executor)
     assert [e.trials for e in serial] == [e.trials for e in remote]
     assert late.infra_error and late.failure.startswith("trial ran past protocol.trial_deadline")
     assert again.trials == serial[0].trials
