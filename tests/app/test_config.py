@@ -45,22 +45,26 @@ def _compose(overrides: list[str], hydra: bool = False):
     return compose("config", overrides=overrides, return_hydra_config=hydra)
 
 
-@pytest.mark.parametrize(("method", "taskset", "executor"),
-                         [(m, "smoke", "serial") for m in METHODS if m != "labo"]
-                         + list(itertools.product(["labo"], TASKSETS, EXECUTORS)))
+COMBINATIONS = ([(m, "smoke", "serial") for m in METHODS if m != "labo"]
+                + list(itertools.product(["labo"], TASKSETS, EXECUTORS)))
+
+
+@pytest.mark.parametrize(("method", "taskset", "executor", "fingers"),
+                         [(*c, FINGERS[i % len(FINGERS)]) for i, c in enumerate(COMBINATIONS)])
 def test_every_combination_composes(hydra_ctx, tmp_path: Path, method: str, taskset: str,
-                                    executor: str) -> None:
-    for fingers in FINGERS:
-        overrides = [f"method={method}", f"taskset={taskset}", f"executor={executor}",
-                     f"fingers={fingers}"]
-        if taskset == "folder":
-            overrides.append(f"taskset.path={tmp_path}")
-        cfg = _compose(overrides)
-        validate(cfg)
-        assert cfg.method.name == PRESETS[method][0] and cfg.taskset.name == taskset
-        assert cfg.method.label == method  # what the tags and the report call it
-        assert cfg.executor.name == executor
-        assert cfg.fingers == (None if fingers == "null" else int(fingers))
+                                    executor: str, fingers: str) -> None:
+    """Every method, task set and executor together; ``fingers`` (a plain field, checked
+    apart from the groups) takes each of its values on the command line along the way."""
+    overrides = [f"method={method}", f"taskset={taskset}", f"executor={executor}",
+                 f"fingers={fingers}"]
+    if taskset == "folder":
+        overrides.append(f"taskset.path={tmp_path}")
+    cfg = _compose(overrides)
+    validate(cfg)
+    assert cfg.method.name == PRESETS[method][0] and cfg.taskset.name == taskset
+    assert cfg.method.label == method  # what the tags and the report call it
+    assert cfg.executor.name == executor
+    assert cfg.fingers == (None if fingers == "null" else int(fingers))
 
 
 def test_defaults_and_hydra_settings(hydra_ctx) -> None:
