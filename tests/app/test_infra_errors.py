@@ -17,9 +17,9 @@ from codesign.design import Design, reference_design, reference_theta
 from codesign.results.record import read as read_record
 from codesign.sim import Simulator, Task, executors, load_taskset
 
-from .conftest import Store
+from .conftest import CHEAP_TRIALS, Store
 
-SEEDED = ("taskset=smoke", "protocol=rapid", "executor=serial", "method=uniform", "budget=2",
+SEEDED = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "budget=2",
           "batch=1", "seed=3", "tracking.experiment=infra",
           "executor.max_trials_per_worker=3")  # a fresh PyBullet client (file cache) per batch
 
