@@ -1,5 +1,6 @@
 # @package _global_
-# Table 1: the four methods over seeds, free finger count.
+# Table 1 (issue 15): the paper's four methods with the paper's settings, and the best of
+# the new line-up (bo, turbo, labo: docs/optimizers_benchmark.md), over seeds, free finger count.
 # python -m codesign -m experiment=table1 [budget=200] [taskset=quick]
 fingers: null
 tracking:
@@ -7,5 +8,5 @@ tracking:
 hydra:
   sweeper:
     params:
-      method: uniform,cmaes,bo,labo
+      method: uniform,cmaes_paper,bo_paper,labo_paper,bo,turbo,labo
       seed: 0,1,2

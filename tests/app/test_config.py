@@ -86,7 +86,8 @@ def test_experiment_presets_sweep(hydra_ctx, preset: str, swept: set[str]) -> No
     assert len(params.seed.split(",")) >= 3
     assert cfg.budget == 10 and cfg.taskset.name == "smoke"
     if preset == "table1":
-        assert set(params.method.split(",")) == {"uniform", "cmaes", "bo", "labo"}
+        assert set(params.method.split(",")) == {"uniform", "cmaes_paper", "bo_paper",
+                                                 "labo_paper", "bo", "turbo", "labo"}
         assert cfg.fingers is None
     else:
         assert params.fingers.split(",") == ["2", "3", "4", "5", "6"] and cfg.method.name == "labo"
