@@ -10,6 +10,8 @@ import pytest
 
 from codesign import campaign
 from codesign.app import job
+from codesign.results.describe import NOTE_TAG, of_record
+from codesign.results.store import find_run
 
 from .conftest import SMOKE, Store
 
@@ -48,6 +50,11 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
         [("KILLED", "deadline", 1)] * 2
     assert all(" 1/2 " in line and "KILLED (deadline)" in line
                for line in campaign.progress(jobs))
+    for record in stopped:  # the UI shows how far each stopped run came
+        run = find_run(store.uri, record.meta["experiment"], record.id)
+        assert run is not None and run.client.get_run(run.run_id).data.tags[NOTE_TAG] == \
+            of_record(record)
+        assert "| budget reached | 1 of 2 evaluations (KILLED) |" in of_record(record)
 
     assert store.app(*overrides, out="call2", sweep=True) == 0
     done = [j.record() for j in jobs]

@@ -20,6 +20,7 @@ from codesign.app.config import (
     build_taskset,
     merge_resumed,
     names,
+    protocol_label,
     register,
     validate,
 )
@@ -100,6 +101,8 @@ def test_every_protocol_builds_with_its_overrides(hydra_ctx, protocol: str) -> N
     cfg = _compose([f"protocol={protocol}", "+protocol.overrides.solver_iterations=7"])
     validate(cfg)
     assert build_protocol(cfg) == get_protocol(protocol, solver_iterations=7)
+    assert protocol_label(cfg.protocol) == f"{protocol}(solver_iterations=7)"
+    assert protocol_label(_compose([f"protocol={protocol}"]).protocol) == protocol
     with pytest.raises(ConfigError, match="protocol.overrides"):
         build_protocol(_compose([f"protocol={protocol}", "+protocol.overrides.close_steps=0"]))
 

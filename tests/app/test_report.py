@@ -24,7 +24,8 @@ def test_report_of_an_experiment(store: Store, sweep: Path, tmp_path: Path,
     assert report(["paper", "--tracking-uri", store.uri, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
     assert "Table 1" in printed and "Table 2" in printed
-    assert "protocol rapid; budget 4 evaluations; seeds 0, 1; task set smoke; 5 runs" in printed
+    assert ("protocol rapid(solver_iterations=50); budget 4 evaluations; seeds 0, 1; "
+            "task set smoke; 5 runs") in printed
     text = out.read_text()
     for row in ("| Uniform | ours |", "| CMA-ES | ours |", "| 3 | ours |"):
         assert row in text

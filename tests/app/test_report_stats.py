@@ -146,9 +146,15 @@ def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) ->
     one = tmp_path / "one"
     shutil.copytree(records / "synthetic" / "labo-3-s1", one / "labo-3-s1")
     out = tmp_path / "docs" / "results.md"
+    gallery = tmp_path / "docs" / "results-gallery"
+    stale, other = gallery / "table1-cmaes", gallery / "notes"  # an earlier report's row
+    for folder, name in ((stale, "hand.png"), (stale, "held_power.png"), (other, "a.txt")):
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text("x")
     assert report([str(one), "--out", str(out)]) == 0
+    assert not stale.exists() and (other / "a.txt").exists()
     text = out.read_text()
-    entry = tmp_path / "docs" / "results-gallery" / "table2-3"
+    entry = gallery / "table2-3"
     assert sorted(p.name for p in entry.iterdir()) == [
         "hand.png", "held_lateral.png", "held_pinch.png", "held_power.png"]
     assert "### LABO 3 fingers" in text and "Run `labo-3-s1` (seed 1)" in text

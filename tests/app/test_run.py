@@ -36,7 +36,8 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     assert run.info.status == "FINISHED"
     tags, params, metrics = run.data.tags, run.data.params, run.data.metrics
     assert {k: tags[k] for k in ("method", "fingers", "seed", "taskset", "protocol")} == {
-        "method": "labo", "fingers": "3", "seed": "0", "taskset": "smoke", "protocol": "rapid"}
+        "method": "labo", "fingers": "3", "seed": "0", "taskset": "smoke",
+        "protocol": "rapid(solver_iterations=50)"}
     assert tags["git_commit"]
     assert params["method.name"] == "labo" and params["budget"] == "4"
     assert params["method.options.n_init"] == "2" and params["executor.name"] == "serial"

@@ -269,6 +269,16 @@ def validate(cfg: DictConfig) -> None:
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
 
 
+def protocol_label(protocol: Any) -> str:
+    """The protocol as runs are grouped and shown: its name, with its field overrides when
+    it has any (``fast`` or ``fast(solver_iterations=100)``), so that runs of different
+    physics never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
+    overrides = protocol["overrides"] or {}
+    if not overrides:
+        return str(protocol["name"])
+    return f"{protocol['name']}({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+
+
 def build_protocol(cfg: DictConfig) -> Protocol:
     """The trial protocol ``cfg.protocol`` names, with its field overrides.
 

@@ -24,6 +24,7 @@ from codesign.app.config import (
     build_protocol,
     build_taskset,
     merge_resumed,
+    protocol_label,
     validate,
 )
 from codesign.app.lease import HEARTBEAT_TAG, OWNER_TAG, Lease, RunHeld, Stopped, StopSignals
@@ -40,7 +41,7 @@ from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
 from codesign.design import DIM, decode
-from codesign.results.describe import NOTE_TAG, description
+from codesign.results.describe import NOTE_TAG, description, of_record
 from codesign.results.record import (
     DIGEST_TAG,
     RECORD_TAG,
@@ -91,8 +92,9 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
     commit = git_commit()
     fingers = "free" if cfg.fingers is None else str(cfg.fingers)
     return {"method": cfg.method.label, "optimizer": cfg.method.name, "fingers": fingers,
-            "seed": str(cfg.seed), "taskset": cfg.taskset.name, "protocol": cfg.protocol.name,
-            "budget": str(cfg.budget), "git_commit": commit,
+            "seed": str(cfg.seed), "taskset": cfg.taskset.name,
+            "protocol": protocol_label(cfg.protocol), "budget": str(cfg.budget),
+            "git_commit": commit,
             "mlflow.source.git.commit": commit.removesuffix("+dirty"),
             DIGEST_TAG: config_digest(OmegaConf.to_container(cfg, resolve=True))}
 
@@ -427,6 +429,16 @@ def infra_retries(cfg: DictConfig, run: Run, staging: Path,
     return InfraRetries(cfg.executor.max_infra_retries, attempts, save)
 
 
+def _stop(run: Run, kept: RunRecord | None, status: str, why: str) -> None:
+    """End an unfinished run as ``status`` (KILLED or FAILED): its record first (local, so
+    nothing computed is lost if the store is down), then its description from that record
+    (how far it came, its best design so far) and its MLflow status."""
+    if kept is not None:
+        kept.save(status=status, stopped=why)
+        run.set_tags({NOTE_TAG: of_record(kept)})
+    run.end(status)
+
+
 def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: TaskSet,
           optimizer: Optimizer, lease: Lease, signals: StopSignals,
           kept: RunRecord | None) -> float:
@@ -481,18 +493,14 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
                 None if kept is None else kept.folder)})
             run.end("FINISHED")
     except PastDeadline:
-        run.end("KILLED")
-        if kept is not None:
-            kept.save(status="KILLED", stopped="deadline")
+        _stop(run, kept, "KILLED", "deadline")
         print(f"codesign: {run_name(cfg)} stopped at its deadline with {len(ledger)} of "
               f"{cfg.budget} evaluations; continue it with: python -m codesign "
               f"resume={kept.folder if kept else run.run_id}", flush=True)
         best = ledger.best()
         return float("-inf") if best is None else float(best.score)
     except Stopped as stop:
-        run.end("KILLED")
-        if kept is not None:
-            kept.save(status="KILLED", stopped=str(stop))
+        _stop(run, kept, "KILLED", str(stop))
         done = "?" if ledger is None else str(len(ledger))
         print(f"codesign: stopped by {stop}: run {run.run_id} keeps {done} of {cfg.budget} "
               f"evaluations (a batch in progress is dropped); continue it with: "
@@ -502,9 +510,7 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
     except RunHeld as err:  # another process took the run over: it is theirs to mark
         raise ConfigError("run", f"{err}; this process stops without touching it") from err
     except BaseException as err:
-        run.end("FAILED")
-        if kept is not None:
-            kept.save(status="FAILED", stopped=f"{type(err).__name__}: {err}"[:500])
+        _stop(run, kept, "FAILED", f"{type(err).__name__}: {err}"[:500])
         raise
     finally:
         evaluator.close()

@@ -31,6 +31,7 @@ from codesign.sim.render import PICTURE_SIZE, render_hand
 log = logging.getLogger(__name__)
 
 HAND_FILE = "hand.png"
+HELD_FILE = re.compile(r"held_[a-z]+\.png")
 
 
 @dataclass(frozen=True)
@@ -79,6 +80,8 @@ def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry
             slug = re.sub(r"[^A-Za-z0-9]+", "-", str(row.key)).strip("-")
             out = folder / f"{table.name}-{slug}"
             out.mkdir(parents=True, exist_ok=True)
+            for old in _pictures(out):  # a held picture may not be drawn this time
+                old.unlink()
             images = [write_png(render_hand(theta, fingers=result.fingers, size=PICTURE_SIZE),
                                 out / HAND_FILE)]
             if result.config is not None:
@@ -86,7 +89,26 @@ def write_gallery(tables: Sequence[Table], uri: str, folder: Path) -> list[Entry
             label = row.label if table.key_header == "Method" else f"LABO {row.label} fingers"
             entries.append(Entry(label, result, tuple(images), design.n_fingers,
                                  design.segments))
+    _remove_stale(folder, {e.images[0].parent for e in entries})
     return entries
+
+
+def _pictures(folder: Path) -> list[Path]:
+    """The gallery's pictures in one entry's folder."""
+    return [p for p in folder.iterdir() if p.name == HAND_FILE or HELD_FILE.fullmatch(p.name)]
+
+
+def _remove_stale(folder: Path, kept: set[Path]) -> None:
+    """Remove the entries of an earlier report from ``folder`` (a row or table no longer
+    there): each subfolder not in ``kept`` that holds only gallery pictures."""
+    if not folder.is_dir():
+        return
+    for entry in folder.iterdir():
+        if entry.is_dir() and entry not in kept and \
+                len(_pictures(entry)) == len(list(entry.iterdir())):
+            for picture in _pictures(entry):
+                picture.unlink()
+            entry.rmdir()
 
 
 def to_markdown(entries: Sequence[Entry], report: Path) -> str:

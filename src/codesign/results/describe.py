@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import REPO_ROOT, protocol_label
 from codesign.results.record import RunRecord
 
 NOTE_TAG = "mlflow.note.content"
@@ -46,7 +46,7 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
     rows = [("method", f"`{method['label']}` (optimizer `{method['name']}`), fingers {fingers}"),
             ("task set", f"`{params['taskset']['name']}`: {n_tasks[0]} training / {n_tasks[1]} "
                          "novel tasks"),
-            ("protocol", f"`{params['protocol']['name']}`"),
+            ("protocol", f"`{protocol_label(params['protocol'])}`"),
             ("budget reached", f"{evaluations} of {params['budget']} evaluations ({status})"),
             ("seed", str(params["seed"]))]
     if final is not None:
