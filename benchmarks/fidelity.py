@@ -39,8 +39,7 @@ from dataclasses import fields
 import numpy as np
 from scipy.stats import spearmanr
 
-from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
-from codesign.sim.calibrate import random_feasible_thetas
+from codesign.design import DIM, GRASP_TYPES, decode, random_feasible, reference_theta
 from codesign.sim.executors import TrialJob, make_executor
 from codesign.sim.grasps import GRASPS
 from codesign.sim.protocol import PROTOCOLS, get_protocol
@@ -56,7 +55,7 @@ def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
     rng = np.random.default_rng(seed)
     ref = reference_theta()
     thetas, kinds = [ref], ["reference"]
-    randoms = random_feasible_thetas(n, seed)
+    randoms = random_feasible(n, seed)
     for i in range(n - 1):
         if i % 2 == 0:
             thetas.append(randoms[i])

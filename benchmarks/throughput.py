@@ -21,7 +21,7 @@ import time
 import numpy as np
 import pybullet as pb
 
-from codesign.design import DIM, LAYOUT, decode
+from codesign.design import DIM, LAYOUT, decode, random_feasible
 from codesign.sim import PROTOCOLS as sim_protocols
 from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.executors import ProcessExecutor
@@ -41,15 +41,6 @@ def hand_theta(rng: np.random.Generator, fingers: int, segments: int) -> np.ndar
         theta[LAYOUT.slice("mount_offset")] = 0.5  # evenly spread
         if decode(theta).rejection is None:
             return theta
-
-
-def random_feasible(rng: np.random.Generator, n: int) -> list[np.ndarray]:
-    out = []
-    while len(out) < n:
-        theta = rng.random(DIM)
-        if decode(theta).rejection is None:
-            out.append(theta)
-    return out
 
 
 def time_trials(thetas: list[np.ndarray], tasks) -> dict[str, tuple[float, int]]:
@@ -119,7 +110,7 @@ def main() -> None:
     lines += ["", "## Designs per hour, one core (uniform random feasible designs)", "",
               "| protocol | s / trial | quick (train tasks) | paper (train tasks) |",
               "| --- | --- | --- | --- |"]
-    thetas = random_feasible(rng, args.designs)
+    thetas = list(random_feasible(args.designs, rng))
     for name, (per_trial, _) in time_trials(thetas, tasks).items():
         cells = [f"{3600 / (per_trial * len(ts.train)):.0f} ({len(ts.train)} tasks)"
                  for ts in (quick, paper_set)]

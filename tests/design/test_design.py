@@ -24,6 +24,7 @@ from codesign.design import (
     decode,
     encode,
     morphology_cost,
+    random_feasible,
     reference_design,
     reference_theta,
 )
@@ -274,3 +275,16 @@ def test_export_command(tmp_path) -> None:
         and "theta has 2 values" in bad.stderr
         and len(bad.stderr.strip().splitlines()) == 1
     )
+
+
+def test_random_feasible_designs_are_uniform_draws_that_pass_the_rejection_rule() -> None:
+    thetas = random_feasible(40, 3)  # about 1 in 20 uniform draws is rejected
+    assert thetas.shape == (40, DIM) and ((thetas >= 0) & (thetas < 1)).all()
+    assert all(decode(t).rejection is None for t in thetas)
+    rng = np.random.default_rng(3)
+    draws = rng.random((200, DIM))
+    kept = [t for t in draws if decode(t).rejection is None][:40]
+    assert len(kept) == 40 and np.array_equal(np.stack(kept), thetas), "the rejected skipped"
+    assert any(decode(t).rejection is not None for t in draws[:40]), "some were rejected"
+    assert np.array_equal(random_feasible(40, np.random.default_rng(3)), thetas)
+    assert random_feasible(0, 3).shape == (0, DIM)

@@ -1,4 +1,5 @@
-"""Shared fixtures of the object and task-set tests: one private cache, generated once."""
+"""Shared fixtures of the simulation tests: the smoke task set, and one private object
+cache generated once."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+from codesign.sim import TaskSet, load_taskset
 from codesign.sim.objects import ObjectAsset
 from codesign.sim.shapes import generate_objects
 
@@ -21,3 +23,9 @@ def paper_objects(object_cache: Path) -> tuple[ObjectAsset, ...]:
     """All 82 objects of seed 0 (the roster and the novel-only ones), generated once per
     session (about 8 s)."""
     return generate_objects(0, cache_dir=object_cache)
+
+
+@pytest.fixture(scope="session")
+def smoke() -> TaskSet:
+    """The smoke task set (2 training tasks, 1 novel)."""
+    return load_taskset("smoke")

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codesign.design import DIM, decode, reference_design, reference_theta
-from codesign.sim import Evaluator, evaluate, get_protocol, load_taskset, make_executor
+from codesign.design import random_feasible, reference_design, reference_theta
+from codesign.sim import Evaluator, evaluate, get_protocol, make_executor
 from codesign.sim import executors as executors_module
 from codesign.sim.executors import ProcessExecutor, SerialExecutor, TrialJob
 from codesign.sim.scene import hand_file
@@ -27,21 +27,8 @@ from codesign.sim.scene import hand_file
 FAST = get_protocol("fast")
 
 
-@pytest.fixture(scope="module")
-def smoke():
-    return load_taskset("smoke")
-
-
-def _random_feasible(seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    while True:
-        theta = rng.random(DIM)
-        if decode(theta).rejection is None:
-            return theta
-
-
 def test_executors_agree(smoke) -> None:
-    thetas = [reference_theta(), _random_feasible(2), _random_feasible(3)]
+    thetas = [reference_theta(), random_feasible(1, 2)[0], random_feasible(1, 3)[0]]
     serial = evaluate(thetas, smoke.train, "fast", executor="serial")
     process = evaluate(thetas, smoke.train, "fast", executor="process", workers=2)
     assert [e.trials for e in serial] == [e.trials for e in process]
@@ -51,7 +38,7 @@ def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> Non
     """Ray gives the serial records; a paper trial under a 0.5 s deadline is cancelled (its
     worker killed) and recorded as an infrastructure error; Ray then goes on as before.
     (``rapid`` trials: the executors run any protocol the same way.)"""
-    thetas = [reference_theta(), _random_feasible(4)]
+    thetas = [reference_theta(), random_feasible(1, 4)[0]]
     serial = evaluate(thetas, smoke.train, "rapid")
     with make_executor("ray", workers=2) as ray_executor:
         remote = evaluate(thetas, smoke.train, "rapid", executor=ray_executor)
@@ -95,7 +82,7 @@ def test_ray_itself_failing_is_executor_lost(smoke, failure) -> None:
 def test_one_evaluator_per_run_keeps_its_workers(smoke) -> None:
     """An evaluator built once runs every batch (and the novel tasks) on the same worker
     processes; the results match the serial executor's; closing it stops them."""
-    thetas = [reference_theta(), _random_feasible(5)]
+    thetas = [reference_theta(), random_feasible(1, 5)[0]]
     serial = evaluate(thetas, smoke.train, "fast")
     with Evaluator(smoke.train, "fast", "process", workers=2) as evaluator:
         first = evaluator(thetas[:1])
@@ -361,7 +348,7 @@ def test_a_hand_file_exists_only_while_it_is_loaded() -> None:
 def test_no_hand_file_is_left_behind(smoke, monkeypatch, tmp_path, executor) -> None:
     """Trials in this process and in forked workers leave the temporary folder as it was."""
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
-    evaluate([reference_theta(), _random_feasible(6)], smoke.train, "rapid", executor=executor,
+    evaluate([reference_theta(), random_feasible(1, 6)[0]], smoke.train, "rapid", executor=executor,
              workers=2, start_method="fork")
     assert list(tmp_path.iterdir()) == []
 

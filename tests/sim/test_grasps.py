@@ -10,7 +10,7 @@ import pybullet as pb
 import pytest
 
 from codesign.design import GRASP_TYPES, Design, reference_design
-from codesign.sim import GRASPS, get_grasp, get_protocol, load_taskset
+from codesign.sim import GRASPS, get_grasp, get_protocol
 from codesign.sim.grasps import HAND_HEIGHT, MIN_GAP, LateralGrasp, PinchGrasp, PowerGrasp
 from codesign.sim.rollout import Rollout
 from codesign.sim.scene import build_scene
@@ -22,8 +22,9 @@ ZERO = (0.0, 0.0, 0.0)
 
 
 @pytest.fixture(scope="module")
-def smoke():
-    return {t.grasp_type: t for t in load_taskset("smoke").train}
+def smoke_task(smoke):
+    """The smoke set's training task of each grasp type."""
+    return {t.grasp_type: t for t in smoke.train}
 
 
 def _still(design: Design) -> Design:
@@ -78,10 +79,10 @@ def test_registry_and_constants_are_checked() -> None:
         PinchGrasp(lift_height=-1.0)
 
 
-def test_a_retuned_task_builds_its_own_world(smoke) -> None:
+def test_a_retuned_task_builds_its_own_world(smoke_task) -> None:
     """The grasp task's constants are the world: a retuned task's object has its scale
     and mass; the calibrated task is left as it was."""
-    task = smoke["power"]
+    task = smoke_task["power"]
     small = task.retuned(object_scale=1.0, object_mass=0.5)
     assert small.grasp.object_scale == 1.0 and task.grasp == GRASPS["power"]
     with Simulator() as sim:
@@ -93,8 +94,8 @@ def test_a_retuned_task_builds_its_own_world(smoke) -> None:
             assert mass == t.grasp.object_mass
 
 
-def test_power_drops_the_object_onto_the_fixed_palm(smoke) -> None:
-    task, design = smoke["power"], _still(reference_design())
+def test_power_drops_the_object_onto_the_fixed_palm(smoke_task) -> None:
+    task, design = smoke_task["power"], _still(reference_design())
     with Simulator() as sim:
         c = sim.client
         scene = build_scene(c, design, task, FAST)
@@ -112,8 +113,8 @@ def test_power_drops_the_object_onto_the_fixed_palm(smoke) -> None:
         assert task.grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)  # ... and stayed
 
 
-def test_pinch_lifts_the_hand_off_an_object_on_the_ground(smoke) -> None:
-    task, design = smoke["pinch"], _still(reference_design())
+def test_pinch_lifts_the_hand_off_an_object_on_the_ground(smoke_task) -> None:
+    task, design = smoke_task["pinch"], _still(reference_design())
     grasp = task.grasp
     with Simulator() as sim:
         c = sim.client
@@ -131,8 +132,8 @@ def test_pinch_lifts_the_hand_off_an_object_on_the_ground(smoke) -> None:
     assert not grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)  # left on the ground
 
 
-def test_lateral_holds_the_plate_upright_until_the_transfer_releases_it(smoke) -> None:
-    task, design = smoke["lateral"], _still(reference_design())
+def test_lateral_holds_the_plate_upright_until_the_transfer_releases_it(smoke_task) -> None:
+    task, design = smoke_task["lateral"], _still(reference_design())
     with Simulator() as sim:
         c = sim.client
         scene = build_scene(c, design, task, FAST)
@@ -154,8 +155,8 @@ def test_lateral_holds_the_plate_upright_until_the_transfer_releases_it(smoke) -
 
 
 @pytest.mark.parametrize("grasp", GRASP_TYPES)
-def test_reference_holds_and_a_still_hand_drops(smoke, grasp: str) -> None:
-    task = smoke[grasp]
+def test_reference_holds_and_a_still_hand_drops(smoke_task, grasp: str) -> None:
+    task = smoke_task[grasp]
     with Simulator() as sim:
         held = sim.run(reference_design(), task, FAST, 0)
         dropped = sim.run(_still(reference_design()), task, FAST, 0)

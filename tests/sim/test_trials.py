@@ -10,8 +10,14 @@ import numpy as np
 import pybullet as pb
 import pytest
 
-from codesign.design import DIM, GRASP_TYPES, Design, decode, reference_design, reference_theta
-from codesign.sim import evaluate, get_protocol, load_taskset, record_grasp, render_hand
+from codesign.design import (
+    GRASP_TYPES,
+    Design,
+    random_feasible,
+    reference_design,
+    reference_theta,
+)
+from codesign.sim import evaluate, get_protocol, record_grasp, render_hand
 from codesign.sim.executors import SerialExecutor, TrialJob
 from codesign.sim.rewards import OUT_OF_VICINITY_PENALTY
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT, Rollout
@@ -22,19 +28,6 @@ from codesign.sim.trial import Simulator
 FAST = get_protocol("fast")
 PAPER = get_protocol("paper")
 RAPID = get_protocol("rapid")
-
-
-@pytest.fixture(scope="module")
-def smoke():
-    return load_taskset("smoke")
-
-
-def _random_feasible(seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    while True:
-        theta = rng.random(DIM)
-        if decode(theta).rejection is None:
-            return theta
 
 
 def test_reference_grasp_holds(smoke) -> None:
@@ -106,7 +99,7 @@ def test_contact_terms_on_built_state(smoke) -> None:
 def test_fast_decides_as_paper(smoke) -> None:
     """The fast protocol keeps the paper's physics: the same outcomes, in fewer steps."""
     jobs = [TrialJob(theta, None, task, proto, 0) for proto in (PAPER, FAST)
-            for theta in (reference_theta(), _random_feasible(1)) for task in smoke.train]
+            for theta in (reference_theta(), random_feasible(1, 1)[0]) for task in smoke.train]
     with SerialExecutor() as executor:
         records = executor.run(jobs)
     paper, fast = records[:len(jobs) // 2], records[len(jobs) // 2:]
@@ -189,7 +182,7 @@ def test_certain_failure_needs_object_out_of_reach(smoke) -> None:
 
 
 def test_same_seed_same_outcome(smoke) -> None:
-    thetas = [reference_theta(), _random_feasible(1)]
+    thetas = [reference_theta(), random_feasible(1, 1)[0]]
     a = evaluate(thetas, smoke.train, "fast", seed=3)
     b = evaluate(thetas, smoke.train, "fast", seed=3)
     assert [e.trials for e in a] == [e.trials for e in b]

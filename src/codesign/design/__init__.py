@@ -1,7 +1,7 @@
 """The design space: theta in [0, 1]^185 and the hand it describes.
 
 Public API: ``DIM``, ``N_MORPHOLOGY``, ``N_CONTROL``, ``GRASP_TYPES``, ``LAYOUT``,
-``Design``, ``decode``, ``encode``, ``morphology_cost``, ``reference_theta``,
+``Design``, ``decode``, ``encode``, ``morphology_cost``, ``random_feasible``, ``reference_theta``,
 ``reference_design``, ``MIN_FINGER_SEPARATION_DEG``.
 """
 
@@ -13,6 +13,7 @@ from codesign.design.hand import (
     decode,
     encode,
     morphology_cost,
+    random_feasible,
 )
 from codesign.design.layout import DIM, GRASP_TYPES, LAYOUT, N_CONTROL, N_MORPHOLOGY
 from codesign.design.reference import reference_design, reference_theta
@@ -34,6 +35,7 @@ __all__ = [
     "decode",
     "encode",
     "morphology_cost",
+    "random_feasible",
     "reference_design",
     "reference_theta",
 ]

@@ -324,3 +324,15 @@ def encode(design: Design) -> np.ndarray:
     for grasp, control in zip(GRASP_TYPES, design.controls, strict=True):
         put(f"control_{grasp}", np.asarray(control).ravel())
     return theta
+
+
+def random_feasible(n: int, rng: np.random.Generator | int) -> np.ndarray:
+    """``n`` uniform random designs that pass the rejection rule, shape (n, DIM): uniform
+    draws from ``rng`` (a generator, or the seed of one), the rejected ones skipped."""
+    rng = np.random.default_rng(rng)
+    out: list[np.ndarray] = []
+    while len(out) < n:
+        theta = rng.random(DIM)
+        if decode(theta).rejection is None:
+            out.append(theta)
+    return np.stack(out) if out else np.zeros((0, DIM))

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
+from codesign.design import GRASP_TYPES, decode, random_feasible, reference_theta
 from codesign.sim.evaluator import Evaluation, Evaluator
 from codesign.sim.protocol import get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
@@ -48,17 +48,6 @@ from codesign.sim.trial import TrialRecord
 REFERENCE_MIN = 0.5  # the reference's success on each grasp type, at least
 RANDOM_MEAN_RANGE = (0.02, 0.15)  # random designs' mean success per grasp type
 RANDOM_ANY_MIN = 0.05  # share of random designs with at least one success per type
-
-
-def random_feasible_thetas(n: int, seed: int) -> np.ndarray:
-    """n uniform random designs that pass the rejection rule, shape (n, 185)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    while len(out) < n:
-        theta = rng.random(DIM)
-        if decode(theta).rejection is None:
-            out.append(theta)
-    return np.stack(out)
 
 
 def _row(label: str, values: dict[str, str], columns: tuple[str, ...]) -> str:
@@ -222,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--world: {err}")
     protocol = get_protocol(args.protocol)
     executor = "process" if args.workers > 1 else "serial"
-    thetas = np.vstack([reference_theta()[None], random_feasible_thetas(args.designs, args.seed)])
+    thetas = np.vstack([reference_theta()[None], random_feasible(args.designs, args.seed)])
     command = (f"python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "
                f"{args.protocol} --designs {args.designs} --seed {args.seed} "
                f"--workers {args.workers}")
