@@ -71,7 +71,8 @@ def main(argv: list[str] | None = None) -> int:
     image = -float(es.result.fbest)
 
     optimum = problem.argmax.copy()
-    optimum[problem.inactive] = best[list(problem.inactive)]
+    inactive = list(problem.inactive)
+    optimum[inactive] = best[inactive]
     passed = space.decode(space.encode(optimum[None]))
     print(json.dumps({
         "seed": args.seed, "budget": args.budget, "best": float(y.max()),

@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -131,6 +132,23 @@ def test_decoder_outputs_lie_in_the_cube_even_at_extreme_latents(tmp_path) -> No
     f[:4] = torch.tensor([0.0, 1.0, 1e-6, 1 - 1e-6])[:, None]
     theta = opt.space.decode(f.double().numpy())
     assert theta.shape == (64, 185) and theta.min() >= 0.0 and theta.max() <= 1.0
+
+
+def test_an_anchored_region_decodes_its_centre_to_the_best_design(tmp_path) -> None:
+    """With ``anchored``, the latent of the best design decodes to the best design itself
+    (the plain decoder misses it), and every proposal gets the same shift."""
+    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), anchored=True, **TINY)
+    run(opt, PROBLEM, budget=9, batch=3)
+    best = opt.history.X[int(np.nanargmax(opt.history.scores))]
+    center = opt.space.encode(best[None])[0]
+    plain = opt.space.decode(center[None])[0]
+    assert np.abs(plain - best).max() > 1e-2, "the round trip is not exact"
+    anchored = opt.space.decode(np.stack([center, np.full(32, 0.5)]), (center, best))
+    np.testing.assert_allclose(anchored[0], best, atol=1e-6)
+    shifted = np.clip(opt.space.decode(np.full((1, 32), 0.5))[0] + best - plain, 0, 1)
+    np.testing.assert_allclose(anchored[1], shifted, atol=1e-5)
+    opt.space.config = replace(opt.space.config, anchored=False)
+    np.testing.assert_array_equal(opt.space.decode(center[None], (center, best))[0], plain)
 
 
 class _Recorder(Logger):

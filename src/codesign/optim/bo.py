@@ -136,11 +136,12 @@ class BOOptimizer(Optimizer):
         self.gp = fit_gp(Z, y, config.kernel, seed, warm)
         self._warm = hyperparameters(self.gp)
         fitted = time.perf_counter()
-        bounds = center = None
+        bounds = center = anchor = None
         if self.region is not None:
             best = int(np.nanargmax(scores))
             center = self.space.encode(X[best : best + 1])[0]
             bounds = self.region.bounds(center, lengthscales(self.gp))
+            anchor = (center, X[best])
         pending = self.space.encode(self._pending) if len(self._pending) else None
         candidates = propose(
             self.gp,
@@ -154,7 +155,7 @@ class BOOptimizer(Optimizer):
             bounds,
             center,
         )
-        X = np.clip(self.space.decode(candidates), 0.0, 1.0)
+        X = np.clip(self.space.decode(candidates, anchor), 0.0, 1.0)
         self.last_timings = {
             "prepare": prepared - start,
             "fit": fitted - prepared,

@@ -249,6 +249,9 @@ class LABOConfig(TuRBOConfig):
     Attributes:
         trust_region: Propose in a TuRBO box around the best design's latent (reset, not
             restarted, when it collapses) instead of the whole latent cube.
+        anchored: In the trust region, shift the decoded proposals by the best design's
+            round-trip error (``best - decoder(encoder(best))``), so that the region's
+            centre decodes to the best design itself, not to a worse design near it.
         latent_dim: Dimension of the latent space (paper: 32).
         pretrain_samples: Uniform designs in the pretraining set (N_pre; the paper does not
             give it).
@@ -264,6 +267,7 @@ class LABOConfig(TuRBOConfig):
     """
 
     trust_region: bool = True
+    anchored: bool = False
     latent_dim: int = 32
     pretrain_samples: int = 2_000
     pretrain_steps: int = 2_000

@@ -231,10 +231,17 @@ class LatentSpace:
         return self.model.latents(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
 
     @torch.no_grad()
-    def decode(self, Z: np.ndarray) -> np.ndarray:
-        """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim)."""
-        theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32))
-        return theta.double().clamp(0.0, 1.0).numpy()
+    def decode(self, Z: np.ndarray, anchor: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> np.ndarray:
+        """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim); with
+        ``anchor = (f0, theta0)`` and ``config.anchored``, every design is shifted by
+        ``theta0 - decoder(f0)``, so that ``f0`` decodes to ``theta0`` exactly."""
+        theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32)).double()
+        if anchor is not None and self.config.anchored:
+            f0, theta0 = anchor
+            miss = self.model.decode(torch.as_tensor(f0[None], dtype=torch.float32)).double()
+            theta = theta + (torch.as_tensor(theta0[None], dtype=torch.float64) - miss)
+        return theta.clamp(0.0, 1.0).numpy()
 
     def state_dict(self) -> dict[str, Any]:
         predictor = self.model.predictor

@@ -40,8 +40,11 @@ class InputSpace(Protocol):
     def encode(self, X: np.ndarray) -> np.ndarray:
         """GP inputs, shape (m, k), in [0, 1], of designs (m, design dim)."""
 
-    def decode(self, Z: np.ndarray) -> np.ndarray:
-        """Designs, shape (m, design dim), in [0, 1], of GP inputs (m, k)."""
+    def decode(self, Z: np.ndarray, anchor: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> np.ndarray:
+        """Designs, shape (m, design dim), in [0, 1], of GP inputs (m, k); ``anchor``: an
+        input (k,) and the design (design dim,) it must decode to (the trust region's
+        centre and the best design), for a space whose round trip is not exact."""
 
     def state_dict(self) -> dict[str, Any]:
         """The space's learned state (plain data)."""
@@ -64,8 +67,9 @@ class IdentitySpace:
         """The designs themselves."""
         return X
 
-    def decode(self, Z: np.ndarray) -> np.ndarray:
-        """The inputs themselves."""
+    def decode(self, Z: np.ndarray, anchor: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> np.ndarray:
+        """The inputs themselves (exact: an anchor already decodes to its design)."""
         return Z
 
     def state_dict(self) -> dict[str, Any]:
