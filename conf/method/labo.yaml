@@ -20,7 +20,7 @@ options:
   success_tolerance: 3
   failure_tolerance: 3
   trust_region: true
-  anchored: false
+  anchored: true
   latent_dim: 32
   pretrain_samples: 2000
   pretrain_steps: 2000

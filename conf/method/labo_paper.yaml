@@ -21,7 +21,7 @@ options:
   success_tolerance: 3
   failure_tolerance: 3
   trust_region: false   # paper
-  anchored: false
+  anchored: false   # paper (no region to anchor)
   latent_dim: 32
   pretrain_samples: 10000   # paper
   pretrain_steps: 100000   # paper

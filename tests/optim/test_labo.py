@@ -33,11 +33,12 @@ def test_defaults_are_the_tuned_variant_and_labo_paper_the_supplementary() -> No
     tuned = make_optimizer("labo", 185, 0).config
     assert (tuned.pretrain_steps, tuned.train_steps, tuned.lr) == (2_000, 200, 1e-3)
     assert (tuned.kl_weight, tuned.kernel, tuned.acquisition) == (1e-4, "default", "qlognei")
-    assert tuned.trust_region and make_optimizer("labo", 185, 0).region is not None
+    assert tuned.trust_region and tuned.anchored
+    assert make_optimizer("labo", 185, 0).region is not None
     method, options = PRESETS["labo_paper"]
     paper = make_optimizer(method, 185, 0, **options)
     cfg = paper.config
-    assert options == LABO_PAPER and paper.region is None
+    assert options == LABO_PAPER and paper.region is None and not cfg.anchored
     assert (cfg.latent_dim, cfg.pretrain_steps, cfg.train_steps) == (32, 100_000, 2_000)
     assert (cfg.batch_size, cfg.lr, cfg.kl_weight) == (32, 1e-4, 1.0)
     assert (cfg.num_restarts, cfg.raw_samples, cfg.kernel, cfg.acquisition) == (
@@ -137,7 +138,7 @@ def test_decoder_outputs_lie_in_the_cube_even_at_extreme_latents(tmp_path) -> No
 def test_an_anchored_region_decodes_its_centre_to_the_best_design(tmp_path) -> None:
     """With ``anchored``, the latent of the best design decodes to the best design itself
     (the plain decoder misses it), and every proposal gets the same shift."""
-    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), anchored=True, **TINY)
+    opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY)
     run(opt, PROBLEM, budget=9, batch=3)
     best = opt.history.X[int(np.nanargmax(opt.history.scores))]
     center = opt.space.encode(best[None])[0]

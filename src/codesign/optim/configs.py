@@ -267,7 +267,7 @@ class LABOConfig(TuRBOConfig):
     """
 
     trust_region: bool = True
-    anchored: bool = False
+    anchored: bool = True
     latent_dim: int = 32
     pretrain_samples: int = 2_000
     pretrain_steps: int = 2_000
@@ -293,6 +293,7 @@ class LABOConfig(TuRBOConfig):
 LABO_PAPER: dict[str, Any] = {
     **BO_PAPER,
     "trust_region": False,
+    "anchored": False,
     "pretrain_samples": 10_000,
     "pretrain_steps": 100_000,
     "train_steps": 2_000,
