@@ -1,13 +1,14 @@
 """What LABO's latent space can reach at its local optimum on Hartmann-6 in 185-d.
 
-Runs ``labo`` (today's defaults) on Hartmann-6 embedded in 185-d, batch 2, to
-``--budget`` evaluations, then asks of its latent space at that point, with the true
-objective as an oracle (no GP):
+Runs ``labo`` (today's defaults; ``--plain``: without ``anchored``, as before it) on
+Hartmann-6 embedded in 185-d, batch 2, to ``--budget`` evaluations, then asks of its
+latent space at that point, with the true objective as an oracle (no GP):
 
 - ``best``: the best told design's score, and ``reencoded``: the score of
   ``decode(encode(best))`` (does the latent space even hold the best design?);
 - ``region``: the best score of ``--samples`` latents drawn uniformly in the current
-  trust region around the best's latent (the most qLogNEI could find there);
+  trust region around the best's latent (the most qLogNEI could find there), decoded
+  plainly and (``region_anchored``) shifted so that the centre decodes to the best;
 - ``image``: the best score CMA-ES finds over the whole latent cube through the decoder
   (``--oracle-evals`` evaluations from the best's latent): the best the decoder can
   produce at all;
@@ -18,7 +19,7 @@ One JSON object on stdout. Summarized in docs/optimizers.md ("the local optimum"
 
 Example::
 
-    python benchmarks/labo_reach.py --budget 60 --seed 0
+    python benchmarks/labo_reach.py --budget 60 --seed 0 --plain
 """
 
 from __future__ import annotations
@@ -42,12 +43,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--budget", type=int, default=60, help="evaluations (>= 12)")
     parser.add_argument("--samples", type=int, default=20000)
     parser.add_argument("--oracle-evals", type=int, default=4000)
+    parser.add_argument("--plain", action="store_true", help="run labo with anchored=False")
     args = parser.parse_args(argv)
     if args.budget < 12:
         parser.error(f"--budget must be >= 12, got {args.budget}")
     torch.set_num_threads(1)
     problem = make_problem("hartmann6")
-    opt = make_optimizer("labo", 185, args.seed)
+    opt = make_optimizer("labo", 185, args.seed, **({"anchored": False} if args.plain else {}))
     while len(opt.history) < args.budget:
         X = opt.ask(2)
         opt.tell(X, problem(X), problem.labels(X))
@@ -61,6 +63,7 @@ def main(argv: list[str] | None = None) -> int:
     box = opt.region.bounds(center, lengthscales(opt.gp))
     Z = box[0] + (box[1] - box[0]) * rng.random((args.samples, center.size))
     region = problem(space.decode(Z))
+    anchored = problem(np.clip(space.decode(Z) + best - space.decode(center[None]), 0, 1))
 
     es = cma.CMAEvolutionStrategy(center, 0.2, {
         "bounds": [0, 1], "seed": args.seed + 1, "verbose": -9, "popsize": 20,
@@ -75,12 +78,14 @@ def main(argv: list[str] | None = None) -> int:
     optimum[inactive] = best[inactive]
     passed = space.decode(space.encode(optimum[None]))
     print(json.dumps({
-        "seed": args.seed, "budget": args.budget, "best": float(y.max()),
+        "seed": args.seed, "budget": args.budget, "anchored": opt.config.anchored,
+        "best": float(y.max()),
         "reencoded": float(problem(space.decode(center[None]))[0]),
         "reencoded_active_error": float(np.abs(space.decode(center[None])[0, active]
                                                - best[active]).mean()),
         "region_length": float(opt.region.length),
         "region": float(region.max()), "region_median": float(np.median(region)),
+        "region_anchored": float(anchored.max()),
         "region_active_spread": float(space.decode(Z)[:, active].std(0).mean()),
         "image": image,
         "optimum": float(problem(optimum[None])[0]),

@@ -20,7 +20,10 @@ Schedule:
 4. Re-encode *every* told design with the current encoder (``f = sigmoid(mu)``, no
    sampling) so that the GP's inputs agree with the latent space it proposes in, fit the
    GP and maximize the acquisition over ``[0, 1]^latent_dim``, or (``trust_region``,
-   the default) over a TuRBO box around the best design's latent; decode.
+   the default) over a TuRBO box around the best design's latent; decode. With
+   ``anchored`` (the default) the decoded proposals are shifted by the best design's
+   round-trip error, ``best - decoder(encoder(best))``, so the box's centre is the best
+   design itself (docs/optimizers.md, "the local optimum").
 
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
 the networks, their pretraining, training and state; LABO is ``bo`` over it.
