@@ -20,7 +20,10 @@ Schedule:
 4. Re-encode *every* told design with the current encoder (``f = sigmoid(mu)``, no
    sampling) so that the GP's inputs agree with the latent space it proposes in, fit the
    GP and maximize the acquisition over ``[0, 1]^latent_dim``, or (``trust_region``,
-   the default) over a TuRBO box around the best design's latent; decode.
+   the default) over a TuRBO box around the best design's latent; decode. With
+   ``anchored`` (the default) the decoded proposals are shifted by the best design's
+   round-trip error, ``best - decoder(encoder(best))``, so the box's centre is the best
+   design itself (docs/optimizers.md, "the local optimum").
 
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
 the networks, their pretraining, training and state; LABO is ``bo`` over it.
@@ -231,10 +234,17 @@ class LatentSpace:
         return self.model.latents(torch.as_tensor(X, dtype=torch.float32)).double().numpy()
 
     @torch.no_grad()
-    def decode(self, Z: np.ndarray) -> np.ndarray:
-        """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim)."""
-        theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32))
-        return theta.double().clamp(0.0, 1.0).numpy()
+    def decode(self, Z: np.ndarray, anchor: tuple[np.ndarray, np.ndarray] | None = None
+               ) -> np.ndarray:
+        """Designs ``decoder(f)``, shape (m, dim), of latents (m, latent_dim); with
+        ``anchor = (f0, theta0)`` and ``config.anchored``, every design is shifted by
+        ``theta0 - decoder(f0)``, so that ``f0`` decodes to ``theta0`` exactly."""
+        theta = self.model.decode(torch.as_tensor(Z, dtype=torch.float32)).double()
+        if anchor is not None and self.config.anchored:
+            f0, theta0 = anchor
+            miss = self.model.decode(torch.as_tensor(f0[None], dtype=torch.float32)).double()
+            theta = theta + (torch.as_tensor(theta0[None], dtype=torch.float64) - miss)
+        return theta.clamp(0.0, 1.0).numpy()
 
     def state_dict(self) -> dict[str, Any]:
         predictor = self.model.predictor
