@@ -58,12 +58,14 @@ def main(argv: list[str] | None = None) -> int:
     y = problem(opt.history.X)
     best = opt.history.X[int(np.argmax(y))]
     center = space.encode(best[None])[0]
+    reencoded = space.decode(center[None])[0]
     rng = np.random.default_rng(args.seed)
 
     box = opt.region.bounds(center, lengthscales(opt.gp))
     Z = box[0] + (box[1] - box[0]) * rng.random((args.samples, center.size))
-    region = problem(space.decode(Z))
-    anchored = problem(np.clip(space.decode(Z) + best - space.decode(center[None]), 0, 1))
+    decoded = space.decode(Z)
+    region = problem(decoded)
+    anchored = problem(np.clip(decoded + best - reencoded, 0, 1))
 
     es = cma.CMAEvolutionStrategy(center, 0.2, {
         "bounds": [0, 1], "seed": args.seed + 1, "verbose": -9, "popsize": 20,
@@ -80,13 +82,12 @@ def main(argv: list[str] | None = None) -> int:
     print(json.dumps({
         "seed": args.seed, "budget": args.budget, "anchored": opt.config.anchored,
         "best": float(y.max()),
-        "reencoded": float(problem(space.decode(center[None]))[0]),
-        "reencoded_active_error": float(np.abs(space.decode(center[None])[0, active]
-                                               - best[active]).mean()),
+        "reencoded": float(problem(reencoded[None])[0]),
+        "reencoded_active_error": float(np.abs(reencoded[active] - best[active]).mean()),
         "region_length": float(opt.region.length),
         "region": float(region.max()), "region_median": float(np.median(region)),
         "region_anchored": float(anchored.max()),
-        "region_active_spread": float(space.decode(Z)[:, active].std(0).mean()),
+        "region_active_spread": float(decoded[:, active].std(0).mean()),
         "image": image,
         "optimum": float(problem(optimum[None])[0]),
         "optimum_through_latent": float(problem(passed)[0]),

@@ -104,9 +104,11 @@ def _remove_stale(folder: Path, kept: set[Path]) -> None:
     if not folder.is_dir():
         return
     for entry in folder.iterdir():
-        if entry.is_dir() and entry not in kept and \
-                len(_pictures(entry)) == len(list(entry.iterdir())):
-            for picture in _pictures(entry):
+        if not entry.is_dir() or entry in kept:
+            continue
+        pictures = _pictures(entry)
+        if len(pictures) == sum(1 for _ in entry.iterdir()):
+            for picture in pictures:
                 picture.unlink()
             entry.rmdir()
 
