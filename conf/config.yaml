@@ -18,6 +18,7 @@ resume_finished: false      # true: resume a FINISHED run anyway (its final eval
 resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since
 results_dir: ${oc.env:CODESIGN_RESULTS,${repo_root:}/results}  # run records, meant to be committed; null: none
 deadline: null  # Unix time: stop at the next batch boundary after it (python -m codesign.campaign sets it)
+keep_going: false  # true: in a sweep, a refused job prints its error and the next job runs (the campaign sets it)
 tracking:
   uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
   experiment: codesign

@@ -5,8 +5,10 @@ The sweep is Hydra's: the same overrides as ``python -m codesign -m OVERRIDES`` 
 (the joblib launcher, ``executor=serial``), ``resume=auto`` (each job continues its own
 run record under ``results_dir``, and a finished one is skipped) and the deadline (each
 run stops cleanly at the first batch boundary after it; a job not started by then is
-not started). While it runs, and at the end, it prints each run's progress from the
-records. Calling it again continues where it stopped.
+not started) and ``keep_going=true`` (a job refused by a configuration or infrastructure
+error prints its one line and the next job runs; the campaign lists the refused jobs at
+the end and exits with status 2). While it runs, and at the end, it prints each run's
+progress from the records. Calling it again continues where it stopped.
 """
 
 from __future__ import annotations
@@ -16,9 +18,11 @@ import os
 import re
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import IO
 
 from omegaconf import OmegaConf
 
@@ -100,7 +104,7 @@ def progress(jobs: Sequence[Job]) -> list[str]:
 
 def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list[str]:
     """The ``python -m codesign -m`` command line that runs the sweep."""
-    extra = ["resume=auto"]
+    extra = ["resume=auto", "keep_going=true"]
     if not any(o.lstrip("+").startswith("executor") for o in overrides):
         extra.append("executor=serial")  # one core per job: the jobs are the parallelism
     if deadline is not None:
@@ -108,6 +112,25 @@ def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list
     if jobs > 1:
         extra += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
     return [sys.executable, "-m", "codesign", "-m", *overrides, *extra]
+
+
+def relay_refusals(stream: IO[str]) -> tuple[threading.Thread, list[str]]:
+    """Copy a sweep's stderr to ours, line by line, on a thread; the list it returns fills
+    with the lines of refused jobs (``keep_going``)."""
+    from codesign.app.main import REFUSED_PREFIX
+
+    refused: list[str] = []
+
+    def copy() -> None:
+        for line in stream:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+            if line.startswith(REFUSED_PREFIX + "job "):
+                refused.append(line.rstrip("\n"))
+
+    thread = threading.Thread(target=copy, daemon=True)
+    thread.start()
+    return thread, refused
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -134,7 +157,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"codesign.campaign: error: {error_line(err) or err}", file=sys.stderr)
         return 2
     print(f"codesign.campaign: {len(jobs)} runs, {args.jobs} at a time", flush=True)
-    child = subprocess.Popen(command(args.overrides, args.jobs, deadline))
+    child = subprocess.Popen(command(args.overrides, args.jobs, deadline), stderr=subprocess.PIPE,
+                             text=True, bufsize=1)
+    assert child.stderr is not None
+    relay, refused = relay_refusals(child.stderr)
     while True:
         try:
             rc = child.wait(timeout=args.every)
@@ -144,15 +170,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         except KeyboardInterrupt:  # the jobs got it too: they stop cleanly, then so do we
             rc = child.wait()
             break
+    relay.join()
     lines = progress(jobs)
     left = sum(record is None or not record.finished for record in (j.record() for j in jobs))
     print("\n".join(["codesign.campaign: progress", *lines]), flush=True)
+    if refused:
+        print(f"codesign.campaign: {len(refused)} job(s) refused; the same command refuses "
+              "them again until what their line names is fixed:", flush=True)
+        print("\n".join(f"  {line}" for line in refused), flush=True)
     if left:
         print(f"codesign.campaign: {left} of {len(jobs)} runs unfinished; the same command "
               "continues them", flush=True)
     else:
         print(f"codesign.campaign: all {len(jobs)} runs finished", flush=True)
-    return rc
+    return rc or (2 if refused else 0)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ continued to the end from its records (finished runs skipped)."""
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -38,7 +39,7 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     assert [j.name for j in jobs] == ["uniform-free-s0", "uniform-free-s1"]
     assert all(line.endswith("not started") for line in campaign.progress(jobs))
     argv = campaign.command(sweep, jobs=1, deadline=time.time() + 3600)
-    assert argv[1:4] == ["-m", "codesign", "-m"] and "resume=auto" in argv
+    assert argv[1:4] == ["-m", "codesign", "-m"] and {"resume=auto", "keep_going=true"} <= set(argv)
     overrides = argv[4:]
 
     passed = iter([False, True, False, True])  # each job: not at its start, then after a batch
@@ -68,3 +69,39 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     monkeypatch.setattr(job, "Evaluator", refuse)
     assert store.app(*overrides, out="call3", sweep=True) == 0
     assert [j.record().meta["updated"] for j in jobs] == [r.meta["updated"] for r in done]
+
+
+@pytest.mark.slow
+def test_a_refused_job_stops_a_sweep_unless_keep_going(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    """Job 0 resumes a run that does not exist: without ``keep_going`` the sweep stops
+    there (status 2, one line); with it, job 0's line names the job and job 1 runs."""
+    store = Store(tmp_path)
+    sweep = [*SMOKE, "method=uniform", "budget=1", "batch=1", "resume=bogus,null"]
+    assert store.app(*sweep, out="stop", sweep=True) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == \
+        f"codesign: error: resume: no MLflow run 'bogus' in {store.uri}"
+    assert campaign.sweep_jobs([*sweep[:-1], f"results_dir={store.results}"])[0].record() is None
+
+    assert store.app(*sweep, "keep_going=true", out="go", sweep=True) == 0
+    said = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(said) == 1 and said[0].startswith("codesign: error: job 0 (")
+    assert said[0].endswith(f"): resume: no MLflow run 'bogus' in {store.uri}; the sweep goes on")
+    (record,) = [j.record() for j in campaign.sweep_jobs([*sweep[:-1],
+                                                          f"results_dir={store.results}"])]
+    assert record is not None and record.finished and len(record.records) == 1
+
+
+def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
+        capsys: pytest.CaptureFixture) -> None:
+    read, write = os.pipe()
+    with os.fdopen(write, "w") as sweep_stderr:
+        sweep_stderr.write("[HYDRA] a log line\ncodesign: error: job 2 (seed=2): resume: no\n"
+                           "codesign: error: not a job's line\n")
+    with os.fdopen(read) as stream:
+        relay, refused = campaign.relay_refusals(stream)
+        relay.join(timeout=10)
+    assert not relay.is_alive()
+    assert refused == ["codesign: error: job 2 (seed=2): resume: no"]
+    assert capsys.readouterr().err == ("[HYDRA] a log line\ncodesign: error: job 2 (seed=2): "
+                                       "resume: no\ncodesign: error: not a job's line\n")

@@ -185,6 +185,9 @@ class Config:
             be committed); null writes none.
         deadline: Unix time (s) after which the run stops at the next batch boundary
             (null: none); a run not started by then is not started.
+        keep_going: in a sweep, a job refused by a configuration or infrastructure error
+            prints its one line and the sweep goes on with the next job (false: the
+            sweep stops there); ``python -m codesign.campaign`` sets it.
     """
 
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
@@ -201,6 +204,7 @@ class Config:
     resume_changed_code: bool = False
     results_dir: str | None = None
     deadline: float | None = None
+    keep_going: bool = False
 
 
 def register() -> None:
@@ -399,6 +403,7 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
                                         "resume_finished": current.resume_finished,
                                         "resume_changed_code": current.resume_changed_code,
                                         "results_dir": current.results_dir,
-                                        "deadline": current.deadline})
+                                        "deadline": current.deadline,
+                                        "keep_going": current.keep_going})
     assert isinstance(merged, DictConfig)
     return merged

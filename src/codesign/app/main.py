@@ -19,6 +19,8 @@ from codesign.app.preflight import preflight
 
 register()
 
+REFUSED_PREFIX = "codesign: error: "  # how a refused job's line starts (the campaign reads it)
+
 
 class _Refused(BaseException):  # noqa: N818 - carries a job's error past Hydra's job logging
     """A job's ConfigError (exit status 2) or InfrastructureError (exit status 3), raised
@@ -32,12 +34,16 @@ class _Refused(BaseException):  # noqa: N818 - carries a job's error past Hydra'
 
 @hydra.main(version_base="1.3", config_path=str(CONF_DIR), config_name="config")
 def main(cfg: DictConfig) -> float:
-    """One optimization run (one job of a sweep); returns its best score for sweepers."""
-    validate(cfg)
+    """One optimization run (one job of a sweep); returns its best score for sweepers (NaN
+    for a job refused in a ``keep_going`` sweep)."""
+    hc = HydraConfig.get()
+    try:
+        validate(cfg)
+    except ConfigError as err:
+        return _refuse(err, 2, cfg, hc)
     from codesign.app.job import run_job  # the simulator and torch: only once a job is valid
     from codesign.app.loop import InfrastructureError
 
-    hc = HydraConfig.get()
     tags = {}
     if hc.mode == RunMode.MULTIRUN:
         tags = {"sweep": str(Path(hc.sweep.dir).resolve()), "sweep_job": str(hc.job.num)}
@@ -45,9 +51,20 @@ def main(cfg: DictConfig) -> float:
         return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
                        extra_tags=tags)
     except ConfigError as err:
-        raise _Refused(err, 2) from err
+        return _refuse(err, 2, cfg, hc)
     except InfrastructureError as err:
-        raise _Refused(err, 3) from err
+        return _refuse(err, 3, cfg, hc)
+
+
+def _refuse(error: Exception, status: int, cfg: DictConfig, hc: DictConfig) -> float:
+    """Raise a job's error past Hydra; in a sweep with ``keep_going``, print it as one line
+    that names the job instead, and return NaN so that the sweep goes on."""
+    if hc.mode != RunMode.MULTIRUN or not cfg.get("keep_going", False):
+        raise _Refused(error, status) from error
+    job = " ".join(hc.overrides.task)
+    print(f"{REFUSED_PREFIX}job {hc.job.num} ({job}): {error}; the sweep goes on",
+          file=sys.stderr, flush=True)
+    return float("nan")
 
 
 def error_line(err: BaseException) -> str | None:
@@ -82,13 +99,13 @@ def cli() -> int:
             print(f"codesign: stopped by {stop}", file=sys.stderr)
         return 128 + stop.signum
     except _Refused as refused:
-        print(f"codesign: error: {refused.error}", file=sys.stderr)
+        print(f"{REFUSED_PREFIX}{refused.error}", file=sys.stderr)
         return refused.status
     except Exception as err:
         line = error_line(err)
         if line is None:
             raise
-        print(f"codesign: error: {line}", file=sys.stderr)
+        print(f"{REFUSED_PREFIX}{line}", file=sys.stderr)
         return 2
     finally:
         if previous is None:

@@ -43,7 +43,7 @@ RECORD_FILE, LEDGER_FILE, STATE_FILE = "record.json", "ledger.jsonl.gz", "state.
 RECORD_TAG = "codesign.record"  # MLflow tag: the id of the record a run is kept in
 DIGEST_TAG = "config_digest"  # what the run computes (the config without where/how it runs)
 RUNTIME_KEYS = ("executor", "tracking", "resume", "resume_finished", "resume_changed_code",
-                "results_dir", "deadline")
+                "results_dir", "deadline", "keep_going")
 
 
 class RecordError(ValueError):
