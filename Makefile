@@ -17,7 +17,7 @@ run: $(STAMP)
 	$(PY) -m codesign method=labo fingers=3
 
 test: lint
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadgroup --durations=15
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks

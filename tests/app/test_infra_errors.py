@@ -146,6 +146,7 @@ def test_a_hung_trial_on_the_serial_executor_stops_the_run_at_its_deadline(
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
 def test_a_ray_cluster_vanishing_mid_batch_stops_the_run_in_one_line(
         store: Store, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     """A real local Ray (started by the executor) shut down after the first trial of the

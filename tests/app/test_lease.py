@@ -140,8 +140,11 @@ def test_sigterm_stops_between_batches_and_marks_the_run(store: Store, tmp_path:
 
 def test_signals_are_held_while_a_batch_is_recorded() -> None:
     """SIGTERM inside ``held`` waits for the block's end; outside it stops at once; in the
-    job's last block it is dropped (the run is already finished)."""
+    job's last block it is dropped (the run is already finished); the handlers the
+    process had before are put back (not SIG_DFL: Ray, in an earlier test of this
+    process, leaves its own)."""
     recorded = []
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
     with StopSignals() as signals:
         with pytest.raises(Stopped) as stop:
             with signals.held():
@@ -153,4 +156,4 @@ def test_signals_are_held_while_a_batch_is_recorded() -> None:
         with pytest.raises(Stopped):
             os.kill(os.getpid(), signal.SIGTERM)
             time.sleep(1)
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    assert {s: signal.getsignal(s) for s in before} == before

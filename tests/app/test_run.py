@@ -13,6 +13,7 @@ from PIL import Image
 
 from codesign.app.config import REPO_ROOT
 from codesign.design import GRASP_TYPES, reference_theta
+from codesign.sim.evaluator import COST_WEIGHT
 
 from .conftest import SMOKE, Store
 
@@ -68,6 +69,13 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     for text in ("best score", "novel objects", "by complexity   low", "cost", labo_run, "make ui",
                  "workflowType=machine_learning"):
         assert text in summary
+    scored = [r for r in json.loads((local / "ledger/batch-000001.json").read_text())["records"]
+              if r["score"] is not None]
+    assert scored
+    for record in scored:  # the score splits into its tasks' rewards and the cost term
+        assert len(record["rewards"]) == len(record["successes"]) == 3
+        assert record["score"] == pytest.approx(
+            sum(record["rewards"]) / 3 - COST_WEIGHT * record["cost"])
     rows = list(csv.DictReader((local / "evaluations.csv").open()))
     assert [r["evaluation"] for r in rows] == ["1", "2", "3", "4"]
     assert {"theta_000", "theta_184", "score", "cost"} <= set(rows[0])

@@ -34,6 +34,7 @@ def test_executors_agree(smoke) -> None:
     assert [e.trials for e in serial] == [e.trials for e in process]
 
 
+@pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
 def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> None:
     """Ray gives the serial records; a paper trial under a 0.5 s deadline is cancelled (its
     worker killed) and recorded as an infrastructure error; Ray then goes on as before.

@@ -44,6 +44,9 @@ class Record:
             order; empty for a rejected design and in batches written before it was kept.
         infra_errors: the (0-based) task indices whose trial is scored as failed after
             its infrastructure errors (``executor.max_infra_retries``); mostly empty.
+        rewards: each training task's episodic reward, in task order (``score`` is their
+            mean less the cost term); empty for a rejected design and in batches written
+            before it was kept.
     """
 
     evaluation: int
@@ -55,6 +58,7 @@ class Record:
     success: dict[str, float]
     failures: tuple[str | None, ...] = ()
     infra_errors: tuple[int, ...] = ()
+    rewards: tuple[float, ...] = ()
 
     @classmethod
     def from_json(cls, data: dict) -> Record:
@@ -65,7 +69,8 @@ class Record:
                    success={k: float(v) for k, v in data["success"].items()},
                    failures=tuple(None if f is None else str(f)
                                   for f in data.get("failures", ())),
-                   infra_errors=tuple(map(int, data.get("infra_errors", ()))))
+                   infra_errors=tuple(map(int, data.get("infra_errors", ()))),
+                   rewards=tuple(map(float, data.get("rewards", ()))))
 
 
 def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:

@@ -169,7 +169,8 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
                               success=success_summary(successes, task_types),
                               failures=tuple(t.failure for t in ev.trials),
                               infra_errors=tuple(i for i, t in enumerate(ev.trials)
-                                                 if t.infra_error)))
+                                                 if t.infra_error),
+                              rewards=tuple(float(t.reward) for t in ev.trials)))
     return records
 
 

@@ -14,6 +14,7 @@ from mlflow.entities import Run as MlflowRun
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
+from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find
@@ -208,7 +209,16 @@ def from_records(folder: Path) -> Collection:
             skipped.append(record.id)
         else:
             results.append(result)
-    return Collection(tuple(results), tuple(skipped), str(folder), records=True)
+    return Collection(tuple(results), tuple(skipped), repo_relative(folder), records=True)
+
+
+def repo_relative(folder: Path) -> str:
+    """``folder`` relative to the repository root when it lies inside it (a report made
+    on any checkout reads the same), else as given."""
+    try:
+        return str(Path(folder).resolve().relative_to(REPO_ROOT))
+    except ValueError:
+        return str(folder)
 
 
 THETA_ARTIFACT = "best/theta.json"
