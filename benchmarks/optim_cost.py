@@ -4,12 +4,15 @@ Each timed method is told ``--told`` designs of Hartmann-6 embedded in 185 dimen
 (uniform random, with their labels), then asked ``--q`` designs ``--repeats`` times, each
 ask followed by a tell of what it proposed (so warm starts and retraining work as in a
 run). Prints, per method, the median seconds of ``prepare`` (LABO's network training),
-``fit`` (encoding and GP fit) and ``acquisition`` (and decoding), on one thread.
+``fit`` (encoding and GP fit) and ``acquisition`` (and decoding), on ``--threads``
+torch threads (default 1; the app leaves torch its default, one thread per core, and its
+process workers are idle while the optimizer is asked).
 
 Examples::
 
     python benchmarks/optim_cost.py
     python benchmarks/optim_cost.py --methods bo bo_paper --told 200 --repeats 3
+    python benchmarks/optim_cost.py --methods bo --threads 2
 """
 
 from __future__ import annotations
@@ -68,10 +71,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--q", type=int, default=2, help="designs per ask")
     parser.add_argument("--repeats", type=int, default=3, help="timed asks per method")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     args = parser.parse_args(argv)
-    if args.told < 2 or args.q < 1 or args.repeats < 1:
-        parser.error("--told must be >= 2, --q and --repeats >= 1")
-    torch.set_num_threads(1)
+    if args.told < 2 or args.q < 1 or args.repeats < 1 or args.threads < 1:
+        parser.error("--told must be >= 2, --q, --repeats and --threads >= 1")
+    torch.set_num_threads(args.threads)
     print(f"d={DIM}, {args.told} told designs, q={args.q}, median of {args.repeats} asks, "
           f"torch threads {torch.get_num_threads()}")
     print("| method | prepare s | fit s | acquisition s | total s | first ask s |")
