@@ -105,3 +105,20 @@ def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
     assert refused == ["codesign: error: job 2 (seed=2): resume: no"]
     assert capsys.readouterr().err == ("[HYDRA] a log line\ncodesign: error: job 2 (seed=2): "
                                        "resume: no\ncodesign: error: not a job's line\n")
+
+
+def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
+    """Each run record committed under ``results/table1`` is the record of one job of the
+    sweep that made it (``experiment=table1`` at its budget): a change to the config
+    schema or the digest that would orphan the campaign's records (``resume=auto`` would
+    start those runs again) fails here."""
+    from codesign.app.config import REPO_ROOT
+    from codesign.results.record import find
+
+    records = find(REPO_ROOT / "results" / "table1")
+    assert records, "the campaign's records are committed under results/table1"
+    for budget in sorted({int(r.meta["tags"]["budget"]) for r in records}):
+        jobs = campaign.sweep_jobs(["experiment=table1", f"budget={budget}",
+                                    f"results_dir={REPO_ROOT / 'results'}"])
+        found = {j.record().id for j in jobs if j.record() is not None}
+        assert {r.id for r in records if r.meta["tags"]["budget"] == str(budget)} <= found
