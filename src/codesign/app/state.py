@@ -22,12 +22,12 @@ import sys
 from typing import Any
 
 import numpy as np
-import torch
 
 FORMAT = "codesign-state/1"
-_TORCH_DTYPES = {str(d).removeprefix("torch."): d for d in (
-    torch.float16, torch.bfloat16, torch.float32, torch.float64, torch.int8, torch.int16,
-    torch.int32, torch.int64, torch.uint8, torch.bool)}
+# torch is imported only to read a tensor (a process that never made one, such as the
+# report or ``results list``, starts without it); these are the dtypes a tensor may have.
+_TORCH_DTYPES = ("float16", "bfloat16", "float32", "float64", "int8", "int16", "int32",
+                 "int64", "uint8", "bool")
 _NUMPY_DTYPES = ("float16", "float32", "float64", "int8", "int16", "int32", "int64", "uint8",
                  "uint16", "uint32", "uint64", "bool")
 _MARKERS = ("__tensor__", "__ndarray__", "__tuple__", "__dict__", "__float__")
@@ -53,7 +53,8 @@ def encode(value: Any, where: str = "state") -> Any:
         return _float(value)
     if isinstance(value, np.generic):
         return encode(value.item(), where)
-    if isinstance(value, torch.Tensor):
+    torch = sys.modules.get("torch")  # a tensor exists only where torch is imported
+    if torch is not None and isinstance(value, torch.Tensor):
         flat = value.detach().cpu().contiguous().reshape(-1)
         raw = flat.view(torch.uint8).numpy().tobytes() if flat.numel() else b""
         return {"__tensor__": {"dtype": str(value.dtype).removeprefix("torch."),
@@ -124,8 +125,10 @@ def decode(data: Any) -> Any:
         if len(raw) != kind.itemsize * math.prod(shape):
             raise StateError(f"array data holds {len(raw)} bytes, not {dtype} {shape}")
         return np.frombuffer(raw, dtype=kind).astype(dtype).reshape(shape)
+    import torch
+
     dtype, shape, raw = _buffer(body, _TORCH_DTYPES)
-    kind = _TORCH_DTYPES[dtype]
+    kind = getattr(torch, dtype)
     size = torch.empty((), dtype=kind).element_size()
     if len(raw) != size * math.prod(shape):
         raise StateError(f"tensor data holds {len(raw)} bytes, not {dtype} {shape}")
