@@ -19,7 +19,7 @@ from codesign.report.cli import main as report
 from codesign.report.collect import best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
 from codesign.report.stats import bootstrap_difference, paper_claims
-from codesign.report.tables import by_class, table1
+from codesign.report.tables import by_class, by_training, table1, to_markdown
 from codesign.results.cli import main as results_cli
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RunRecord, read
@@ -121,6 +121,19 @@ def test_success_per_complexity_class(records: Path) -> None:
     assert rows["bo"]["high"] == (0.0, 0.0) and rows["bo"]["overall"][0] == pytest.approx(0.15)
 
 
+def test_what_the_search_saw_of_the_best_designs(records: Path) -> None:
+    """The training table: the score each run's best design was chosen by (-1 - seed
+    here), its training success, and its novel success beside them."""
+    table = by_training(table1(from_records(records).results))
+    rows = {row.key: row.ours for row in table.rows}
+    assert table.columns == ("score", "train_success", "novel")
+    assert rows["labo"]["score"] == pytest.approx((-3.0, np.std([-1, -2, -3, -4, -5], ddof=1)))
+    assert rows["bo"]["train_success"] == (0.5, 0.0)
+    assert rows["uniform"]["novel"][0] == pytest.approx(0.55)
+    assert "| Method |  | Training score | Training success | Novel success | Seeds |" in \
+        to_markdown(table)
+
+
 def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
                                              capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "results.md"
@@ -133,6 +146,9 @@ def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
     assert "| LABO cheaper than BO | cost (lower) | 5 | 5 | +2.00 | [+2.00, +2.00] | holds |" \
         in text
     assert "| LABO | ours | 0.62 ± 0.06 | 0.31 ± 0.03 | 0.00 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
+    assert "## What the search saw" in text
+    assert "| LABO | ours | -3.00 ± 1.58 | 0.50 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
+    assert "Training score" in printed
     for png in ("results-table1-classes.png", "results-table2-classes.png"):
         assert (tmp_path / png).stat().st_size > 0 and f"]({png})" in text
     assert "## Best hands" not in text and not (tmp_path / "results-gallery").exists()

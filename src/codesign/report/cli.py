@@ -30,6 +30,7 @@ from codesign.report.plot import write_classes, write_convergence
 from codesign.report.tables import (
     Table,
     by_class,
+    by_training,
     for_setup,
     setup_line,
     split_setups,
@@ -50,6 +51,12 @@ CLASS_NOTE = ("Per complexity class: the same best designs' success on the novel
               "of each class (the paper's Fig. 4b); the record keeps each novel task's class "
               "(from its display mesh's vertex count: low < 5000 <= medium <= 7000 < high) and "
               "the best design's success per class, so nothing is derived here.")
+TRAINING_NOTE = ("What the search saw of the same best designs: the training score it "
+                 "maximized (mean task reward - 0.1 x cost, on the task set's training tasks) "
+                 "and their success on those tasks, beside their success on novel objects. "
+                 "The score is dense where success is binary (a trial shaken out partway keeps "
+                 "the reward of the steps it held; self-collision costs reward in every grasp "
+                 "step, docs/sim.md), so a method can lead on score and trail on success.")
 STATS_NOTE = (f"Each claim of the paper against our runs: the difference in means between "
               f"the runs of the side it says is better and the other (success on novel "
               f"objects; for cost, how much cheaper), with a {stats.LEVEL:.0%} percentile "
@@ -102,7 +109,7 @@ def kept_notes(out: Path) -> str:
     return "" if at < 0 else text[at:]
 
 
-def markdown(tables: list[Table], class_tables: list[Table],
+def markdown(tables: list[Table], class_tables: list[Table], training_tables: list[Table],
              claims: list[tuple[str, list[stats.Comparison]]], collection: Collection,
              images: dict[str, Path], gallery_section: str, command: str) -> str:
     """The report: the tables with their PNGs, the claims, the gallery (may be "")."""
@@ -116,6 +123,9 @@ def markdown(tables: list[Table], class_tables: list[Table],
     lines += ["## Per complexity class", "", CLASS_NOTE, ""]
     for table in class_tables:
         lines += [to_markdown(table), "", f"![{table.title}]({images[table.name].name})", ""]
+    lines += ["## What the search saw", "", TRAINING_NOTE, ""]
+    for table in training_tables:
+        lines += [to_markdown(table), ""]
     lines += ["## The paper's orderings, tested", "", STATS_NOTE, ""]
     for title, comparisons in claims:
         lines += [stats.to_markdown(comparisons, title) if comparisons
@@ -179,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
               f" ({len(collection.skipped)} left out)", file=sys.stderr)
         return 1
     class_tables = [by_class(t) for t in tables]
+    training_tables = [by_training(t) for t in tables]
     claims = [(f"Orderings{'' if len(groups) == 1 else f' ({label})'}", stats.paper_claims(group))
               for label, group in groups]
     out = (args.out or default_out(args.sources)).resolve()
@@ -192,10 +203,11 @@ def main(argv: list[str] | None = None) -> int:
         tables, collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
-    out.write_text(markdown(tables, class_tables, claims, collection, images, section, command)
+    out.write_text(markdown(tables, class_tables, training_tables, claims, collection, images,
+                            section, command)
                    + kept_notes(out))
     print(f"Setup: {setup_line(collection.results)}\n")
-    for table in [*tables, *class_tables]:
+    for table in [*tables, *class_tables, *training_tables]:
         print(to_text(table), end="\n\n")
     for title, comparisons in claims:
         print(stats.to_text(comparisons, title), end="\n\n")

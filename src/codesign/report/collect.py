@@ -38,6 +38,7 @@ class RunResult:
         by_class: its success on novel objects per complexity class present (low, medium,
             high).
         score: its training score (the objective it was chosen by).
+        train_success: its success on the training tasks.
         theta: its design vector (185,) where the source holds it inline (records), else
             None (``best_theta`` fetches it).
         config: its resolved configuration where the source keeps it (records), else None.
@@ -56,6 +57,7 @@ class RunResult:
     curve: np.ndarray = field(repr=False)
     by_class: dict[str, float] = field(default_factory=dict)
     score: float = float("nan")
+    train_success: float = float("nan")
     theta: tuple[float, ...] | None = field(default=None, repr=False)
     config: dict | None = field(default=None, repr=False)
 
@@ -81,7 +83,8 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         cost=metrics["best/cost"], curve=curve,
         by_class={c: metrics[f"test/success_class_{c}"] for c in COMPLEXITY_CLASSES
                   if f"test/success_class_{c}" in metrics},
-        score=metrics.get("best/score", np.nan))
+        score=metrics.get("best/score", np.nan),
+        train_success=metrics.get("best/train_success", np.nan))
 
 
 @dataclass(frozen=True)
@@ -186,7 +189,8 @@ def _from_record(record: RunRecord) -> RunResult | None:
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
         cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
-        score=final["score"], theta=tuple(final["theta"]), config=meta["params"])
+        score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
+        config=meta["params"])
 
 
 def from_records(folder: Path) -> Collection:

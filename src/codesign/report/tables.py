@@ -21,8 +21,11 @@ from codesign.sim.objects import COMPLEXITY_CLASSES
 
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
 CLASS_COLUMNS = (*COMPLEXITY_CLASSES, "overall")
+TRAINING_COLUMNS = ("score", "train_success", "novel")
 HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": "Overall",
-           "cost": "Cost", "low": "Low", "medium": "Medium", "high": "High"}
+           "cost": "Cost", "low": "Low", "medium": "Medium", "high": "High",
+           "score": "Training score", "train_success": "Training success",
+           "novel": "Novel success"}
 METHODS = {"uniform": "Uniform", "cmaes_paper": "CMA-ES (paper)", "cmaes": "CMA-ES",
            "bo_paper": "BO (paper)", "bo": "BO", "turbo": "TuRBO",
            "labo_paper": "LABO (paper)", "labo": "LABO"}
@@ -93,6 +96,10 @@ def _value(result: RunResult, column: str) -> float:
     """A run's value in a column; NaN for a complexity class its novel objects lack."""
     if column == "cost":
         return result.cost
+    if column in ("score", "train_success"):
+        return getattr(result, column)
+    if column == "novel":
+        return result.test["overall"]
     if column in COMPLEXITY_CLASSES:
         return result.by_class.get(column, np.nan)
     return result.test[column]
@@ -171,6 +178,16 @@ def by_class(table: Table) -> Table:
     return replace(table, name=f"{table.name}-classes", rows=rows, columns=CLASS_COLUMNS,
                    title=f"{table.title.split(':')[0]}, per complexity class: success on "
                          "novel objects")
+
+
+def by_training(table: Table) -> Table:
+    """``table``'s rows with what the search saw of the same best designs: the training
+    score it maximized and their training success, beside their novel-object success."""
+    rows = tuple(replace(row, ours=_stats(row.results, TRAINING_COLUMNS), paper={})
+                 for row in table.rows)
+    return replace(table, name=f"{table.name}-training", rows=rows, columns=TRAINING_COLUMNS,
+                   title=f"{table.title.split(':')[0]}, what the search saw: training score "
+                         "and success of the best designs")
 
 
 def setup_line(results: Sequence[RunResult]) -> str:
