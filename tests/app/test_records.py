@@ -26,6 +26,7 @@ from codesign.results.record import (
     STATE_FILE,
     RecordError,
     RunRecord,
+    config_digest,
     read,
 )
 from codesign.results.store import sync
@@ -170,3 +171,12 @@ def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path
     assert "run records" in text["records"] and "tracking store" in text["mlflow"]
     assert [line for line in text["records"].splitlines() if line.startswith("|")] == \
         [line for line in text["mlflow"].splitlines() if line.startswith("|")]
+
+
+def test_a_key_added_later_keeps_the_old_digests_while_it_behaves_as_before() -> None:
+    old = {"method": {"name": "uniform"}, "protocol": {"name": "fast", "overrides": {}},
+           "seed": 0, "deadline": 123.0}
+    new = {**old, "protocol": {**old["protocol"], "test": None}, "keep_going": True}
+    assert config_digest(new) == config_digest(old)
+    tested = {**old, "protocol": {**old["protocol"], "test": "paper"}}
+    assert config_digest(tested) != config_digest(old)

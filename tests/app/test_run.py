@@ -13,6 +13,7 @@ from PIL import Image
 
 from codesign.app.config import REPO_ROOT
 from codesign.design import GRASP_TYPES, reference_theta
+from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.evaluator import COST_WEIGHT
 
 from .conftest import SMOKE, Store
@@ -126,3 +127,31 @@ def test_a_mistyped_method_option_fails_with_one_line(store: Store,
     assert capsys.readouterr().err.strip() == (
         "codesign: error: method=foo: no such option; use one of bo, bo_paper, cmaes, "
         "cmaes_paper, labo, labo_paper, turbo, uniform")
+
+
+@pytest.mark.slow
+def test_the_novel_objects_are_tested_under_protocol_test(store: Store) -> None:
+    """Searched with the cheap schedule, the reference design is tested on the novel
+    objects under ``fast`` (``protocol.test=fast``): its metrics are what ``fast`` gives
+    those tasks, and the run's protocol tag says both."""
+    assert store.app(*SMOKE, "method=uniform", "method.start=[reference]", "budget=1",
+                     "batch=1", "protocol.test=fast", out="tested-fast") == 0
+    run = store.client.get_run(store.run_id("tested-fast"))
+    assert run.data.tags["protocol"] == "rapid(solver_iterations=50), tested fast"
+    smoke = load_taskset("smoke")
+    (fast,) = evaluate([reference_theta()], smoke.test, "fast", seed=0)
+    (cheap,) = evaluate([reference_theta()], smoke.test, get_protocol("rapid",
+                                                                      solver_iterations=50))
+    assert [t.success for t in fast.trials] != [t.success for t in cheap.trials], \
+        "the two protocols must tell apart on these tasks for this test to mean anything"
+    for grasp, trial in zip([t.grasp_type for t in smoke.test], fast.trials, strict=True):
+        assert run.data.metrics[f"test/success_{grasp}"] == float(trial.success)
+
+
+def test_an_unknown_test_protocol_fails_with_one_line(store: Store,
+                                                     capsys: pytest.CaptureFixture) -> None:
+    fresh = Store(store.root / "bad-test-protocol")
+    assert fresh.app("protocol.test=slow") == 2
+    assert capsys.readouterr().err.strip() == (
+        "codesign: error: protocol.test: 'slow' is not a protocol; use one of paper, fast, "
+        "rapid, or null (the run's own)")

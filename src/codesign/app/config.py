@@ -138,10 +138,14 @@ class TasksetConfig:
 
 @dataclass
 class ProtocolConfig:
-    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides."""
+    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides;
+    ``test``: the protocol (a name, without the overrides) of the best design's final
+    evaluation on the novel objects, e.g. search with ``rapid`` and report ``fast``
+    (null: this protocol, overrides included)."""
 
     name: str = MISSING
     overrides: dict[str, Any] = field(default_factory=dict)
+    test: str | None = None
 
 
 @dataclass
@@ -256,6 +260,10 @@ def validate(cfg: DictConfig) -> None:
         _require(Path(path).expanduser().is_dir(), "taskset.path", f"{path} is not a folder")
     _require(cfg.protocol.name in protocols, "protocol.name",
              f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(protocols)}")
+    test = cfg.protocol.get("test")
+    _require(test is None or test in protocols, "protocol.test",
+             f"{test!r} is not a protocol; use one of {', '.join(protocols)}, or null (the "
+             "run's own)")
     _require(cfg.executor.name in executors, "executor.name",
              f"{cfg.executor.name!r} is not an executor; use one of {', '.join(executors)}")
     _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
@@ -275,12 +283,15 @@ def validate(cfg: DictConfig) -> None:
 
 def protocol_label(protocol: Any) -> str:
     """The protocol as runs are grouped and shown: its name, with its field overrides when
-    it has any (``fast`` or ``fast(solver_iterations=100)``), so that runs of different
-    physics never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
+    it has any (``fast`` or ``fast(solver_iterations=100)``) and the protocol of the novel
+    objects when it is another (``rapid, tested fast``), so that runs of different physics
+    never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
     overrides = protocol["overrides"] or {}
-    if not overrides:
-        return str(protocol["name"])
-    return f"{protocol['name']}({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+    label = str(protocol["name"])
+    if overrides:
+        label += f"({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+    test = protocol.get("test")
+    return label if test is None else f"{label}, tested {test}"
 
 
 def build_protocol(cfg: DictConfig) -> Protocol:
@@ -295,6 +306,16 @@ def build_protocol(cfg: DictConfig) -> Protocol:
         return get_protocol(cfg.protocol.name, **OmegaConf.to_container(cfg.protocol.overrides))
     except (TypeError, ValueError) as err:
         raise ConfigError("protocol.overrides", str(err)) from err
+
+
+def build_test_protocol(cfg: DictConfig) -> Protocol:
+    """The protocol of the final evaluation on the novel objects: ``cfg.protocol.test``
+    by name, or the run's own (``build_protocol``) when that is null."""
+    if cfg.protocol.get("test") is None:
+        return build_protocol(cfg)
+    from codesign.sim import get_protocol  # imports PyBullet
+
+    return get_protocol(cfg.protocol.test)
 
 
 def build_taskset(cfg: DictConfig) -> TaskSet:

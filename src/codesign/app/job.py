@@ -23,6 +23,7 @@ from codesign.app.config import (
     build_optimizer,
     build_protocol,
     build_taskset,
+    build_test_protocol,
     merge_resumed,
     protocol_label,
     validate,
@@ -169,7 +170,8 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
 
 def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: Protocol,
              staging: Path, evaluator: Evaluator, retries: InfraRetries) -> Outcome:
-    """Evaluate the best design on the novel objects; log its metrics and all artifacts.
+    """Evaluate the best design on the novel objects with ``evaluator`` (its protocol is
+    ``protocol.test``'s); log its metrics and all artifacts (the films under ``protocol``).
 
     Its infrastructure errors stop the run as a batch's do (``retries``).
 
@@ -235,7 +237,7 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
     fingers = "free" if cfg.fingers is None else cfg.fingers
     lines = [f"codesign: {cfg.method.label}, fingers {fingers}, seed {cfg.seed}, task set "
              f"{cfg.taskset.name} ({n_train} training / {n_test} novel tasks), protocol "
-             f"{cfg.protocol.name}",
+             f"{protocol_label(cfg.protocol)}",
              f"  evaluations     {cfg.budget} ({done_here} by this call, {seconds / 60:.1f} min)"]
     best = outcome.best
     if best is None:
@@ -348,6 +350,7 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
         if cfg.resume is not None:
             run, cfg = _reopen(cfg, output_dir, explicit)
         protocol, ts = build_protocol(cfg), build_taskset(cfg)
+        protocols = (protocol, build_test_protocol(cfg))
         optimizer = build_optimizer(cfg, DIM)
         recorded_inputs = inputs.manifests(ts)
         if run is None:
@@ -361,7 +364,7 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
             raise ConfigError("resume", str(err)) from err
         try:
             kept = open_record(cfg, run, ts, recorded_inputs)
-            return _work(cfg, run, run_folder(output_dir, run.run_id), protocol, ts, optimizer,
+            return _work(cfg, run, run_folder(output_dir, run.run_id), protocols, ts, optimizer,
                          lease, signals, kept)
         finally:
             lease.release()
@@ -439,10 +442,12 @@ def _stop(run: Run, kept: RunRecord | None, status: str, why: str) -> None:
     run.end(status)
 
 
-def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: TaskSet,
-          optimizer: Optimizer, lease: Lease, signals: StopSignals,
+def _work(cfg: DictConfig, run: Run, staging: Path, protocols: tuple[Protocol, Protocol],
+          ts: TaskSet, optimizer: Optimizer, lease: Lease, signals: StopSignals,
           kept: RunRecord | None) -> float:
-    """The body of ``run_job`` once the run is ours; ``kept`` is its record (None: none)."""
+    """The body of ``run_job`` once the run is ours; ``protocols``: the search's and the
+    novel objects'; ``kept`` is its record (None: none)."""
+    protocol, test_protocol = protocols
     run.mark_running()
     run_file = json.dumps(
         {"run_id": run.run_id, "tracking_uri": run.uri, "experiment_id": run.experiment_id})
@@ -479,7 +484,9 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocol: Protocol, ts: Task
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
                      [t.grasp_type for t in ts.train], progress, retries, recording)
-        outcome = finalize(cfg, run, ledger, ts, protocol, staging, evaluator, retries)
+        tester = evaluator if test_protocol == protocol else Evaluator(
+            ts.test, test_protocol, evaluator.executor, seed=cfg.seed, fingers=cfg.fingers)
+        outcome = finalize(cfg, run, ledger, ts, protocol, staging, tester, retries)
         text = summary(cfg, run, outcome, len(ts.train), len(ts.test), len(ledger) - recorded,
                        time.monotonic() - started)
         (staging / SUMMARY_FILE).write_text(text + "\n")

@@ -50,9 +50,21 @@ class RecordError(ValueError):
     """A folder that is not a readable run record (one line says what is wrong)."""
 
 
+# Keys added to the config after runs were recorded, with the value that computes what a
+# config without them did: left out of the digest while they hold it, so that the records
+# made before they existed keep their digests (and ``resume=auto`` still finds them).
+LATER_KEYS: dict[tuple[str, str], Any] = {("protocol", "test"): None}
+
+
 def config_digest(resolved: dict[str, Any]) -> str:
-    """A digest of a resolved config without the keys that say where and how it runs."""
-    return key_digest({k: v for k, v in resolved.items() if k not in RUNTIME_KEYS}, 16)
+    """A digest of a resolved config without the keys that say where and how it runs (and
+    without ``LATER_KEYS`` at their old behaviour)."""
+    kept = {k: v for k, v in resolved.items() if k not in RUNTIME_KEYS}
+    for (group, key), neutral in LATER_KEYS.items():
+        section = kept.get(group)
+        if isinstance(section, dict) and key in section and section[key] == neutral:
+            kept[group] = {k: v for k, v in section.items() if k != key}
+    return key_digest(kept, 16)
 
 
 def is_record(path: str | Path) -> bool:
