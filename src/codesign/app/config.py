@@ -138,10 +138,14 @@ class TasksetConfig:
 
 @dataclass
 class ProtocolConfig:
-    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides."""
+    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides;
+    ``test``: the protocol (a name, without the overrides) of the best design's final
+    evaluation on the novel objects, e.g. search with ``rapid`` and report ``fast``
+    (null: this protocol, overrides included)."""
 
     name: str = MISSING
     overrides: dict[str, Any] = field(default_factory=dict)
+    test: str | None = None
 
 
 @dataclass
@@ -185,6 +189,9 @@ class Config:
             be committed); null writes none.
         deadline: Unix time (s) after which the run stops at the next batch boundary
             (null: none); a run not started by then is not started.
+        keep_going: in a sweep, a job refused by a configuration or infrastructure error
+            prints its one line and the sweep goes on with the next job (false: the
+            sweep stops there); ``python -m codesign.campaign`` sets it.
     """
 
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
@@ -201,6 +208,7 @@ class Config:
     resume_changed_code: bool = False
     results_dir: str | None = None
     deadline: float | None = None
+    keep_going: bool = False
 
 
 def register() -> None:
@@ -252,6 +260,10 @@ def validate(cfg: DictConfig) -> None:
         _require(Path(path).expanduser().is_dir(), "taskset.path", f"{path} is not a folder")
     _require(cfg.protocol.name in protocols, "protocol.name",
              f"{cfg.protocol.name!r} is not a protocol; use one of {', '.join(protocols)}")
+    test = cfg.protocol.get("test")
+    _require(test is None or test in protocols, "protocol.test",
+             f"{test!r} is not a protocol; use one of {', '.join(protocols)}, or null (the "
+             "run's own)")
     _require(cfg.executor.name in executors, "executor.name",
              f"{cfg.executor.name!r} is not an executor; use one of {', '.join(executors)}")
     _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
@@ -271,12 +283,15 @@ def validate(cfg: DictConfig) -> None:
 
 def protocol_label(protocol: Any) -> str:
     """The protocol as runs are grouped and shown: its name, with its field overrides when
-    it has any (``fast`` or ``fast(solver_iterations=100)``), so that runs of different
-    physics never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
+    it has any (``fast`` or ``fast(solver_iterations=100)``) and the protocol of the novel
+    objects when it is another (``rapid, tested fast``), so that runs of different physics
+    never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
     overrides = protocol["overrides"] or {}
-    if not overrides:
-        return str(protocol["name"])
-    return f"{protocol['name']}({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+    label = str(protocol["name"])
+    if overrides:
+        label += f"({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+    test = protocol.get("test")
+    return label if test is None else f"{label}, tested {test}"
 
 
 def build_protocol(cfg: DictConfig) -> Protocol:
@@ -291,6 +306,16 @@ def build_protocol(cfg: DictConfig) -> Protocol:
         return get_protocol(cfg.protocol.name, **OmegaConf.to_container(cfg.protocol.overrides))
     except (TypeError, ValueError) as err:
         raise ConfigError("protocol.overrides", str(err)) from err
+
+
+def build_test_protocol(cfg: DictConfig) -> Protocol:
+    """The protocol of the final evaluation on the novel objects: ``cfg.protocol.test``
+    by name, or the run's own (``build_protocol``) when that is null."""
+    if cfg.protocol.get("test") is None:
+        return build_protocol(cfg)
+    from codesign.sim import get_protocol  # imports PyBullet
+
+    return get_protocol(cfg.protocol.test)
 
 
 def build_taskset(cfg: DictConfig) -> TaskSet:
@@ -399,6 +424,7 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
                                         "resume_finished": current.resume_finished,
                                         "resume_changed_code": current.resume_changed_code,
                                         "results_dir": current.results_dir,
-                                        "deadline": current.deadline})
+                                        "deadline": current.deadline,
+                                        "keep_going": current.keep_going})
     assert isinstance(merged, DictConfig)
     return merged
