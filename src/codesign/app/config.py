@@ -308,11 +308,11 @@ def build_protocol(cfg: DictConfig) -> Protocol:
         raise ConfigError("protocol.overrides", str(err)) from err
 
 
-def build_test_protocol(cfg: DictConfig) -> Protocol:
-    """The protocol of the final evaluation on the novel objects: ``cfg.protocol.test``
-    by name, or the run's own (``build_protocol``) when that is null."""
+def build_test_protocol(cfg: DictConfig) -> Protocol | None:
+    """The protocol of the final evaluation on the novel objects, ``cfg.protocol.test``
+    by name; None when that is null (the run's own protocol)."""
     if cfg.protocol.get("test") is None:
-        return build_protocol(cfg)
+        return None
     from codesign.sim import get_protocol  # imports PyBullet
 
     return get_protocol(cfg.protocol.test)
@@ -419,12 +419,8 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
             shown = then.get("name", then) if isinstance(then, DictConfig) else then
             raise ConfigError(key, f"the run {current.resume} was made with {key}={shown}; "
                                    "drop the override or start a new run")
-    merged = OmegaConf.merge(recorded, {"executor": current.executor, "tracking": current.tracking,
-                                        "resume": current.resume,
-                                        "resume_finished": current.resume_finished,
-                                        "resume_changed_code": current.resume_changed_code,
-                                        "results_dir": current.results_dir,
-                                        "deadline": current.deadline,
-                                        "keep_going": current.keep_going})
+    from codesign.results.record import RUNTIME_KEYS  # the keys that say where and how
+
+    merged = OmegaConf.merge(recorded, {key: current[key] for key in RUNTIME_KEYS})
     assert isinstance(merged, DictConfig)
     return merged

@@ -350,7 +350,7 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
         if cfg.resume is not None:
             run, cfg = _reopen(cfg, output_dir, explicit)
         protocol, ts = build_protocol(cfg), build_taskset(cfg)
-        protocols = (protocol, build_test_protocol(cfg))
+        protocols = (protocol, build_test_protocol(cfg) or protocol)
         optimizer = build_optimizer(cfg, DIM)
         recorded_inputs = inputs.manifests(ts)
         if run is None:
