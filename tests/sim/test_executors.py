@@ -85,9 +85,10 @@ def test_one_evaluator_per_run_keeps_its_workers(smoke) -> None:
     processes; the results match the serial executor's; closing it stops them."""
     thetas = [reference_theta(), random_feasible(1, 5)[0]]
     serial = evaluate(thetas, smoke.train, "fast")
+    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (pytest -n)
     with Evaluator(smoke.train, "fast", "process", workers=2) as evaluator:
         first = evaluator(thetas[:1])
-        workers = {p.pid for p in multiprocessing.active_children()}
+        workers = {p.pid for p in multiprocessing.active_children()} - others
         second = evaluator(np.stack(thetas[1:]))
         on_test = evaluator(thetas[:1], smoke.test)
         assert workers and workers <= {p.pid for p in multiprocessing.active_children()}
@@ -327,9 +328,10 @@ def test_workers_are_replaced_after_their_trials(smoke) -> None:
         expected = serial.run(jobs[:1])
         first = serial._worker
         assert serial.run(jobs[:1]) == expected and serial._worker is not first
+    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (pytest -n)
     with ProcessExecutor(1, "forkserver", max_trials_per_worker=1) as pool:
         assert pool.run(jobs[:1]) == expected
-        before = {p.pid for p in multiprocessing.active_children()}
+        before = {p.pid for p in multiprocessing.active_children()} - others
         assert pool.run(jobs[:1]) == expected
         assert not before & {p.pid for p in multiprocessing.active_children()}
     with pytest.raises(ValueError, match="max_trials_per_worker needs the forkserver or spawn"):
