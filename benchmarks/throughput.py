@@ -1,6 +1,7 @@
 """Evaluator throughput: trials/s per core, designs/hour, overhead, parallel speed-up.
 
     .venv/bin/python benchmarks/throughput.py [--designs 6] [--out docs/throughput.md]
+    .venv/bin/python benchmarks/throughput.py --only overhead parallel --designs 4
 
 Prints (and writes as markdown with ``--out``):
 * trials per second on one core for 3x3 and 6x6 hands under each protocol
@@ -85,19 +86,14 @@ def bare_loop_seconds(theta: np.ndarray, task, protocol) -> float:
         return time.perf_counter() - start
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--designs", type=int, default=6, help="designs per measurement")
-    parser.add_argument("--out", help="also write the tables as markdown here")
-    args = parser.parse_args()
-    rng = np.random.default_rng(0)
-    quick, paper_set = load_taskset("quick"), load_taskset("paper")
-    tasks = quick.train
+def trials_section(rng: np.random.Generator, designs: int) -> list[str]:
+    """Trials per second on one core, 3x3 and 6x6 hands, each protocol (markdown lines)."""
+    tasks = load_taskset("quick").train
     lines = ["## Trials per second, one core (quick training tasks)", "",
              "| hand | protocol | s / trial | trials / s | trials timed |",
              "| --- | --- | --- | --- | --- |"]
     for fingers, segments in ((3, 3), (6, 6)):
-        thetas = [hand_theta(rng, fingers, segments) for _ in range(max(2, args.designs // 3))]
+        thetas = [hand_theta(rng, fingers, segments) for _ in range(max(2, designs // 3))]
         rates = {}
         for name, (per_trial, n) in time_trials(thetas, tasks).items():
             rates[name] = 1 / per_trial
@@ -106,19 +102,29 @@ def main() -> None:
         for name in PROTOCOLS[1:]:
             lines.append(f"| {fingers}x{segments} | {name} / paper | | "
                          f"{rates[name] / rates['paper']:.2f}x | |")
+    return lines
 
-    lines += ["", "## Designs per hour, one core (uniform random feasible designs)", "",
-              "| protocol | s / trial | quick (train tasks) | paper (train tasks) |",
-              "| --- | --- | --- | --- |"]
-    thetas = list(random_feasible(args.designs, rng))
-    for name, (per_trial, _) in time_trials(thetas, tasks).items():
+
+def designs_section(rng: np.random.Generator, designs: int) -> list[str]:
+    """Designs per hour on one core for the quick and paper training sets (markdown lines)."""
+    quick, paper_set = load_taskset("quick"), load_taskset("paper")
+    lines = ["## Designs per hour, one core (uniform random feasible designs)", "",
+             "| protocol | s / trial | quick (train tasks) | paper (train tasks) |",
+             "| --- | --- | --- | --- |"]
+    thetas = list(random_feasible(designs, rng))
+    for name, (per_trial, _) in time_trials(thetas, quick.train).items():
         cells = [f"{3600 / (per_trial * len(ts.train)):.0f} ({len(ts.train)} tasks)"
                  for ts in (quick, paper_set)]
         lines.append(f"| {name} | {per_trial:.3f} | {' | '.join(cells)} |")
+    return lines
 
-    lines += ["", "## Overhead against a bare PyBullet loop (paper protocol, same scene and "
-              "schedule)", "",
-              "| task | bare s | evaluator s | overhead |", "| --- | --- | --- | --- |"]
+
+def overhead_section(rng: np.random.Generator, designs: int) -> list[str]:
+    """The evaluator against a bare PyBullet loop, paper protocol, 3 tasks (markdown lines)."""
+    tasks = load_taskset("quick").train
+    lines = ["## Overhead against a bare PyBullet loop (paper protocol, same scene and "
+             "schedule)", "",
+             "| task | bare s | evaluator s | overhead |", "| --- | --- | --- | --- |"]
     paper = get_protocol("paper")
     theta = hand_theta(rng, 3, 3)
     total_bare = total_eval = 0.0
@@ -129,10 +135,15 @@ def main() -> None:
         lines.append(f"| {task.name} | {bare:.3f} | {ev:.3f} | {100 * (ev - bare) / bare:+.1f}% |")
     lines.append(f"| all | {total_bare:.3f} | {total_eval:.3f} | "
                  f"{100 * (total_eval - total_bare) / total_bare:+.1f}% |")
+    return lines
 
-    lines += ["", "## Parallel speed-up (process executor, fast protocol, workers started)", "",
-              "| workers | s | speed-up |", "| --- | --- | --- |"]
-    thetas = [hand_theta(rng, 3, 3) for _ in range(args.designs)]
+
+def parallel_section(rng: np.random.Generator, designs: int) -> list[str]:
+    """Seconds of one batch on 1 and 2 started process workers, fast protocol (markdown)."""
+    tasks = load_taskset("quick").train
+    lines = ["## Parallel speed-up (process executor, fast protocol, workers started)", "",
+             "| workers | s | speed-up |", "| --- | --- | --- |"]
+    thetas = [hand_theta(rng, 3, 3) for _ in range(designs)]
     fast = get_protocol("fast")
     times = {}
     for workers in (1, 2):
@@ -142,12 +153,32 @@ def main() -> None:
             evaluate(thetas, tasks, fast, executor=pool)
             times[workers] = time.perf_counter() - start
         lines.append(f"| {workers} | {times[workers]:.2f} | {times[1] / times[workers]:.2f}x |")
+    return lines
+
+
+SECTIONS = {"trials": trials_section, "designs": designs_section,
+            "overhead": overhead_section, "parallel": parallel_section}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--designs", type=int, default=6, help="designs per measurement")
+    parser.add_argument("--only", nargs="+", choices=list(SECTIONS), default=list(SECTIONS),
+                        help="sections to measure (default: all); each draws its designs "
+                             "from its own seed, so a section measures the same alone")
+    parser.add_argument("--out", help="also write the tables as markdown here")
+    args = parser.parse_args()
+    lines: list[str] = []
+    for seed, (name, section) in enumerate(SECTIONS.items()):
+        if name in args.only:
+            lines += [*section(np.random.default_rng(seed), args.designs), ""]
     text = "\n".join(lines)
     print(text)
     if args.out:
+        only = "" if len(args.only) == len(SECTIONS) else f" --only {' '.join(args.only)}"
         with open(args.out, "w") as f:
             f.write("# Evaluator throughput\n\nMeasured by `python benchmarks/throughput.py "
-                    f"--designs {args.designs}`.\n\n{text}\n")
+                    f"--designs {args.designs}{only}`.\n\n{text}")
 
 
 def _timed_trial(theta: np.ndarray, task, protocol) -> float:
