@@ -207,7 +207,8 @@ def design_table(rewards: dict[str, np.ndarray], successes: dict[str, np.ndarray
     return lines
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Run the sample under each protocol and print (``--out``: write) the report."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--designs", type=int, default=100)
     parser.add_argument("--workers", type=int, default=2)
@@ -225,7 +226,7 @@ def main() -> None:
     parser.add_argument("--paper-cache", metavar="FILE",
                         help="JSON file to keep the paper runs in and reuse them from")
     parser.add_argument("--out")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     try:
         tested_changes = _split(dict(map(_override, args.override)))
         floor_changes = _split(dict(map(_override, args.physics_floor)))
