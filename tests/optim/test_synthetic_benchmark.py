@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "optimizers.py"
-_SPEC = importlib.util.spec_from_file_location("bench_optimizers", _PATH)
-assert _SPEC is not None and _SPEC.loader is not None
-bench = importlib.util.module_from_spec(_SPEC)
-sys.modules["bench_optimizers"] = bench
-_SPEC.loader.exec_module(bench)
+from benchmarks import optimizers as bench
 
 DIM, BUDGET = 12, 16
 BO = "bo:n_init=6,num_restarts=2,raw_samples=32"

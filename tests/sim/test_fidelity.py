@@ -3,19 +3,10 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
+from benchmarks import fidelity
 from codesign.sim.protocol import PAPER
-
-_PATH = Path(__file__).resolve().parents[2] / "benchmarks" / "fidelity.py"
-_SPEC = importlib.util.spec_from_file_location("bench_fidelity", _PATH)
-assert _SPEC is not None and _SPEC.loader is not None
-fidelity = importlib.util.module_from_spec(_SPEC)
-sys.modules["bench_fidelity"] = fidelity
-_SPEC.loader.exec_module(fidelity)
 
 SAMPLE = ["--designs", "3", "--tasks-per-design", "1", "--workers", "1", "--seed", "0",
           "--protocol", "rapid"]
