@@ -44,7 +44,7 @@ from codesign.sim.executors import TrialJob, make_executor
 from codesign.sim.grasps import GRASPS
 from codesign.sim.protocol import PROTOCOLS, get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
-from codesign.sim.tasksets import load_taskset
+from codesign.sim.tasksets import Task, load_taskset
 from codesign.sim.termination import FELL_IN_GRASP_PHASE
 
 TOP_DESIGNS = 10  # the design-level table counts how many of paper 0's best designs a run shares
@@ -69,6 +69,22 @@ def sample_designs(n: int, seed: int) -> tuple[list[np.ndarray], list[str]]:
         thetas.append(theta)
         kinds.append("near-threshold")
     return thetas, kinds
+
+
+def sample_pairs(designs: int, seed: int, tasks_per_design: int
+                 ) -> list[tuple[np.ndarray, str, Task]]:
+    """The sample's trials as (theta, kind, task): each design of ``sample_designs`` on
+    ``tasks_per_design`` training tasks of ``quick``, rotating through grasp types and
+    objects."""
+    tasks = load_taskset("quick").train
+    by_type = {g: [t for t in tasks if t.grasp_type == g] for g in GRASP_TYPES}
+    thetas, kinds = sample_designs(designs, seed)
+    pairs = []
+    for i, (theta, kind) in enumerate(zip(thetas, kinds, strict=True)):
+        for j in range(tasks_per_design):
+            grasp = GRASP_TYPES[(i + j) % len(GRASP_TYPES)]
+            pairs.append((theta, kind, by_type[grasp][i % len(by_type[grasp])]))
+    return pairs
 
 
 def _override(item: str) -> tuple[str, object]:
@@ -235,14 +251,7 @@ def main(argv: list[str] | None = None) -> None:
     except (TypeError, ValueError) as err:
         parser.error(str(err))
     tested = candidate.name
-    tasks = load_taskset("quick").train
-    by_type = {g: [t for t in tasks if t.grasp_type == g] for g in GRASP_TYPES}
-    thetas, kinds = sample_designs(args.designs, args.seed)
-    pairs = []
-    for i, (theta, kind) in enumerate(zip(thetas, kinds, strict=True)):
-        for j in range(args.tasks_per_design):
-            grasp = GRASP_TYPES[(i + j) % len(GRASP_TYPES)]
-            pairs.append((theta, kind, by_type[grasp][i % len(by_type[grasp])]))
+    pairs = sample_pairs(args.designs, args.seed, args.tasks_per_design)
     outcomes, seconds, steps, rewards, failures = {}, {}, {}, {}, {}
     executor = "process" if args.workers > 1 else "serial"
     paper = get_protocol("paper")
