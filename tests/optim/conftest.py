@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from pytorch_lightning.loggers import Logger
 
 from codesign.optim import make_optimizer
 from codesign.optim.synthetic import make_problem, run
@@ -20,3 +21,36 @@ def uniform_hartmann() -> list[np.ndarray]:
     """
     problem = make_problem("hartmann6")
     return [run(make_optimizer("uniform", 185, s), problem, 30, 5) for s in range(10)]
+
+
+class MetricsRecorder(Logger):
+    """A Lightning logger that keeps what it receives: ``rows`` of (step, metrics), and
+    whether it was finalized (a run's logger must stay open between training phases)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rows: list[tuple[int | None, dict[str, float]]] = []
+        self.finalized = False
+
+    @property
+    def name(self) -> str:
+        return "recorder"
+
+    @property
+    def version(self) -> int:
+        return 0
+
+    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None:
+        self.rows.append((step, dict(metrics)))
+
+    def log_hyperparams(self, params, *args, **kwargs) -> None:  # noqa: ANN001 - Lightning's
+        pass
+
+    def finalize(self, status: str) -> None:
+        self.finalized = True
+
+
+@pytest.fixture
+def recorder() -> MetricsRecorder:
+    """A fresh ``MetricsRecorder``."""
+    return MetricsRecorder()

@@ -6,7 +6,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
-from pytorch_lightning.loggers import Logger
 
 from codesign.optim import LABO_PAPER, PRESETS, make_optimizer
 from codesign.optim.labo import LABOConfig, default_cache_dir
@@ -152,39 +151,15 @@ def test_an_anchored_region_decodes_its_centre_to_the_best_design(tmp_path) -> N
     np.testing.assert_array_equal(opt.space.decode(center[None], (center, best))[0], plain)
 
 
-class _Recorder(Logger):
-    def __init__(self) -> None:
-        super().__init__()
-        self.records: list[tuple[int, dict]] = []
-
-    @property
-    def name(self) -> str:
-        return "recorder"
-
-    @property
-    def version(self) -> int:
-        return 0
-
-    def log_metrics(self, metrics, step=None) -> None:
-        self.records.append((step, dict(metrics)))
-
-    def log_hyperparams(self, params, *args, **kwargs) -> None:
-        self.records.append((-1, {"hyperparams": params}))
-
-    def finalize(self, status: str) -> None:  # would end the app's MLflow run
-        self.records.append((-1, {"finalize": status}))
-
-
-def test_losses_go_to_a_lightning_logger_at_increasing_steps(tmp_path) -> None:
-    logger = _Recorder()
+def test_losses_go_to_a_lightning_logger_at_increasing_steps(tmp_path, recorder) -> None:
     opt = make_optimizer(
-        "labo", 185, 0, cache_dir=str(tmp_path), log_every=50, logger=logger, **TINY
+        "labo", 185, 0, cache_dir=str(tmp_path), log_every=50, logger=recorder, **TINY
     )
     run(opt, PROBLEM, budget=9, batch=3)
-    steps = [step for step, metrics in logger.records if "pre/recon_step" in metrics]
+    steps = [step for step, metrics in recorder.rows if "pre/recon_step" in metrics]
     assert steps == list(range(50, 401, 50))  # 300 pretraining + 100 training steps only
-    assert any("rep/bce_step" in metrics for _, metrics in logger.records)
-    assert not any("finalize" in metrics for _, metrics in logger.records)  # run left open
+    assert any("rep/bce_step" in metrics for _, metrics in recorder.rows)
+    assert not recorder.finalized  # the run's logger is left open
 
 
 def test_the_papers_kl_weight_collapses_the_latent_space(tmp_path) -> None:

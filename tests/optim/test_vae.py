@@ -4,7 +4,6 @@ import logging
 
 import numpy as np
 import torch
-from pytorch_lightning.loggers import Logger
 from torch import nn
 
 from codesign.optim.vae import RepresentationModel, Source, train
@@ -88,36 +87,10 @@ def test_adam_moments_persist_across_phases() -> None:
     assert int(state["step"]) == 17 and model.total_steps == 17
 
 
-class _Recorder(Logger):
-    """A Lightning logger that keeps what it receives."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.rows: list[tuple[int | None, dict[str, float]]] = []
-        self.finalized = False
-
-    @property
-    def name(self) -> str:
-        return "recorder"
-
-    @property
-    def version(self) -> int:
-        return 0
-
-    def log_metrics(self, metrics: dict[str, float], step: int | None = None) -> None:
-        self.rows.append((step, dict(metrics)))
-
-    def log_hyperparams(self, params, *args, **kwargs) -> None:
-        pass
-
-    def finalize(self, status: str) -> None:
-        self.finalized = True
-
-
-def test_losses_reach_the_trainers_logger_at_cumulative_steps_and_it_stays_open() -> None:
+def test_losses_reach_the_trainers_logger_at_cumulative_steps_and_it_stays_open(
+        recorder) -> None:
     model = RepresentationModel(4, 2, lr=1e-3, kl_weight=1.0, log_every=5)
     data = [Source("pre", torch.rand(20, 4))]
-    recorder = _Recorder()
     train(model, data, steps=10, batch_size=4, seed=0, logger=recorder)
     train(model, data, steps=10, batch_size=4, seed=1, logger=recorder)
     steps = [step for step, metrics in recorder.rows if "pre/recon_step" in metrics]
