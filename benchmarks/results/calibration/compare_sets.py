@@ -4,9 +4,10 @@
 
 Both calibrations (``quick-paper.csv``, ``paper-paper.csv``: protocol ``paper``, seed 0)
 draw the same random feasible designs in the same order (design 0 is the reference), so
-every design the paper-set run has reached was also tried on `quick`'s 12 tasks. Prints,
-per grasp type, each design's success rate on both sets, the Spearman correlation over
-the random designs, and both sets' means over those designs.
+every design the paper-set run has reached was also tried on `quick`'s 12 tasks, which are
+among the `paper` set's 84. Prints how many of those shared trials ended alike, then, per
+grasp type, each design's success rate on both sets, the Spearman correlation over the
+random designs, and both sets' means over those designs.
 """
 
 import collections
@@ -28,7 +29,18 @@ def rates(name: str) -> dict[int, dict[str, float]]:
     return {d: {g: sum(v) / len(v) for g, v in by.items()} for d, by in held.items()}
 
 
+def outcomes(name: str) -> dict[tuple[str, str], str]:
+    """(design, task) -> success ("0" or "1")."""
+    rows = csv.DictReader(open(HERE / f"{name}.csv"))
+    return {(r["design"], r["task"]): r["success"] for r in rows}
+
+
 def main() -> None:
+    quick_trials, paper_trials = outcomes("quick-paper"), outcomes("paper-paper")
+    shared = [k for k in paper_trials if k in quick_trials]
+    same = sum(quick_trials[k] == paper_trials[k] for k in shared)
+    print(f"Trials in both runs (same design, same task): {len(shared)}; same outcome: {same}.")
+    print()
     quick, paper = rates("quick-paper"), rates("paper-paper")
     designs = sorted(set(quick) & set(paper))
     randoms = [d for d in designs if d > 0]
