@@ -29,6 +29,7 @@ import pybullet as pb
 from benchmarks.fidelity import sample_pairs
 from codesign.design import GRASP_TYPES, decode
 from codesign.sim.protocol import get_protocol
+from codesign.sim.rollout import OUT_WHEN_PERTURBED
 from codesign.sim.scene import Scene
 from codesign.sim.trial import Simulator
 
@@ -39,13 +40,13 @@ SAMPLE = {"designs": 30, "seed": 0, "tasks_per_design": 3}
 class StepLog:
     """An observer (called every step) that keeps the speeds and contacts of a trial."""
 
-    def __init__(self, second_half: range) -> None:
+    def __init__(self, second_half: range, rest_speed: float) -> None:
         self.second_half = second_half
+        self.rest_speed = rest_speed  # rad/s and m/s
         self.joint_speed: list[float] = []  # fastest finger joint, rad/s
         self.object_still: list[bool] = []
         self.touching: list[bool] = []
         self.contacts: Counter[str] = Counter()  # over second_half
-        self.rest_speed = get_protocol("fast").rest_speed
 
     def __call__(self, client: int, scene: Scene) -> None:
         step = len(self.joint_speed)
@@ -77,10 +78,11 @@ def main(argv: list[str] | None = None) -> None:
     chosen: Counter[str] = Counter()
     for index, ((theta, _, task), failure) in enumerate(
             zip(sample_pairs(**SAMPLE), paper["paper0"]["failure"], strict=True)):
-        if failure is None or "began" not in failure or chosen[task.grasp_type] >= args.per_type:
+        if (failure is None or not failure.startswith(OUT_WHEN_PERTURBED)
+                or chosen[task.grasp_type] >= args.per_type):
             continue
         chosen[task.grasp_type] += 1
-        log = StepLog(range(close // 2, close))
+        log = StepLog(range(close // 2, close), fast.rest_speed)
         with Simulator() as sim:
             record = sim.run(decode(theta), task, fast, 0, observer=log, observe_every=1)
         n = min(close, len(log.touching))

@@ -20,19 +20,20 @@ HERE = pathlib.Path(__file__).parent
 GRASPS = ("power", "pinch", "lateral")
 
 
-def rates(name: str) -> dict[int, dict[str, float]]:
-    """Per design, per grasp type: the share of its trials that succeeded."""
+def outcomes(name: str) -> dict[tuple[int, str], int]:
+    """(design, task) -> success (0 or 1), from one calibration's CSV."""
+    rows = csv.DictReader(open(HERE / f"{name}.csv"))
+    return {(int(r["design"]), r["task"]): int(r["success"]) for r in rows}
+
+
+def rates(trials: dict[tuple[int, str], int]) -> dict[int, dict[str, float]]:
+    """Per design, per grasp type (a task's name begins with it): the share of its
+    trials that succeeded."""
     held: dict[int, dict[str, list[int]]] = collections.defaultdict(
         lambda: collections.defaultdict(list))
-    for row in csv.DictReader(open(HERE / f"{name}.csv")):
-        held[int(row["design"])][row["grasp_type"]].append(int(row["success"]))
+    for (design, task), success in trials.items():
+        held[design][task.split("/")[0]].append(success)
     return {d: {g: sum(v) / len(v) for g, v in by.items()} for d, by in held.items()}
-
-
-def outcomes(name: str) -> dict[tuple[str, str], str]:
-    """(design, task) -> success ("0" or "1")."""
-    rows = csv.DictReader(open(HERE / f"{name}.csv"))
-    return {(r["design"], r["task"]): r["success"] for r in rows}
 
 
 def main() -> None:
@@ -41,7 +42,7 @@ def main() -> None:
     same = sum(quick_trials[k] == paper_trials[k] for k in shared)
     print(f"Trials in both runs (same design, same task): {len(shared)}; same outcome: {same}.")
     print()
-    quick, paper = rates("quick-paper"), rates("paper-paper")
+    quick, paper = rates(quick_trials), rates(paper_trials)
     designs = sorted(set(quick) & set(paper))
     randoms = [d for d in designs if d > 0]
     print("| design | " + " | ".join(f"{g}: quick / paper" for g in GRASPS) + " |")
