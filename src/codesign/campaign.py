@@ -52,12 +52,15 @@ def parse_duration(text: str) -> float:
 
 @dataclass(frozen=True)
 class Job:
-    """One run of the sweep: its name, where its record goes and its config digest."""
+    """One run of the sweep: its name, where its record goes, its config digest, its method
+    (``method.name``) and budget (evaluations)."""
 
     name: str
     results_dir: str | None
     experiment: str
     digest: str
+    method: str
+    budget: int
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
@@ -88,7 +91,8 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
             cfg = compose("config", overrides=job)
             validate(cfg)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
-                            config_digest(OmegaConf.to_container(cfg, resolve=True))))
+                            config_digest(OmegaConf.to_container(cfg, resolve=True)),
+                            cfg.method.name, int(cfg.budget)))
     return jobs
 
 
@@ -112,6 +116,32 @@ def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list
     if jobs > 1:
         extra += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
     return [sys.executable, "-m", "codesign", "-m", *overrides, *extra]
+
+
+def time_left(jobs: Sequence[Job]) -> str | None:
+    """One line: the evaluations the unfinished jobs have left and the core-hours they take
+    at the seconds per design their records measured (each method's mean over the sweep's
+    timed evaluations; a method not timed yet takes the mean of all). None when every job
+    is finished, or when no record of the sweep holds a timed evaluation yet."""
+    records = {job: job.record() for job in jobs}
+    left = {job: job.budget - (len(r.records) if r else 0) for job, r in records.items()
+            if r is None or not r.finished}
+    timed: dict[str, list[float]] = {}
+    for job, record in records.items():
+        for r in record.records if record else ():
+            if r.seconds is not None:
+                timed.setdefault(job.method, []).append(r.seconds)
+    if not left or not timed:
+        return None
+    everything = [s for seconds in timed.values() for s in seconds]
+    rate = {m: sum(s) / len(s) for m, s in timed.items()}
+    fallback = sum(everything) / len(everything)
+    untimed = sorted({job.method for job in left if job.method not in rate})
+    hours = sum(n * rate.get(job.method, fallback) for job, n in left.items()) / 3600
+    return (f"{sum(left.values())} evaluations left in {len(left)} runs: about {hours:.1f} "
+            f"core-hours at the seconds per design measured in {len(everything)} evaluations"
+            + (f" ({', '.join(untimed)} not timed yet: at the mean of all)" if untimed else "")
+            + "; the novel-object trials at the end of each run come on top")
 
 
 def relay_refusals(stream: IO[str]) -> tuple[threading.Thread, list[str]]:
@@ -181,6 +211,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     if left:
         print(f"codesign.campaign: {left} of {len(jobs)} runs unfinished; the same command "
               "continues them", flush=True)
+        estimate = time_left(jobs)
+        if estimate:
+            print(f"codesign.campaign: {estimate}", flush=True)
     else:
         print(f"codesign.campaign: all {len(jobs)} runs finished", flush=True)
     return rc or (2 if refused else 0)

@@ -11,7 +11,9 @@ import pytest
 
 from codesign import campaign
 from codesign.app import job
+from codesign.app.ledger import Record
 from codesign.results.describe import NOTE_TAG, of_record
+from codesign.results.record import DIGEST_TAG, RunRecord
 from codesign.results.store import find_run
 
 from .conftest import SMOKE, Store
@@ -49,8 +51,10 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     stopped = [j.record() for j in jobs]
     assert [(r.meta["status"], r.meta["stopped"], len(r.records)) for r in stopped] == \
         [("KILLED", "deadline", 1)] * 2
-    assert all(" 1/2 " in line and "KILLED (deadline)" in line
+    assert all(" 1/2 " in line and " s/design  KILLED (deadline)" in line
                for line in campaign.progress(jobs))
+    assert all(r.records[0].seconds > 0 for r in stopped)  # each batch's wall time, kept
+    assert campaign.time_left(jobs).startswith("2 evaluations left in 2 runs: about ")
     for record in stopped:  # the UI shows how far each stopped run came
         run = find_run(store.uri, record.meta["experiment"], record.id)
         assert run is not None and run.client.get_run(run.run_id).data.tags[NOTE_TAG] == \
@@ -60,6 +64,7 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     assert store.app(*overrides, out="call2", sweep=True) == 0
     done = [j.record() for j in jobs]
     assert all(r.finished and len(r.records) == 2 for r in done)
+    assert campaign.time_left(jobs) is None
     assert [r.records[:1] for r in done] == [r.records for r in stopped]
     assert {r.folder for r in done} == {r.folder for r in stopped}
 
@@ -92,6 +97,31 @@ def test_a_refused_job_stops_a_sweep_unless_keep_going(tmp_path: Path,
     assert record is not None and record.finished and len(record.records) == 1
 
 
+def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Path) -> None:
+    """bo measured 30 s and 90 s a design (60 on average) and has 8 of 10 left; uniform's
+    run is not started, untimed, and takes the mean of all (60 s) for its 10; a finished
+    run counts nothing."""
+    def timed(*seconds: float | None) -> list[tuple[Record, ...]]:
+        return [(Record(evaluation=i + 1, theta=(0.5,), score=0.0, cost=1.0, rejection=None,
+                        successes=(1,), success={"overall": 1.0}, seconds=s),)
+                for i, s in enumerate(seconds)]
+
+    jobs = [campaign.Job(f"{m}-s{i}", str(tmp_path), "t", f"{m}{i}", m, 10)
+            for m, i in (("bo", 0), ("bo", 1), ("uniform", 0))]
+    for run, batches, status in ((jobs[0], timed(30.0, 90.0), "KILLED"),
+                                 (jobs[1], timed(*[None] * 10), "FINISHED")):
+        record = RunRecord.new(tmp_path / "t" / run.name, run.name, name=run.name,
+                               experiment="t", params={"budget": 10},
+                               tags={DIGEST_TAG: run.digest})
+        record.checkpoint(batches, None)
+        record.save(status=status)
+    assert campaign.time_left(jobs) == (
+        "18 evaluations left in 2 runs: about 0.3 core-hours at the seconds per design "
+        "measured in 2 evaluations (uniform not timed yet: at the mean of all); the "
+        "novel-object trials at the end of each run come on top")
+    assert campaign.time_left(jobs[1:2]) is None
+
+
 def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
         capsys: pytest.CaptureFixture) -> None:
     read, write = os.pipe()
@@ -108,17 +138,22 @@ def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
 
 
 def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
-    """Each run record committed under ``results/table1`` is the record of one job of the
-    sweep that made it (``experiment=table1`` at its budget): a change to the config
-    schema or the digest that would orphan the campaign's records (``resume=auto`` would
-    start those runs again) fails here."""
+    """Each run record committed under ``results/`` is the record of one job of the sweep
+    that made it (its experiment, budget, task set and protocol): a change to the config
+    schema, a default or the digest that would orphan the campaign's records
+    (``resume=auto`` would start those runs again) fails here."""
     from codesign.app.config import REPO_ROOT
     from codesign.results.record import find
 
-    records = find(REPO_ROOT / "results" / "table1")
-    assert records, "the campaign's records are committed under results/table1"
-    for budget in sorted({int(r.meta["tags"]["budget"]) for r in records}):
-        jobs = campaign.sweep_jobs(["experiment=table1", f"budget={budget}",
-                                    f"results_dir={REPO_ROOT / 'results'}"])
+    records = find(REPO_ROOT / "results")
+    assert records, "the campaign's records are committed under results/"
+    sweeps: dict[tuple[str, ...], set[str]] = {}
+    for record in records:
+        tags = record.meta["tags"]
+        sweep = (f"experiment={record.meta['experiment']}", f"budget={tags['budget']}",
+                 f"taskset={tags['taskset']}", f"protocol={tags['protocol']}")
+        sweeps.setdefault(sweep, set()).add(record.id)
+    for sweep, ids in sweeps.items():
+        jobs = campaign.sweep_jobs([*sweep, f"results_dir={REPO_ROOT / 'results'}"])
         found = {j.record().id for j in jobs if j.record() is not None}
-        assert {r.id for r in records if r.meta["tags"]["budget"] == str(budget)} <= found
+        assert ids <= found, f"{' '.join(sweep)}: today's config resumes none of {ids - found}"

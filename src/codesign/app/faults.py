@@ -121,7 +121,8 @@ def fingerprint(uri: str, run_id: str, scratch: Path) -> dict[str, Any]:
     for path in sorted(folder.glob("batch-*.json")):
         payload = json.loads(path.read_text())
         owners.add(payload.get("run_id"))
-        records += payload["records"]
+        records += [{k: v for k, v in r.items() if k != "seconds"}  # wall time differs
+                    for r in payload["records"]]
     best = json.loads(Path(client.download_artifacts(run_id, "best/theta.json",
                                                      str(scratch / run_id))).read_text())
     metrics = {key: sorted((m.step, m.value) for m in client.get_metric_history(run_id, key))

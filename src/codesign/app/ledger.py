@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,9 @@ class Record:
         rewards: each training task's episodic reward, in task order (``score`` is their
             mean less the cost term); empty for a rejected design and in batches written
             before it was kept.
+        seconds: wall seconds per design of its batch (the optimizer's ask and the
+            evaluation, divided by the batch's designs); None in batches written before it
+            was kept. Not part of a record's equality: two runs of the same designs match.
     """
 
     evaluation: int
@@ -59,6 +62,7 @@ class Record:
     failures: tuple[str | None, ...] = ()
     infra_errors: tuple[int, ...] = ()
     rewards: tuple[float, ...] = ()
+    seconds: float | None = field(default=None, compare=False)
 
     @classmethod
     def from_json(cls, data: dict) -> Record:
@@ -70,7 +74,8 @@ class Record:
                    failures=tuple(None if f is None else str(f)
                                   for f in data.get("failures", ())),
                    infra_errors=tuple(map(int, data.get("infra_errors", ()))),
-                   rewards=tuple(map(float, data.get("rewards", ()))))
+                   rewards=tuple(map(float, data.get("rewards", ()))),
+                   seconds=None if data.get("seconds") is None else float(data["seconds"]))
 
 
 def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:

@@ -22,6 +22,7 @@ run the same way (``executor_lost_stops``).
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import dataclass, field
@@ -151,7 +152,7 @@ Evaluator = Callable[[np.ndarray], "list[Evaluation]"]
 
 
 def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
-               task_types: Sequence[str]) -> list[Record]:
+               task_types: Sequence[str], seconds: float | None = None) -> list[Record]:
     """Ledger records of a batch whose first evaluation is number ``first``.
 
     Args:
@@ -159,6 +160,7 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
         evals: their evaluations on the training tasks.
         first: the number of the batch's first evaluation.
         task_types: the grasp type of each training task (a rejected design scores 0 on each).
+        seconds: wall seconds per design of the batch (ask and evaluation), if timed.
     """
     records = []
     for i, (theta, ev) in enumerate(zip(X, evals, strict=True)):
@@ -170,7 +172,8 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
                               failures=tuple(t.failure for t in ev.trials),
                               infra_errors=tuple(i for i, t in enumerate(ev.trials)
                                                  if t.infra_error),
-                              rewards=tuple(float(t.reward) for t in ev.trials)))
+                              rewards=tuple(float(t.reward) for t in ev.trials),
+                              seconds=seconds))
     return records
 
 
@@ -307,6 +310,7 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
             retries, or the executor was lost (the batch is not recorded).
     """
     while len(ledger) < budget:
+        started = time.perf_counter()
         X = np.asarray(optimizer.ask(min(batch, budget - len(ledger))), dtype=float)
         before = ledger.records
         first, last = len(before) + 1, len(before) + len(X)
@@ -314,7 +318,8 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         with executor_lost_stops(run, what):
             evals = evaluator(X)
         retries.screen(run, evals, INFRA_METRIC, last, what)
-        records = to_records(X, evals, first, task_types)
+        records = to_records(X, evals, first, task_types,
+                             seconds=(time.perf_counter() - started) / len(X))
         with recording():
             run.log_artifact(ledger.append(records), ARTIFACT_DIR)
             run.log_metrics(metric_rows(records, before))

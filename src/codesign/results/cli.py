@@ -23,7 +23,8 @@ DEFAULT_DIR = REPO_ROOT / "results"
 
 
 def progress_line(record: RunRecord) -> str:
-    """``table1/labo-free-s0  12/200  best score -3.2100  KILLED (deadline)``."""
+    """``table1/labo-free-s0  12/200  best score -3.2100  41 s/design  KILLED (deadline)``
+    (the pace: the mean wall seconds per design of its timed batches, when it has some)."""
     meta = record.meta
     best = meta.get("best")
     score = "n/a" if best is None else f"{best['score']:.4f}"
@@ -31,9 +32,11 @@ def progress_line(record: RunRecord) -> str:
     test = ""
     if meta.get("final"):
         test = f"  novel {meta['final']['test_success']['overall']:.2f}"
+    seconds = [r.seconds for r in record.records if r.seconds is not None]
+    pace = f"  {sum(seconds) / len(seconds):.0f} s/design" if seconds else ""
     budget = meta["params"]["budget"]
     return (f"{meta['experiment']}/{meta['name']:<18} {meta['evaluations']:>4}/{budget:<4} "
-            f"best score {score}{test}  {status}  [{record.folder.name}]")
+            f"best score {score}{test}{pace}  {status}  [{record.folder.name}]")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
