@@ -115,13 +115,18 @@ def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
         results["evals"] = evaluate(thetas, smoke.train, "paper", executor="process", workers=2,
                                     start_method="fork")
 
+    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (loky's)
+
+    def workers() -> list[multiprocessing.Process]:
+        return [p for p in multiprocessing.active_children() if p.pid not in others]
+
     thread = threading.Thread(target=run)
     thread.start()
     deadline = time.time() + 30
-    while not multiprocessing.active_children() and time.time() < deadline:
+    while not workers() and time.time() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)  # let the workers get into their first trials
-    victim = multiprocessing.active_children()[0]
+    victim = workers()[0]
     os.kill(victim.pid, signal.SIGKILL)
     thread.join(timeout=120)
     assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
@@ -303,6 +308,7 @@ def test_a_stop_while_a_trial_hangs_kills_the_workers(smoke, monkeypatch) -> Non
     def interrupt(signum, frame):
         raise _Interrupted
 
+    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (loky's)
     previous = signal.signal(signal.SIGALRM, interrupt)
     executor = ProcessExecutor(1, start_method="fork")
     try:
@@ -312,7 +318,8 @@ def test_a_stop_while_a_trial_hangs_kills_the_workers(smoke, monkeypatch) -> Non
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
-    assert executor._pool is None and not multiprocessing.active_children()
+    assert executor._pool is None
+    assert not {p.pid for p in multiprocessing.active_children()} - others
 
 
 def test_bad_deadline_is_refused() -> None:
