@@ -128,9 +128,9 @@ def time_left(jobs: Sequence[Job]) -> str | None:
             if r is None or not r.finished}
     timed: dict[str, list[float]] = {}
     for job, record in records.items():
-        for r in record.records if record else ():
-            if r.seconds is not None:
-                timed.setdefault(job.method, []).append(r.seconds)
+        seconds = record.seconds if record else []
+        if seconds:
+            timed.setdefault(job.method, []).extend(seconds)
     if not left or not timed:
         return None
     everything = [s for seconds in timed.values() for s in seconds]

@@ -27,6 +27,11 @@ from codesign.sim.scene import hand_file
 FAST = get_protocol("fast")
 
 
+def _children() -> set[int]:
+    """The pids of this process's live child processes."""
+    return {p.pid for p in multiprocessing.active_children()}
+
+
 def test_executors_agree(smoke) -> None:
     thetas = [reference_theta(), random_feasible(1, 2)[0], random_feasible(1, 3)[0]]
     serial = evaluate(thetas, smoke.train, "fast", executor="serial")
@@ -85,14 +90,14 @@ def test_one_evaluator_per_run_keeps_its_workers(smoke) -> None:
     processes; the results match the serial executor's; closing it stops them."""
     thetas = [reference_theta(), random_feasible(1, 5)[0]]
     serial = evaluate(thetas, smoke.train, "fast")
-    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (pytest -n)
+    others = _children()  # earlier tests' (pytest -n)
     with Evaluator(smoke.train, "fast", "process", workers=2) as evaluator:
         first = evaluator(thetas[:1])
-        workers = {p.pid for p in multiprocessing.active_children()} - others
+        workers = _children() - others
         second = evaluator(np.stack(thetas[1:]))
         on_test = evaluator(thetas[:1], smoke.test)
-        assert workers and workers <= {p.pid for p in multiprocessing.active_children()}
-    assert not workers & {p.pid for p in multiprocessing.active_children()}
+        assert workers and workers <= _children()
+    assert not workers & _children()
     assert [e.trials for e in first + second] == [e.trials for e in serial]
     assert on_test[0].trials == serial[0].trials  # smoke's test tasks are its training tasks
 
@@ -115,19 +120,14 @@ def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
         results["evals"] = evaluate(thetas, smoke.train, "paper", executor="process", workers=2,
                                     start_method="fork")
 
-    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (loky's)
-
-    def workers() -> list[multiprocessing.Process]:
-        return [p for p in multiprocessing.active_children() if p.pid not in others]
-
+    others = _children()  # earlier tests' (loky's)
     thread = threading.Thread(target=run)
     thread.start()
     deadline = time.time() + 30
-    while not workers() and time.time() < deadline:
+    while not _children() - others and time.time() < deadline:
         time.sleep(0.05)
     time.sleep(1.0)  # let the workers get into their first trials
-    victim = workers()[0]
-    os.kill(victim.pid, signal.SIGKILL)
+    os.kill(min(_children() - others), signal.SIGKILL)
     thread.join(timeout=120)
     assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
 
@@ -308,7 +308,7 @@ def test_a_stop_while_a_trial_hangs_kills_the_workers(smoke, monkeypatch) -> Non
     def interrupt(signum, frame):
         raise _Interrupted
 
-    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (loky's)
+    others = _children()  # earlier tests' (loky's)
     previous = signal.signal(signal.SIGALRM, interrupt)
     executor = ProcessExecutor(1, start_method="fork")
     try:
@@ -319,7 +319,7 @@ def test_a_stop_while_a_trial_hangs_kills_the_workers(smoke, monkeypatch) -> Non
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)
     assert executor._pool is None
-    assert not {p.pid for p in multiprocessing.active_children()} - others
+    assert not _children() - others
 
 
 def test_bad_deadline_is_refused() -> None:
@@ -335,12 +335,12 @@ def test_workers_are_replaced_after_their_trials(smoke) -> None:
         expected = serial.run(jobs[:1])
         first = serial._worker
         assert serial.run(jobs[:1]) == expected and serial._worker is not first
-    others = {p.pid for p in multiprocessing.active_children()}  # earlier tests' (pytest -n)
+    others = _children()  # earlier tests' (pytest -n)
     with ProcessExecutor(1, "forkserver", max_trials_per_worker=1) as pool:
         assert pool.run(jobs[:1]) == expected
-        before = {p.pid for p in multiprocessing.active_children()} - others
+        before = _children() - others
         assert pool.run(jobs[:1]) == expected
-        assert not before & {p.pid for p in multiprocessing.active_children()}
+        assert not before & _children()
     with pytest.raises(ValueError, match="max_trials_per_worker needs the forkserver or spawn"):
         ProcessExecutor(1, "fork", max_trials_per_worker=1)
     with pytest.raises(ValueError, match="max_trials_per_worker must be >= 0"):

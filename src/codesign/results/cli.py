@@ -32,7 +32,7 @@ def progress_line(record: RunRecord) -> str:
     test = ""
     if meta.get("final"):
         test = f"  novel {meta['final']['test_success']['overall']:.2f}"
-    seconds = [r.seconds for r in record.records if r.seconds is not None]
+    seconds = record.seconds
     pace = f"  {sum(seconds) / len(seconds):.0f} s/design" if seconds else ""
     budget = meta["params"]["budget"]
     return (f"{meta['experiment']}/{meta['name']:<18} {meta['evaluations']:>4}/{budget:<4} "

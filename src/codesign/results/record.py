@@ -150,6 +150,11 @@ class RunRecord:
         return [r for batch in self.batches for r in batch]
 
     @property
+    def seconds(self) -> list[float]:
+        """Wall seconds per design of its timed evaluations (``Record.seconds``)."""
+        return [r.seconds for r in self.records if r.seconds is not None]
+
+    @property
     def finished(self) -> bool:
         return self.meta["status"] == "FINISHED"
 
