@@ -8,7 +8,8 @@ run stops cleanly at the first batch boundary after it; a job not started by the
 not started) and ``keep_going=true`` (a job refused by a configuration or infrastructure
 error prints its one line and the next job runs; the campaign lists the refused jobs at
 the end and exits with status 2). While it runs, and at the end, it prints each run's
-progress from the records. Calling it again continues where it stopped.
+progress from the records. Calling it again continues where it stopped. Each run gets
+one core: the sweep's thread pools (``THREAD_VARIABLES``) get one thread unless set.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import statistics
 import subprocess
 import sys
 import threading
@@ -31,6 +33,9 @@ from codesign.results.cli import progress_line
 from codesign.results.record import RunRecord, config_digest, matching
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
+# One core per run: the runs' own thread pools (torch's OpenMP, BLAS) get one thread each.
+# Two torch threads per run with two runs on two cores made LABO 6x slower (docs/usage.md).
+THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 _UNIT_S = {"s": 1, "m": 60, "h": 3600, "d": 86400}
 
 
@@ -79,7 +84,7 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
 
     from codesign.app.config import validate
     from codesign.app.job import run_name
-    from codesign.app.preflight import _jobs
+    from codesign.app.preflight import sweep_overrides
 
     register()
     plain = [o.input_line for o in OverridesParser.create().parse_overrides(list(overrides))
@@ -87,7 +92,7 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
     jobs = []
     with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="campaign"):
         primary = compose("config", overrides=plain, return_hydra_config=True)
-        for job in _jobs(primary, overrides):
+        for job in sweep_overrides(primary, overrides):
             cfg = compose("config", overrides=job)
             validate(cfg)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
@@ -118,11 +123,17 @@ def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list
     return [sys.executable, "-m", "codesign", "-m", *overrides, *extra]
 
 
+def child_environment(environ: dict[str, str]) -> dict[str, str]:
+    """``environ`` with each of ``THREAD_VARIABLES`` set to 1 where it is not set."""
+    return {**{name: "1" for name in THREAD_VARIABLES}, **environ}
+
+
 def time_left(jobs: Sequence[Job]) -> str | None:
     """One line: the evaluations the unfinished jobs have left and the core-hours they take
-    at the seconds per design their records measured (each method's mean over the sweep's
-    timed evaluations; a method not timed yet takes the mean of all). None when every job
-    is finished, or when no record of the sweep holds a timed evaluation yet."""
+    at the seconds per design their records measured (each method's median over the
+    sweep's timed evaluations, so that a one-off batch such as LABO (paper)'s pretraining
+    does not stand for the rest; a method not timed yet takes the median of all). None
+    when every job is finished, or when no record of the sweep holds a timed evaluation."""
     records = {job: job.record() for job in jobs}
     left = {job: job.budget - (len(r.records) if r else 0) for job, r in records.items()
             if r is None or not r.finished}
@@ -134,13 +145,14 @@ def time_left(jobs: Sequence[Job]) -> str | None:
     if not left or not timed:
         return None
     everything = [s for seconds in timed.values() for s in seconds]
-    rate = {m: sum(s) / len(s) for m, s in timed.items()}
-    fallback = sum(everything) / len(everything)
+    rate = {m: statistics.median(s) for m, s in timed.items()}
+    fallback = statistics.median(everything)
     untimed = sorted({job.method for job in left if job.method not in rate})
     hours = sum(n * rate.get(job.method, fallback) for job, n in left.items()) / 3600
     return (f"{sum(left.values())} evaluations left in {len(left)} runs: about {hours:.1f} "
             f"core-hours at the seconds per design measured in {len(everything)} evaluations"
-            + (f" ({', '.join(untimed)} not timed yet: at the mean of all)" if untimed else "")
+            + (f" ({', '.join(untimed)} not timed yet: at the median of all)" if untimed
+               else "")
             + "; the novel-object trials at the end of each run come on top")
 
 
@@ -188,7 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(f"codesign.campaign: {len(jobs)} runs, {args.jobs} at a time", flush=True)
     child = subprocess.Popen(command(args.overrides, args.jobs, deadline), stderr=subprocess.PIPE,
-                             text=True, bufsize=1)
+                             text=True, bufsize=1, env=child_environment(dict(os.environ)))
     assert child.stderr is not None
     relay, refused = relay_refusals(child.stderr)
     while True:

@@ -98,9 +98,9 @@ def test_a_refused_job_stops_a_sweep_unless_keep_going(tmp_path: Path,
 
 
 def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Path) -> None:
-    """bo measured 30 s and 90 s a design (60 on average) and has 8 of 10 left; uniform's
-    run is not started, untimed, and takes the mean of all (60 s) for its 10; a finished
-    run counts nothing."""
+    """bo measured 30, 40 and 500 s a design (a one-off batch: median 40) and has 7 of 10
+    left; uniform's run is not started, untimed, and takes the median of all (40 s) for
+    its 10: 680 s; a finished run counts nothing. (Means would give 3,230 s.)"""
     def timed(*seconds: float | None) -> list[tuple[Record, ...]]:
         return [(Record(evaluation=i + 1, theta=(0.5,), score=0.0, cost=1.0, rejection=None,
                         successes=(1,), success={"overall": 1.0}, seconds=s),)
@@ -108,7 +108,7 @@ def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Pat
 
     jobs = [campaign.Job(f"{m}-s{i}", str(tmp_path), "t", f"{m}{i}", m, 10)
             for m, i in (("bo", 0), ("bo", 1), ("uniform", 0))]
-    for run, batches, status in ((jobs[0], timed(30.0, 90.0), "KILLED"),
+    for run, batches, status in ((jobs[0], timed(30.0, 500.0, 40.0), "KILLED"),
                                  (jobs[1], timed(*[None] * 10), "FINISHED")):
         record = RunRecord.new(tmp_path / "t" / run.name, run.name, name=run.name,
                                experiment="t", params={"budget": 10},
@@ -116,10 +116,16 @@ def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Pat
         record.checkpoint(batches, None)
         record.save(status=status)
     assert campaign.time_left(jobs) == (
-        "18 evaluations left in 2 runs: about 0.3 core-hours at the seconds per design "
-        "measured in 2 evaluations (uniform not timed yet: at the mean of all); the "
+        "17 evaluations left in 2 runs: about 0.2 core-hours at the seconds per design "
+        "measured in 3 evaluations (uniform not timed yet: at the median of all); the "
         "novel-object trials at the end of each run come on top")
     assert campaign.time_left(jobs[1:2]) is None
+
+
+def test_each_run_gets_one_thread_unless_the_user_chose() -> None:
+    env = campaign.child_environment({"PATH": "/bin", "MKL_NUM_THREADS": "4"})
+    assert env == {"PATH": "/bin", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "4",
+                   "OPENBLAS_NUM_THREADS": "1"}
 
 
 def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(

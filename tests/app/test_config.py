@@ -25,6 +25,7 @@ from codesign.app.config import (
     validate,
 )
 from codesign.app.job import run_tags
+from codesign.app.preflight import sweep_overrides
 from codesign.design import reference_theta
 from codesign.optim import OPTIMIZERS, PRESETS, config_class
 from codesign.sim.executors import EXECUTORS
@@ -86,6 +87,9 @@ def test_experiment_presets_sweep(hydra_ctx, preset: str, swept: set[str]) -> No
     assert set(params) == swept
     assert len(params.seed.split(",")) >= 3
     assert cfg.budget == 10 and cfg.taskset.name == "smoke"
+    jobs = sweep_overrides(cfg, [f"experiment={preset}"])  # the basic sweeper's order
+    seeds = [next(o for o in job if o.startswith("seed=")) for job in jobs]
+    assert seeds == sorted(seeds, key=lambda o: int(o.split("=")[1]))  # seed-major
     if preset == "table1":
         assert set(params.method.split(",")) == {"uniform", "cmaes_paper", "bo_paper",
                                                  "labo_paper", "bo", "turbo", "labo"}

@@ -18,7 +18,13 @@ from codesign.design import reference_theta
 from codesign.report.cli import main as report
 from codesign.report.collect import best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
-from codesign.report.stats import bootstrap_difference, paper_claims
+from codesign.report.stats import (
+    Resolution,
+    bootstrap_difference,
+    paper_claims,
+    paper_gaps,
+    resolution,
+)
 from codesign.report.tables import by_class, by_training, table1, to_markdown
 from codesign.results.cli import main as results_cli
 from codesign.results.describe import NOTE_TAG, of_record
@@ -112,6 +118,26 @@ def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
         paper_claims([*results, replace(results[0], budget=3)])
 
 
+def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
+    """Pooled over the rows with 2+ runs (LABO's 2-finger row has 1); the widths and the
+    seeds a side follow the normal formulas (z 1.96 and 0.84 for 95% and 80%)."""
+    results = from_records(records).results
+    rows = [[0.6, 0.7, 0.65, 0.55, 0.6], *[[0.1, 0.2, 0.15, 0.1, 0.2]] * 2,
+            [0.5, 0.6, 0.55, 0.5, 0.6], [0.5, 0.5]]
+    pooled = sum((len(r) - 1) * np.var(r, ddof=1) for r in rows) / sum(len(r) - 1 for r in rows)
+    got = resolution(results)
+    assert (got.rows, got.runs) == (5, 22) and got.spread == pytest.approx(np.sqrt(pooled))
+    res = Resolution(0.15, 3, 9)
+    assert res.half_width(5) == pytest.approx(1.95996 * 0.15 * np.sqrt(2 / 5), rel=1e-4)
+    assert res.seeds_for(0.13) == 21  # 2 (2.8016 x 0.15 / 0.13)^2 = 20.9
+    assert res.seeds_for(1.0) == 2, "never fewer than a side needs to have a spread"
+    gaps = dict(paper_gaps(results))
+    assert gaps["LABO > BO"] == pytest.approx(0.13) and gaps["CMA-ES > Uniform"] == \
+        pytest.approx(0.19)
+    assert gaps["LABO 4 fingers > 6 fingers"] == pytest.approx(-0.06), "the paper's own Table 2"
+    assert resolution(results[:1]) is None
+
+
 def test_success_per_complexity_class(records: Path) -> None:
     table = by_class(table1(from_records(records).results))
     rows = {row.key: row.ours for row in table.rows}
@@ -147,6 +173,11 @@ def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
         in text
     assert "| LABO | ours | 0.62 ± 0.06 | 0.31 ± 0.03 | 0.00 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
     assert "## What the search saw" in text
+    assert "Seeds and resolution:" in text and "Seeds and resolution:" in printed
+    need = resolution(from_records(records).results).seeds_for(0.13)
+    assert f"| LABO > BO | +0.13 | {need} |" in text
+    assert "| LABO 4 fingers > 6 fingers | -0.06 | - (the paper's means do not order them) |" \
+        in text
     assert "| LABO | ours | -3.00 ± 1.58 | 0.50 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
     assert "Training score" in printed
     for png in ("results-table1-classes.png", "results-table2-classes.png"):

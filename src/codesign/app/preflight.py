@@ -26,7 +26,7 @@ _NOT_A_RUN = ("help", "hydra_help", "version", "cfg", "info", "shell_completion"
               "experimental_rerun", "config_path", "config_dir")
 
 
-def _jobs(primary: DictConfig, overrides: Sequence[str]) -> list[list[str]]:
+def sweep_overrides(primary: DictConfig, overrides: Sequence[str]) -> list[list[str]]:
     """Each job's overrides as the basic sweeper will form them (sweeper params first)."""
     params = primary.hydra.sweeper.get("params") or {}
     arguments = [f"{k}={v}" for k, v in params.items()] + list(overrides)
@@ -63,8 +63,8 @@ def preflight(argv: Sequence[str]) -> None:
         primary = compose(name, overrides=plain if args.multirun else overrides,
                           return_hydra_config=True)
         basic = args.multirun and primary.hydra.sweeper.get("_target_") == BASIC_SWEEPER
-        jobs = [compose(name, overrides=job) for job in _jobs(primary, overrides)] if basic \
-            else [primary]
+        jobs = ([compose(name, overrides=job) for job in sweep_overrides(primary, overrides)]
+                if basic else [primary])
     for cfg in jobs:
         validate(cfg)
     for cfg in _distinct(jobs, "protocol"):

@@ -3,12 +3,13 @@
 SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
 an MLflow experiment name (``table1``) or a sweep folder
 (``multirun/2024-05-01/12-00-00``). The tables (Table 1 and 2, the same per complexity
-class, and a bootstrap interval for each ordering the paper claims) are printed and
-written as markdown with a convergence PNG per table and a PNG per class table beside
-it, and a gallery of each row's best hand in ``<out stem>-gallery/``; the runs of an
-MLflow store also get a report run in their experiment (records have no store: none is
-logged). Text below a ``NOTES_MARKER`` line in an existing markdown file (the reader's
-discussion of the numbers) is kept when the file is written again.
+class, a bootstrap interval for each ordering the paper claims and the seeds each would
+need at the spread measured) are printed and written as markdown with a convergence PNG
+per table and a PNG per class table beside it, and a gallery of each row's best hand in
+``<out stem>-gallery/``; the runs of an MLflow store also get a report run in their
+experiment (records have no store: none is logged). Text below a ``NOTES_MARKER`` line
+in an existing markdown file (the reader's discussion of the numbers) is kept when the
+file is written again.
 """
 
 from __future__ import annotations
@@ -25,7 +26,13 @@ from mlflow.tracking import MlflowClient
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
 from codesign.report import gallery, stats
-from codesign.report.collect import Collection, from_experiments, from_records, from_sweep
+from codesign.report.collect import (
+    Collection,
+    RunResult,
+    from_experiments,
+    from_records,
+    from_sweep,
+)
 from codesign.report.plot import write_classes, write_convergence
 from codesign.report.tables import (
     Table,
@@ -63,6 +70,13 @@ STATS_NOTE = (f"Each claim of the paper against our runs: the difference in mean
               f"bootstrap interval ({stats.RESAMPLES:,} resamples of each side's runs with "
               f"replacement, seed {stats.SEED}); \"holds\" where the interval is above 0, "
               f"\"reversed\" below, \"not resolved\" where it contains 0.")
+SELECTION_NOTE = ("The tables above report the design of highest training score, as the paper "
+                  "does. `python -m codesign.results retest --select success` tries, for each "
+                  "finished record, the design of highest training success instead (ties: the "
+                  "higher score) on the same novel objects, with the run's protocol and seed; "
+                  "the difference is paired run by run (success - score), with a "
+                  f"{stats.LEVEL:.0%} bootstrap interval of its mean over the runs. Runs "
+                  "without that retest are left out here.")
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
 
@@ -109,8 +123,18 @@ def kept_notes(out: Path) -> str:
     return "" if at < 0 else text[at:]
 
 
+Claims = tuple[str, list[stats.Comparison], str]  # title, comparisons, seeds section or ""
+
+
+def seeds_section(results: list[RunResult]) -> str:
+    """One setup's resolution over seeds against the paper's gaps (markdown), or ""."""
+    res = stats.resolution(results)
+    return stats.resolution_markdown(res, stats.paper_gaps(results)) if res else ""
+
+
 def markdown(tables: list[Table], class_tables: list[Table], training_tables: list[Table],
-             claims: list[tuple[str, list[stats.Comparison]]], collection: Collection,
+             claims: list[Claims], choices: list[tuple[str, list[stats.Selection]]],
+             collection: Collection,
              images: dict[str, Path], gallery_section: str, command: str) -> str:
     """The report: the tables with their PNGs, the claims, the gallery (may be "")."""
     results = collection.results
@@ -127,9 +151,15 @@ def markdown(tables: list[Table], class_tables: list[Table], training_tables: li
     for table in training_tables:
         lines += [to_markdown(table), ""]
     lines += ["## The paper's orderings, tested", "", STATS_NOTE, ""]
-    for title, comparisons in claims:
+    for title, comparisons, seeds in claims:
         lines += [stats.to_markdown(comparisons, title) if comparisons
                   else f"### {title}\n\nNo claim has runs on both of its sides.", ""]
+        lines += [seeds, ""] if seeds else []
+    if any(rows for _, rows in choices):
+        lines += ["## Choosing the best design: by score or by training success", "",
+                  SELECTION_NOTE, ""]
+        for title, rows in choices:
+            lines += [f"### {title}", "", stats.selection_markdown(rows), ""] if rows else []
     if gallery_section:
         lines += [gallery_section]
     if collection.skipped:
@@ -190,8 +220,10 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     class_tables = [by_class(t) for t in tables]
     training_tables = [by_training(t) for t in tables]
-    claims = [(f"Orderings{'' if len(groups) == 1 else f' ({label})'}", stats.paper_claims(group))
-              for label, group in groups]
+    claims = [(f"Orderings{'' if len(groups) == 1 else f' ({label})'}", stats.paper_claims(group),
+               seeds_section(group)) for label, group in groups]
+    choices = [(f"Choice of the best design{'' if len(groups) == 1 else f' ({label})'}",
+                stats.selections(group)) for label, group in groups]
     out = (args.out or default_out(args.sources)).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     images = {t.name: write_convergence(t, out.with_name(f"{out.stem}-{t.name}.png"))
@@ -203,14 +235,19 @@ def main(argv: list[str] | None = None) -> int:
         tables, collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
-    out.write_text(markdown(tables, class_tables, training_tables, claims, collection, images,
-                            section, command)
+    out.write_text(markdown(tables, class_tables, training_tables, claims, choices, collection,
+                            images, section, command)
                    + kept_notes(out))
     print(f"Setup: {setup_line(collection.results)}\n")
     for table in [*tables, *class_tables, *training_tables]:
         print(to_text(table), end="\n\n")
-    for title, comparisons in claims:
+    for title, comparisons, seeds in claims:
         print(stats.to_text(comparisons, title), end="\n\n")
+        if seeds:
+            print(seeds, end="\n\n")
+    for title, rows in choices:
+        if rows:
+            print(f"{title}\n{stats.selection_markdown(rows)}", end="\n\n")
     drawn = f" and {len(entries)} hands in {out.stem}-gallery/" if entries else ""
     print(f"wrote {out}, {', '.join(p.name for p in images.values())}{drawn}")
     if not args.no_mlflow and not collection.records:

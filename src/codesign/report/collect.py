@@ -8,6 +8,7 @@ import tempfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from mlflow.entities import Run as MlflowRun
@@ -18,6 +19,7 @@ from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find
+from codesign.results.retest import retests
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
 CURVE_METRIC = "train/best_success"
@@ -42,6 +44,9 @@ class RunResult:
         theta: its design vector (185,) where the source holds it inline (records), else
             None (``best_theta`` fetches it).
         config: its resolved configuration where the source keeps it (records), else None.
+        retested: the entries of ``codesign.results.retest`` by rule (the chosen design's
+            evaluation, ``same_as_final``, ``test_success``...): records with retests, else
+            empty.
     """
 
     run_id: str
@@ -60,6 +65,7 @@ class RunResult:
     train_success: float = float("nan")
     theta: tuple[float, ...] | None = field(default=None, repr=False)
     config: dict | None = field(default=None, repr=False)
+    retested: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
 
 
 def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
@@ -190,7 +196,8 @@ def _from_record(record: RunRecord) -> RunResult | None:
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
         cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
-        config=meta["params"])
+        config=meta["params"],
+        retested=retests(record))
 
 
 def from_records(folder: Path) -> Collection:

@@ -11,6 +11,8 @@ from matplotlib.figure import Figure
 
 from codesign.report.tables import Table
 
+_LINESTYLES = ("-", "--", "-.", ":")  # rows whose medians coincide stay told apart
+
 
 def curves(table: Table) -> dict[str, np.ndarray]:
     """Per row, its runs' best-of-all training success, shape (n_runs, max budget), NaN-padded."""
@@ -26,7 +28,7 @@ def curves(table: Table) -> dict[str, np.ndarray]:
 
 def write_convergence(table: Table, path: Path) -> Path:
     """The PNG: one median line per row with its interquartile band (over seeds)."""
-    figure = Figure(figsize=(7, 4.5), layout="constrained")
+    figure = Figure(figsize=(8.5, 4.5), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.subplots()
     for i, (label, stack) in enumerate(curves(table).items()):
@@ -35,12 +37,13 @@ def write_convergence(table: Table, path: Path) -> Path:
             warnings.simplefilter("ignore", RuntimeWarning)
             low, median, high = np.nanpercentile(stack, [25, 50, 75], axis=0)
         name = label if table.key_header == "Method" else f"{label} fingers"
-        axes.plot(x, median, color=f"C{i}", label=f"{name} (n={stack.shape[0]})")
+        axes.plot(x, median, color=f"C{i}", linestyle=_LINESTYLES[i % len(_LINESTYLES)],
+                  label=f"{name} (n={stack.shape[0]})")
         if stack.shape[0] > 1:
             axes.fill_between(x, low, high, color=f"C{i}", alpha=0.2, linewidth=0)
     axes.set(xlabel="evaluations", ylabel="best training success so far", ylim=(-0.02, 1.02),
              title=f"{table.title.split(':')[0]}: median and IQR over seeds")
-    axes.legend(loc="lower right")
+    axes.legend(loc="center left", bbox_to_anchor=(1.01, 0.5))  # beside the curves, not on them
     figure.savefig(path, dpi=110)
     return path
 

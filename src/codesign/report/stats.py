@@ -9,13 +9,15 @@ of one row (one run: one value, its best design's), resampled with replacement o
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
 
 from codesign.report.collect import RunResult
-from codesign.report.tables import METHODS, split_setups
+from codesign.report.tables import METHODS, PAPER_TABLE1, PAPER_TABLE2, split_setups
 
 RESAMPLES = 10_000
 LEVEL = 0.95
@@ -28,6 +30,8 @@ ORDERS = (("labo_paper", "bo_paper", "cmaes_paper", "uniform"), ("labo", "bo", "
 CHEAPEST = (("labo_paper", ("bo_paper", "cmaes_paper", "uniform")),
             ("labo", ("bo", "cmaes", "uniform")))
 BEST_FINGERS, OTHER_FINGERS = (3, 4), (2, 5, 6)
+POWER = 0.80  # the chance of resolving a true gap that ``Resolution.seeds_for`` plans for
+SHOWN_SEEDS = (3, 5, 10, 20)  # seeds a side at which ``resolution_markdown`` gives the width
 
 
 def bootstrap_difference(a: Sequence[float], b: Sequence[float], resamples: int = RESAMPLES,
@@ -85,6 +89,154 @@ class Comparison:
         return "reversed" if self.high < 0 else "not resolved"
 
 
+def _groups(results: Sequence[RunResult]) -> tuple[dict[str, list[RunResult]],
+                                                     dict[int, list[RunResult]]]:
+    """The runs by row: free finger count by method, LABO's fixed counts by finger count."""
+    free: dict[str, list[RunResult]] = {}
+    fixed: dict[int, list[RunResult]] = {}
+    for r in results:
+        if r.fingers is None:
+            free.setdefault(r.method, []).append(r)
+        elif r.method == "labo":
+            fixed.setdefault(r.fingers, []).append(r)
+    return free, fixed
+
+
+@dataclass(frozen=True)
+class Resolution:
+    """How far apart two methods must be for a given number of seeds to tell them apart.
+
+    Attributes:
+        spread: the pooled standard deviation over seeds of the runs' novel success (each
+            row's sample variance, weighted by its runs - 1).
+        rows: rows with 2 or more runs that it pools.
+        runs: their runs.
+    """
+
+    spread: float
+    rows: int
+    runs: int
+
+    def half_width(self, seeds: int) -> float:
+        """The half-width of the ``LEVEL`` interval of a difference of two means of
+        ``seeds`` runs each (normal approximation, the pooled spread on both sides)."""
+        return _z((1 + LEVEL) / 2) * self.spread * math.sqrt(2 / seeds)
+
+    def seeds_for(self, gap: float) -> int:
+        """Seeds a side for a ``POWER`` chance that the interval excludes 0 when the true
+        difference is ``gap`` (> 0): ``2 (z_level + z_power)^2 spread^2 / gap^2``."""
+        z = _z((1 + LEVEL) / 2) + _z(POWER)
+        return max(MIN_RUNS, math.ceil(2 * (z * self.spread / gap) ** 2))
+
+
+def _z(p: float) -> float:
+    return NormalDist().inv_cdf(p)
+
+
+def resolution(results: Sequence[RunResult]) -> Resolution | None:
+    """The seeds' resolution of one setup's runs; None when no row has 2 runs."""
+    free, fixed = _groups(results)
+    rows = [[r.test["overall"] for r in runs] for runs in (*free.values(), *fixed.values())
+            if len(runs) >= MIN_RUNS]
+    if not rows:
+        return None
+    dof = sum(len(row) - 1 for row in rows)
+    pooled = sum((len(row) - 1) * float(np.var(row, ddof=1)) for row in rows) / dof
+    return Resolution(math.sqrt(pooled), len(rows), sum(len(row) for row in rows))
+
+
+def paper_gaps(results: Sequence[RunResult]) -> list[tuple[str, float]]:
+    """``(claim, the paper's own difference in overall novel success)`` for each success
+    claim that has a table among ``results`` (Table 1: free finger counts; Table 2: LABO's
+    fixed ones)."""
+    free, fixed = _groups(results)
+    chain = ORDERS[1]  # the paper's methods, by the names of its Table 1
+    gaps = []
+    if free:
+        gaps += [(f"{METHODS[a]} > {METHODS[b]}",
+                  PAPER_TABLE1[a]["overall"][0] - PAPER_TABLE1[b]["overall"][0])
+                 for a, b in zip(chain, chain[1:], strict=False)]
+    if fixed:
+        gaps += [(f"LABO {a} fingers > {b} fingers",
+                  PAPER_TABLE2[a]["overall"][0] - PAPER_TABLE2[b]["overall"][0])
+                 for a in BEST_FINGERS for b in OTHER_FINGERS]
+    return gaps
+
+
+def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> str:
+    """The resolution as a paragraph and a table of the seeds each paper gap needs."""
+    widths = ", ".join(f"±{res.half_width(n):.2f} with {n}" for n in SHOWN_SEEDS)
+    lines = [f"Seeds and resolution: the best designs' novel success spreads over seeds by "
+             f"σ = {res.spread:.2f} (pooled over the {res.rows} rows with {MIN_RUNS} or more "
+             f"runs, {res.runs} runs). At that spread a {LEVEL:.0%} interval of a difference "
+             f"of two rows' means is about 1.96σ√(2/n) wide either side, n seeds a side "
+             f"(normal approximation): {widths}. The seeds a side that give a "
+             f"chance of {POWER:.0%} to resolve the gap the paper itself reports:", "",
+             "| Claim (paper) | Paper's gap | Seeds a side |", "| --- | --- | --- |"]
+    for claim, gap in gaps:
+        need = str(res.seeds_for(gap)) if gap > 0 else "- (the paper's means do not order them)"
+        lines.append(f"| {claim} | {gap:+.2f} | {need} |")
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Selection:
+    """One row's runs with both choices of best design tried on the novel objects.
+
+    Attributes:
+        label: the row (a method, a finger count, or ``All``).
+        runs: runs with a ``success`` retest; same: of them, where both rules chose the same.
+        by_score, by_success: mean novel success of the design of highest training score
+            (the run's own) and of highest training success.
+        low, high: the ``LEVEL`` bootstrap interval of the mean paired difference
+            (success - score) over the runs (NaN with fewer than ``MIN_RUNS``).
+    """
+
+    label: str
+    runs: int
+    same: int
+    by_score: float
+    by_success: float
+    low: float
+    high: float
+
+
+def selections(results: Sequence[RunResult]) -> list[Selection]:
+    """Per row with retested runs, then ``All``: what choosing by training success instead
+    of by score gives on novel objects, paired run by run ([] when no run is retested)."""
+    free, fixed = _groups(results)
+    order = list(METHODS)  # Table 1's order; other methods after, by name
+    rows = [(METHODS.get(m, m), free[m]) for m in sorted(
+        free, key=lambda m: (order.index(m) if m in order else len(order), m))]
+    rows += [(f"LABO {n} fingers", runs) for n, runs in sorted(fixed.items())]
+    rows = [(label, [r for r in runs if "success" in r.retested]) for label, runs in rows]
+    rows = [(label, runs) for label, runs in rows if runs]
+    if not rows:
+        return []
+    out = []
+    for label, group in [*rows, ("All", [r for _, runs in rows for r in runs])]:
+        score = np.array([r.test["overall"] for r in group])
+        success = np.array([r.retested["success"]["test_success"]["overall"] for r in group])
+        low = high = np.nan
+        if len(group) >= MIN_RUNS:  # paired: the runs' differences against no difference
+            _, low, high = bootstrap_difference(sorted(success - score), [0.0])
+        same = sum(bool(r.retested["success"]["same_as_final"]) for r in group)
+        out.append(Selection(label, len(group), same, float(score.mean()),
+                             float(success.mean()), low, high))
+    return out
+
+
+def selection_markdown(rows: Sequence[Selection]) -> str:
+    """The rows as a markdown table."""
+    lines = ["| Row | Runs | Same design | Novel success, by score | by training success | "
+             f"Difference | {LEVEL:.0%} CI |", "|" + " --- |" * 7]
+    for r in rows:
+        interval = "-" if np.isnan(r.low) else f"[{r.low:+.2f}, {r.high:+.2f}]"
+        lines.append(f"| {r.label} | {r.runs} | {r.same} | {r.by_score:.2f} | "
+                     f"{r.by_success:.2f} | {r.by_success - r.by_score:+.2f} | {interval} |")
+    return "\n".join(lines)
+
+
 def _compare(claim: str, measure: str, better: Sequence[RunResult],
              worse: Sequence[RunResult]) -> Comparison:
     def values(results: Sequence[RunResult]) -> list[float]:
@@ -109,13 +261,7 @@ def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
     if len(setups) > 1:
         raise ValueError(f"the claims would compare runs of {len(setups)} setups "
                          f"({'; '.join(setups)}): split them with split_setups")
-    free: dict[str, list[RunResult]] = {}
-    fixed: dict[int, list[RunResult]] = {}
-    for r in results:
-        if r.fingers is None:
-            free.setdefault(r.method, []).append(r)
-        elif r.method == "labo":
-            fixed.setdefault(r.fingers, []).append(r)
+    free, fixed = _groups(results)
     pairs = [(SUCCESS, METHODS[a], METHODS[b], free.get(a), free.get(b))
              for order in ORDERS for a, b in zip(order, order[1:], strict=False)]
     pairs += [(COST, METHODS[a], METHODS[b], free.get(a), free.get(b))

@@ -1,6 +1,8 @@
-"""``python -m codesign.results {list,load} [FOLDER]``: the run records under ``results/``.
+"""``python -m codesign.results {list,load,retest} [FOLDER]``: the run records under ``results/``.
 
-``list`` prints one line per record (its progress); ``load`` brings the records into an
+``list`` prints one line per record (its progress); ``retest --select success`` tries the
+design of highest training success of each finished record on its novel objects
+(``codesign.results.retest``); ``load`` brings the records into an
 MLflow store (``--tracking-uri``, default the repository's ``mlflow.db``) so that the
 UI shows them: a run per record with its params, tags, per-evaluation metrics, final
 metrics, the best hand (``theta.json``, ``hand.urdf``, ``hand.png`` and
@@ -18,6 +20,7 @@ from pathlib import Path
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import default_uri
 from codesign.results.record import RecordError, RunRecord, find
+from codesign.results.retest import SELECTIONS, retest, retests
 
 DEFAULT_DIR = REPO_ROOT / "results"
 
@@ -39,15 +42,53 @@ def progress_line(record: RunRecord) -> str:
             f"best score {score}{test}{pace}  {status}  [{record.folder.name}]")
 
 
+def retest_all(found: Sequence[RunRecord], rule: str, changed_code: bool, again: bool) -> int:
+    """Retest each finished record by ``rule`` (those done before skipped unless ``again``),
+    one line each; 1 when one was refused (the others are kept)."""
+    refused = 0
+    for record in found:
+        name = f"{record.meta['experiment']}/{record.meta['name']}"
+        if not record.finished:
+            continue
+        if rule in retests(record) and not again:
+            print(f"{name}: retested by {rule} already; skipped (--again evaluates it again)")
+            continue
+        try:
+            entry = retest(record, rule, changed_code)
+        except RecordError as err:
+            print(f"codesign.results: error: {err}", file=sys.stderr)
+            refused += 1
+            continue
+        final = record.meta["final"]
+        how = ("the run's own design" if entry["same_as_final"]
+               else f"evaluation {entry['evaluation']}")
+        line = (f"{name}: by {rule}, {how} (training success {entry['train_success']:.2f}, "
+                f"score {entry['score']:.2f}): novel {entry['test_success']['overall']:.2f}; "
+                f"the run's (evaluation {final['evaluation']}): "
+                f"{final['test_success']['overall']:.2f}")
+        if rule == "score" and final.get("test_tasks"):
+            differ = sum(entry["test_tasks"][k] != v for k, v in final["test_tasks"].items())
+            line += f"; {differ} of {len(final['test_tasks'])} novel tasks differ from the run's"
+        print(line, flush=True)
+    return 1 if refused else 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """List or load records; 1 (with one line) when the folder holds none or a bad one."""
     parser = argparse.ArgumentParser(prog="python -m codesign.results", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=("list", "load"))
+    parser.add_argument("command", choices=("list", "load", "retest"))
     parser.add_argument("folder", nargs="?", type=Path, default=DEFAULT_DIR,
                         help="records, or a folder above them (default: results/)")
     parser.add_argument("--tracking-uri", default=None,
                         help="for load (default: the repository's mlflow.db)")
+    parser.add_argument("--select", default="success", choices=tuple(SELECTIONS),
+                        help="for retest: the rule that chooses the design (default success; "
+                             "score: the run's own choice again, a reproducibility check)")
+    parser.add_argument("--changed-code", action="store_true",
+                        help="for retest: allow records evaluated with other code")
+    parser.add_argument("--again", action="store_true",
+                        help="for retest: evaluate records that have a retest by this rule")
     args = parser.parse_args(argv)
     try:
         found = find(args.folder)
@@ -61,6 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         for record in found:
             print(progress_line(record))
         return 0
+    if args.command == "retest":
+        return retest_all(found, args.select, args.changed_code, args.again)
     from codesign.results.store import sync  # MLflow and the renderer: only to load
 
     uri = args.tracking_uri or default_uri()

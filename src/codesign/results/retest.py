@@ -1,0 +1,118 @@
+"""Another choice of a finished run's best design, tried on the run's novel objects.
+
+A run reports the design of highest training score; the score is dense where success is
+binary, so the design with the highest training success may be another one. ``retest``
+chooses a finished record's design by a rule (``SELECTIONS``), evaluates it on the
+record's novel tasks exactly as the run's final evaluation did (its task set, test
+protocol, seed and finger count, with today's code, which must be the record's), and
+keeps the outcome in ``retests.json`` beside the record, one entry per rule. The record
+itself is not touched. Rule ``score`` is the run's own choice evaluated again: its
+outcome must equal the record's, which checks that the evaluation is reproducible.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+from omegaconf import OmegaConf
+
+from codesign.app.ledger import Record
+from codesign.cache import write_atomic
+from codesign.results.record import RecordError, RunRecord
+
+RETESTS_FILE = "retests.json"
+
+
+def _by_score(r: Record) -> tuple[float, ...]:
+    return (r.score, -r.evaluation)  # the ledger's own rule (``Ledger.best``)
+
+
+def _by_success(r: Record) -> tuple[float, ...]:
+    return (r.success["overall"], r.score, -r.evaluation)  # ties: the higher score, earlier
+
+
+SELECTIONS: dict[str, Callable[[Record], tuple[float, ...]]] = {
+    "score": _by_score, "success": _by_success}
+
+
+def select(records: list[Record], rule: str) -> Record | None:
+    """The record ``rule`` chooses among the scored ones (None: every design rejected).
+
+    Raises:
+        ValueError: an unknown rule, naming the rules there are.
+    """
+    if rule not in SELECTIONS:
+        raise ValueError(f"selection {rule!r} is not one of {', '.join(SELECTIONS)}")
+    scored = [r for r in records if r.score is not None]
+    return max(scored, key=SELECTIONS[rule]) if scored else None
+
+
+def retests(record: RunRecord) -> dict[str, dict[str, Any]]:
+    """The record's retests by rule (``{}`` when it has none)."""
+    path = record.folder / RETESTS_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str, Any]:
+    """Evaluate the design ``rule`` chooses on the record's novel tasks; keep and return the
+    entry (its evaluation number, score, training success, cost, success per grasp type
+    and per class on the novel tasks, 0/1 per novel task, and the code digest).
+
+    A rule that chooses the run's own best design under another name than ``score``
+    reuses the run's own outcome (``same_as_final``) instead of evaluating it again.
+
+    Raises:
+        RecordError: the record is not finished, or a design to evaluate meets code or a
+            task set that is not the record's (``changed_code`` allows the code), or its
+            evaluation had infrastructure errors.
+        ValueError: an unknown rule.
+    """
+    from codesign.app.config import build_protocol, build_taskset, build_test_protocol
+    from codesign.app.inputs import CODE_TAG, TASKSET_TAG, code_manifest, digest, taskset_manifest
+    from codesign.app.ledger import class_summary, success_summary
+    from codesign.sim import Evaluator
+
+    final = record.meta.get("final")
+    if not record.finished or not final:
+        raise RecordError(f"{record.folder} is {record.meta['status']} without a final "
+                          "evaluation; only a finished run can be retested")
+    chosen = select(record.records, rule)
+    if chosen is None:
+        raise RecordError(f"{record.folder}: every design was rejected; nothing to retest")
+    entry: dict[str, Any] = {"evaluation": chosen.evaluation, "score": chosen.score,
+                             "train_success": chosen.success["overall"], "cost": chosen.cost,
+                             "created": datetime.now(UTC).isoformat(timespec="seconds")}
+    if chosen.evaluation == final["evaluation"] and rule != "score":
+        entry |= {"same_as_final": True, "code_digest": record.meta["tags"].get(CODE_TAG),
+                  "test_success": final["test_success"],
+                  "test_by_class": final["test_by_class"], "test_tasks": final["test_tasks"]}
+    else:
+        code, recorded_code = digest(code_manifest()), record.meta["tags"].get(CODE_TAG)
+        if code != recorded_code and not changed_code:
+            raise RecordError(f"{record.folder} was evaluated with code {recorded_code}, this "
+                              f"checkout's is {code}; check that code out, or pass "
+                              "--changed-code and say so beside the figures")
+        cfg = OmegaConf.create(record.meta["config"])
+        ts = build_taskset(cfg)
+        if digest(taskset_manifest(ts)) != record.meta["tags"].get(TASKSET_TAG):
+            raise RecordError(f"{record.folder}: the task set {cfg.taskset.name!r} is not the "
+                              "one the run was evaluated on; check out the run's objects")
+        protocol = build_test_protocol(cfg) or build_protocol(cfg)
+        with Evaluator(ts.test, protocol, "serial", seed=cfg.seed, fingers=cfg.fingers) as run:
+            (test,) = run([np.array(chosen.theta)], ts.test)
+        if test.infra_errors:
+            raise RecordError(f"{record.folder}: {len(test.infra_errors)} novel trials had "
+                              "infrastructure errors; nothing kept, run it again")
+        types, classes = [t.grasp_type for t in ts.test], [t.complexity for t in ts.test]
+        entry |= {"same_as_final": False, "code_digest": code,
+                  "test_success": success_summary(test.successes, types),
+                  "test_by_class": class_summary(test.successes, classes),
+                  "test_tasks": {t.name: int(s)
+                                 for t, s in zip(ts.test, test.successes, strict=True)}}
+    text = json.dumps(retests(record) | {rule: entry}, indent=1, sort_keys=True) + "\n"
+    write_atomic(record.folder / RETESTS_FILE, lambda tmp: tmp.write_text(text))
+    return entry

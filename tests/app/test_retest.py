@@ -1,0 +1,104 @@
+"""Another choice of a run's best design, tried on its novel objects: the rules on known
+ledgers, and real retests of the sweep's finished records (copied: the shared records stay
+as they are), reproducing the run's own evaluation and reported beside it."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from codesign.app.ledger import Record
+from codesign.report.cli import main as report
+from codesign.report.collect import from_records
+from codesign.report.stats import selections
+from codesign.results.cli import main as results_cli
+from codesign.results.record import RecordError, find
+from codesign.results.retest import RETESTS_FILE, retest, retests, select
+
+from .conftest import Store
+
+
+def _record(evaluation: int, score: float | None, success: float) -> Record:
+    return Record(evaluation=evaluation, theta=(0.5,), score=score, cost=1.0,
+                  rejection=None if score is not None else "too heavy", successes=(),
+                  success={"overall": success})
+
+
+def test_the_rules_choose_by_score_or_by_success_with_ties_to_the_score() -> None:
+    records = [_record(1, -3.0, 0.5), _record(2, -1.0, 0.25), _record(3, None, 0.0),
+               _record(4, -2.0, 0.5), _record(5, -1.0, 0.0)]
+    assert select(records, "score").evaluation == 2, "the earliest of the highest score"
+    assert select(records, "success").evaluation == 4, "of success 0.5, the higher score"
+    assert select([_record(1, None, 0.0)], "success") is None
+    with pytest.raises(ValueError, match="selection 'best' is not one of score, success"):
+        select(records, "best")
+
+
+@pytest.fixture
+def copied(store: Store, sweep: Path, tmp_path: Path) -> Path:
+    """The sweep's records (uniform and CMA-ES, seeds 0 and 1, budget 4), copied."""
+    for record in find(store.results / "paper"):
+        if record.meta["name"].startswith(("uniform", "cmaes")):
+            shutil.copytree(record.folder, tmp_path / "paper" / record.folder.name)
+    return tmp_path
+
+
+@pytest.mark.slow
+def test_a_retest_by_score_reproduces_the_runs_own_evaluation(
+        copied: Path, capsys: pytest.CaptureFixture) -> None:
+    """Rule ``score`` evaluates the run's own best design again: the same 0/1 on every
+    novel task. Rule ``success`` keeps the design it chose, and the report pairs it."""
+    folders = [r.folder for r in find(copied) if r.meta["name"].startswith("uniform")]
+    assert results_cli(["retest", str(folders[0]), "--select", "score"]) == 0
+    (record,) = find(folders[0])
+    entry = retests(record)["score"]
+    final = record.meta["final"]
+    assert entry["evaluation"] == final["evaluation"] and not entry["same_as_final"]
+    assert entry["test_tasks"] == final["test_tasks"] and entry["test_success"] == \
+        pytest.approx(final["test_success"])
+    assert f"0 of {len(final['test_tasks'])} novel tasks differ" in capsys.readouterr().out
+
+    assert results_cli(["retest", str(copied), "--select", "success"]) == 0
+    printed = capsys.readouterr().out
+    for record in find(copied):
+        entry = retests(record)["success"]
+        chosen = select(record.records, "success")
+        assert entry["evaluation"] == chosen.evaluation
+        assert entry["same_as_final"] == (chosen.evaluation == record.meta["final"]["evaluation"])
+        assert set(entry["test_tasks"]) == {t["name"] for t in record.meta["tasks"]["test"]}
+        assert entry["test_success"]["overall"] == pytest.approx(
+            sum(entry["test_tasks"].values()) / len(entry["test_tasks"]))
+    assert results_cli(["retest", str(copied), "--select", "success"]) == 0
+    assert printed.count("by success") == 4 and "already; skipped" in capsys.readouterr().out
+
+    results = from_records(copied).results
+    (*rows, everything) = selections(results)
+    assert [r.label for r in rows] == ["Uniform", "CMA-ES"] and everything.runs == 4
+    assert everything.by_score == pytest.approx(sum(r.test["overall"] for r in results) / 4)
+    out = copied / "results.md"
+    assert report([str(copied), "--out", str(out), "--no-gallery"]) == 0
+    assert "## Choosing the best design: by score or by training success" in out.read_text()
+    assert f"| All | 4 | {everything.same} |" in out.read_text()
+
+
+@pytest.mark.slow
+def test_a_record_of_other_code_is_refused_and_the_others_are_retested(
+        copied: Path, capsys: pytest.CaptureFixture) -> None:
+    """A design to evaluate (rule ``score`` always evaluates) meets other code: one line
+    names the record and the two code digests; the other records go on."""
+    first, *others = find(copied)
+    meta = json.loads((first.folder / "record.json").read_text())
+    meta["tags"]["code_digest"] = "0123456789abcdef"
+    (first.folder / "record.json").write_text(json.dumps(meta))
+    assert results_cli(["retest", str(copied), "--select", "score"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "was evaluated with code 0123456789abcdef" in err[0]
+    assert "--changed-code" in err[0]
+    assert not (first.folder / RETESTS_FILE).exists()
+    assert all("score" in retests(r) for r in others)
+    with pytest.raises(RecordError, match="only a finished run can be retested"):
+        first.meta["status"] = "KILLED"
+        retest(first, "success")
