@@ -226,14 +226,19 @@ def selections(results: Sequence[RunResult]) -> list[Selection]:
     return out
 
 
+def _interval(low: float, high: float) -> str:
+    """``[-0.11, +0.17]``, or ``-`` where there is none (NaN)."""
+    return "-" if np.isnan(low) else f"[{low:+.2f}, {high:+.2f}]"
+
+
 def selection_markdown(rows: Sequence[Selection]) -> str:
     """The rows as a markdown table."""
     lines = ["| Row | Runs | Same design | Novel success, by score | by training success | "
              f"Difference | {LEVEL:.0%} CI |", "|" + " --- |" * 7]
     for r in rows:
-        interval = "-" if np.isnan(r.low) else f"[{r.low:+.2f}, {r.high:+.2f}]"
         lines.append(f"| {r.label} | {r.runs} | {r.same} | {r.by_score:.2f} | "
-                     f"{r.by_success:.2f} | {r.by_success - r.by_score:+.2f} | {interval} |")
+                     f"{r.by_success:.2f} | {r.by_success - r.by_score:+.2f} | "
+                     f"{_interval(r.low, r.high)} |")
     return "\n".join(lines)
 
 
@@ -280,16 +285,15 @@ def to_markdown(comparisons: Sequence[Comparison], title: str) -> str:
              f"| Claim (paper) | Measure | Runs (claimed better) | Runs (other) | Difference | "
              f"{level} CI | Verdict |", "|" + " --- |" * 7]
     for c in comparisons:
-        interval = "-" if np.isnan(c.low) else f"[{c.low:+.2f}, {c.high:+.2f}]"
         lines.append(f"| {c.claim} | {c.measure} | {c.n_better} | {c.n_worse} | "
-                     f"{c.difference:+.2f} | {interval} | {c.verdict} |")
+                     f"{c.difference:+.2f} | {_interval(c.low, c.high)} | {c.verdict} |")
     return "\n".join(lines)
 
 
 def to_text(comparisons: Sequence[Comparison], title: str) -> str:
     """The comparisons in fixed-width columns, for the terminal."""
     rows = [(c.claim, c.measure, f"{c.n_better} v {c.n_worse}", f"{c.difference:+.2f}",
-             "-" if np.isnan(c.low) else f"[{c.low:+.2f}, {c.high:+.2f}]", c.verdict)
+             _interval(c.low, c.high), c.verdict)
             for c in comparisons]
     header = ("Claim (paper)", "Measure", "Runs", "Difference", f"{LEVEL:.0%} CI", "Verdict")
     widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
