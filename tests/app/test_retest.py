@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from codesign.app.ledger import Record
+from codesign.app.ledger import Record, select
 from codesign.report.cli import main as report
 from codesign.report.collect import from_records
 from codesign.report.stats import selections
 from codesign.results.cli import main as results_cli
 from codesign.results.record import RecordError, find
-from codesign.results.retest import RETESTS_FILE, retest, retests, select
+from codesign.results.retest import RETESTS_FILE, retest, retests
 
 from .conftest import Store
 

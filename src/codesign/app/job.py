@@ -29,7 +29,7 @@ from codesign.app.config import (
     validate,
 )
 from codesign.app.lease import HEARTBEAT_TAG, OWNER_TAG, Lease, RunHeld, Stopped, StopSignals
-from codesign.app.ledger import Ledger, Record, class_summary, success_summary
+from codesign.app.ledger import Ledger, Record, class_summary, novel_outcome, success_summary
 from codesign.app.loop import (
     ATTEMPTS_ARTIFACT,
     InfraRetries,
@@ -206,9 +206,9 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         scored = retries.screen(run, [test], TEST_INFRA_METRIC, step, what)
         if scored:
             run.log_metrics([(TEST_INFRA_METRIC, float(scored), step)])
-        test_success = success_summary(test.successes, test_types)
-        by_class = class_summary(test.successes, test_classes)
-        test_tasks = {t.name: int(s) for t, s in zip(ts.test, test.successes, strict=True)}
+        outcome = novel_outcome(test.successes, ts.test)
+        test_success, by_class, test_tasks = (outcome[k] for k in
+                                              ("test_success", "test_by_class", "test_tasks"))
     design = decode(theta, fingers=cfg.fingers)
     final = {"evaluation": best.evaluation, "score": best.score,
              "train_success": best.success["overall"], "cost": design.cost,

@@ -12,15 +12,19 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from codesign.cache import write_atomic
 from codesign.design import GRASP_TYPES
 from codesign.sim.objects import COMPLEXITY_CLASSES
+
+if TYPE_CHECKING:
+    from codesign.sim.tasksets import Task
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +99,40 @@ def class_summary(successes: np.ndarray, complexities: Sequence[str]) -> dict[st
             if (kinds == c).any()}
 
 
+def novel_outcome(successes: np.ndarray, tasks: Sequence[Task]) -> dict[str, dict]:
+    """A design's final evaluation from its 0/1 per task, shape (n_tasks,): success per
+    grasp type (``test_success``), per complexity class (``test_by_class``) and per task
+    by name (``test_tasks``)."""
+    return {"test_success": success_summary(successes, [t.grasp_type for t in tasks]),
+            "test_by_class": class_summary(successes, [t.complexity for t in tasks]),
+            "test_tasks": {t.name: int(s) for t, s in zip(tasks, successes, strict=True)}}
+
+
+def _by_score(r: Record) -> tuple[float, ...]:
+    return (r.score, -r.evaluation)  # ties: the earlier
+
+
+def _by_success(r: Record) -> tuple[float, ...]:
+    return (r.success["overall"], r.score, -r.evaluation)  # ties: the higher score, earlier
+
+
+# How a run's best design is chosen among its scored records (``select``).
+SELECTIONS: dict[str, Callable[[Record], tuple[float, ...]]] = {
+    "score": _by_score, "success": _by_success}
+
+
+def select(records: Sequence[Record], rule: str) -> Record | None:
+    """The record ``rule`` chooses among the scored ones (None: every design rejected).
+
+    Raises:
+        ValueError: an unknown rule, naming the rules there are.
+    """
+    if rule not in SELECTIONS:
+        raise ValueError(f"selection {rule!r} is not one of {', '.join(SELECTIONS)}")
+    scored = [r for r in records if r.score is not None]
+    return max(scored, key=SELECTIONS[rule]) if scored else None
+
+
 class Ledger:
     """Batches of records of one run, appended in order and mirrored to a local folder.
 
@@ -121,8 +159,7 @@ class Ledger:
 
     def best(self) -> Record | None:
         """The record of highest score (the earliest on ties), None if all were rejected."""
-        scored = [r for r in self if r.score is not None]
-        return max(scored, key=lambda r: (r.score, -r.evaluation)) if scored else None
+        return select(self.records, "score")
 
     def append(self, batch: Sequence[Record]) -> Path:
         """Record a batch; return the batch file, durably on disk."""

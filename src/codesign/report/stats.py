@@ -17,7 +17,13 @@ from statistics import NormalDist
 import numpy as np
 
 from codesign.report.collect import RunResult
-from codesign.report.tables import METHODS, PAPER_TABLE1, PAPER_TABLE2, split_setups
+from codesign.report.tables import (
+    METHODS,
+    PAPER_TABLE1,
+    PAPER_TABLE2,
+    method_order,
+    split_setups,
+)
 
 RESAMPLES = 10_000
 LEVEL = 0.95
@@ -205,9 +211,7 @@ def selections(results: Sequence[RunResult]) -> list[Selection]:
     """Per row with retested runs, then ``All``: what choosing by training success instead
     of by score gives on novel objects, paired run by run ([] when no run is retested)."""
     free, fixed = _groups(results)
-    order = list(METHODS)  # Table 1's order; other methods after, by name
-    rows = [(METHODS.get(m, m), free[m]) for m in sorted(
-        free, key=lambda m: (order.index(m) if m in order else len(order), m))]
+    rows = [(METHODS.get(m, m), free[m]) for m in sorted(free, key=method_order)]
     rows += [(f"LABO {n} fingers", runs) for n, runs in sorted(fixed.items())]
     rows = [(label, [r for r in runs if "success" in r.retested]) for label, runs in rows]
     rows = [(label, runs) for label, runs in rows if runs]

@@ -147,14 +147,19 @@ def _row(key: str | int, label: str, results: Sequence[RunResult], paper: dict[s
                tuple(results))
 
 
+def method_order(method: str) -> tuple[int, str]:
+    """Sort key of a method: Table 1's order (``METHODS``), other methods after, by name."""
+    order = list(METHODS)
+    return (order.index(method) if method in order else len(order), method)
+
+
 def table1(results: Sequence[RunResult]) -> Table | None:
     """Methods compared with a free finger count; None without such runs.
 
     Rows are method labels (``bo``, ``bo_paper``, ...); both settings of a method sit
     beside the paper's figure for that method."""
     free = [r for r in results if r.fingers is None]
-    methods = sorted({r.method for r in free}, key=lambda m: (list(METHODS).index(m)
-                                                             if m in METHODS else len(METHODS), m))
+    methods = sorted({r.method for r in free}, key=method_order)
     rows = tuple(_row(m, METHODS.get(m, m), [r for r in free if r.method == m],
                       PAPER_TABLE1.get(m.removesuffix("_paper"), {})) for m in methods)
     return Table("table1", "Table 1: success rate of optimized hands on novel objects",

@@ -18,9 +18,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from codesign.app.config import REPO_ROOT
+from codesign.app.ledger import SELECTIONS
 from codesign.app.tracking import default_uri
 from codesign.results.record import RecordError, RunRecord, find
-from codesign.results.retest import SELECTIONS, retest, retests
+from codesign.results.retest import retest, retests
 
 DEFAULT_DIR = REPO_ROOT / "results"
 

@@ -2,53 +2,28 @@
 
 A run reports the design of highest training score; the score is dense where success is
 binary, so the design with the highest training success may be another one. ``retest``
-chooses a finished record's design by a rule (``SELECTIONS``), evaluates it on the
-record's novel tasks exactly as the run's final evaluation did (its task set, test
-protocol, seed and finger count, with today's code, which must be the record's), and
-keeps the outcome in ``retests.json`` beside the record, one entry per rule. The record
-itself is not touched. Rule ``score`` is the run's own choice evaluated again: its
+chooses a finished record's design by a rule (``codesign.app.ledger.SELECTIONS``),
+evaluates it on the record's novel tasks exactly as the run's final evaluation did (its
+task set, test protocol, seed and finger count, with today's code, which must be the
+record's), and keeps the outcome in ``retests.json`` beside the record, one entry per
+rule. The record itself is not touched. Rule ``score`` is the run's own choice evaluated again: its
 outcome must equal the record's, which checks that the evaluation is reproducible.
 """
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 
 import numpy as np
 from omegaconf import OmegaConf
 
-from codesign.app.ledger import Record
+from codesign.app.ledger import novel_outcome, select
 from codesign.cache import write_atomic
 from codesign.results.record import RecordError, RunRecord
 
 RETESTS_FILE = "retests.json"
-
-
-def _by_score(r: Record) -> tuple[float, ...]:
-    return (r.score, -r.evaluation)  # the ledger's own rule (``Ledger.best``)
-
-
-def _by_success(r: Record) -> tuple[float, ...]:
-    return (r.success["overall"], r.score, -r.evaluation)  # ties: the higher score, earlier
-
-
-SELECTIONS: dict[str, Callable[[Record], tuple[float, ...]]] = {
-    "score": _by_score, "success": _by_success}
-
-
-def select(records: list[Record], rule: str) -> Record | None:
-    """The record ``rule`` chooses among the scored ones (None: every design rejected).
-
-    Raises:
-        ValueError: an unknown rule, naming the rules there are.
-    """
-    if rule not in SELECTIONS:
-        raise ValueError(f"selection {rule!r} is not one of {', '.join(SELECTIONS)}")
-    scored = [r for r in records if r.score is not None]
-    return max(scored, key=SELECTIONS[rule]) if scored else None
 
 
 def retests(record: RunRecord) -> dict[str, dict[str, Any]]:
@@ -73,7 +48,6 @@ def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str
     """
     from codesign.app.config import build_protocol, build_taskset, build_test_protocol
     from codesign.app.inputs import CODE_TAG, TASKSET_TAG, code_manifest, digest, taskset_manifest
-    from codesign.app.ledger import class_summary, success_summary
     from codesign.sim import Evaluator
 
     final = record.meta.get("final")
@@ -107,12 +81,8 @@ def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str
         if test.infra_errors:
             raise RecordError(f"{record.folder}: {len(test.infra_errors)} novel trials had "
                               "infrastructure errors; nothing kept, run it again")
-        types, classes = [t.grasp_type for t in ts.test], [t.complexity for t in ts.test]
         entry |= {"same_as_final": False, "code_digest": code,
-                  "test_success": success_summary(test.successes, types),
-                  "test_by_class": class_summary(test.successes, classes),
-                  "test_tasks": {t.name: int(s)
-                                 for t, s in zip(ts.test, test.successes, strict=True)}}
+                  **novel_outcome(test.successes, ts.test)}
     text = json.dumps(retests(record) | {rule: entry}, indent=1, sort_keys=True) + "\n"
     write_atomic(record.folder / RETESTS_FILE, lambda tmp: tmp.write_text(text))
     return entry
