@@ -13,6 +13,7 @@ fingers: null   # null: the optimizer chooses 2..6; else fixed
 seed: 0
 budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores
 batch: 2        # designs per iteration (the paper's 2)
+best_by: score  # the design tested on novel objects: score (the paper's) or success (highest training success, ties by score)
 resume: null    # an MLflow run id, a record folder (results/<experiment>/<id>) or auto: continue that run
 resume_finished: false      # true: resume a FINISHED run anyway (its final evaluation runs again)
 resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since

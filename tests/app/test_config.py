@@ -130,6 +130,13 @@ def test_out_of_range_values_are_refused(hydra_ctx, override: str, key: str) -> 
         assert f"{value} is not allowed; use an integer " in str(err.value)
 
 
+def test_an_unknown_best_design_rule_is_refused(hydra_ctx) -> None:
+    with pytest.raises(ConfigError) as err:
+        validate(_compose(["best_by=best"]))
+    assert err.value.key == "best_by"
+    assert str(err.value).endswith("'best' is not a rule; use one of score, success")
+
+
 def test_folder_needs_an_existing_path(hydra_ctx, tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="taskset.path"):
         validate(_compose(["taskset=folder"]))
@@ -152,6 +159,8 @@ def test_resume_keeps_the_recorded_setup(hydra_ctx) -> None:
         merge_resumed(_compose(["fingers=3", "resume=abc"]), recorded, ["fingers=3", "resume=abc"])
     with pytest.raises(ConfigError, match="method"):
         merge_resumed(_compose(["method=labo", "resume=abc"]), recorded, ["method=labo"])
+    with pytest.raises(ConfigError, match="best_by=score"):
+        merge_resumed(_compose(["best_by=success", "resume=abc"]), recorded, ["best_by=success"])
     assert OmegaConf.to_container(merged.method) == OmegaConf.to_container(recorded.method)
 
 

@@ -169,6 +169,7 @@ def test_report_from_records_equals_report_from_mlflow(store: Store, sweep: Path
         assert report([*source, "--out", str(written[name]), "--no-gallery"]) == 0
     text = {k: v.read_text() for k, v in written.items()}
     assert "run records" in text["records"] and "tracking store" in text["mlflow"]
+    assert all("## What the runs cost" in t for t in text.values()), "the runs were timed"
     assert [line for line in text["records"].splitlines() if line.startswith("|")] == \
         [line for line in text["mlflow"].splitlines() if line.startswith("|")]
 
@@ -180,3 +181,5 @@ def test_a_key_added_later_keeps_the_old_digests_while_it_behaves_as_before() ->
     assert config_digest(new) == config_digest(old)
     tested = {**old, "protocol": {**old["protocol"], "test": "paper"}}
     assert config_digest(tested) != config_digest(old)
+    assert config_digest({**new, "best_by": "score"}) == config_digest(old)
+    assert config_digest({**new, "best_by": "success"}) != config_digest(old)

@@ -18,6 +18,7 @@ from codesign.design import reference_theta
 from codesign.report.cli import main as report
 from codesign.report.collect import best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
+from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, paces
 from codesign.report.stats import (
     Resolution,
     bootstrap_difference,
@@ -116,6 +117,23 @@ def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
     assert "LABO 4 fingers > 2 fingers" not in got
     with pytest.raises(ValueError, match="would compare runs of 2 setups"):
         paper_claims([*results, replace(results[0], budget=3)])
+
+
+def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) -> None:
+    """Medians over a row's timed designs (untimed ones left out), core-hours spent, and
+    the planned step at the median; a row with no timed design is left out."""
+    timed = {"labo": [10.0, 30.0], "bo": [np.nan, 20.0]}
+    results = [replace(r, seconds=np.array(timed.get(r.method, [np.nan, np.nan])))
+               for r in from_records(records).results if r.fingers is None]
+    bo, labo, everything = paces(results)
+    assert (labo.label, labo.runs, labo.timed, labo.median) == ("LABO", 5, 10, 20.0)
+    assert labo.spent == pytest.approx(5 * 40.0 / 3600)
+    assert labo.planned == pytest.approx(PLANNED_SEEDS * PLANNED_BUDGET * 20.0 / 3600)
+    assert (bo.label, bo.timed, bo.median) == ("BO", 5, 20.0)
+    assert (everything.runs, everything.timed, everything.median) == (20, 15, 20.0)
+    assert everything.planned == pytest.approx(labo.planned + bo.planned)
+    assert "| LABO | 5 | 10 | 20.0 | 0.1 | 5.6 |" in pace_markdown([labo])
+    assert paces([replace(r, seconds=np.full(2, np.nan)) for r in results]) == []
 
 
 def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:

@@ -1,22 +1,26 @@
 """Another choice of a run's best design, tried on its novel objects: the rules on known
 ledgers, and real retests of the sweep's finished records (copied: the shared records stay
-as they are), reproducing the run's own evaluation and reported beside it."""
+as they are), reproducing the run's own evaluation, reported beside it and carried into
+MLflow by ``results load``."""
 
 from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from mlflow.tracking import MlflowClient
 
 from codesign.app.ledger import Record, select
 from codesign.report.cli import main as report
-from codesign.report.collect import from_records
+from codesign.report.collect import from_experiments, from_records
 from codesign.report.stats import selections
 from codesign.results.cli import main as results_cli
 from codesign.results.record import RecordError, find
-from codesign.results.retest import RETESTS_FILE, retest, retests
+from codesign.results.retest import RETESTS_FILE, RETESTS_TAG, retest, retests
+from codesign.results.store import find_run
 
 from .conftest import Store
 
@@ -77,6 +81,8 @@ def test_a_retest_by_score_reproduces_the_runs_own_evaluation(
     results = from_records(copied).results
     (*rows, everything) = selections(results)
     assert [r.label for r in rows] == ["Uniform", "CMA-ES"] and everything.runs == 4
+    assert selections([replace(r, best_by="success") for r in results]) == [], \
+        "only runs that chose by score pair the two rules"
     assert everything.by_score == pytest.approx(sum(r.test["overall"] for r in results) / 4)
     out = copied / "results.md"
     assert report([str(copied), "--out", str(out), "--no-gallery"]) == 0
@@ -102,3 +108,41 @@ def test_a_record_of_other_code_is_refused_and_the_others_are_retested(
     with pytest.raises(RecordError, match="only a finished run can be retested"):
         first.meta["status"] = "KILLED"
         retest(first, "success")
+
+
+@pytest.mark.slow
+def test_retests_load_into_mlflow_and_report_the_same(copied: Path, tmp_path: Path) -> None:
+    """``results load`` carries each record's retests into its run (the file, metrics
+    ``retest/<rule>/...``, a row of the description): the store's runs pair the same
+    designs as the records; a second load changes nothing; a later retest is carried."""
+    assert results_cli(["retest", str(copied), "--select", "success"]) == 0
+    uri = f"sqlite:///{tmp_path / 'loaded.db'}"
+    assert results_cli(["load", str(copied), "--tracking-uri", uri]) == 0
+    records, mlflow = from_records(copied).results, from_experiments(["paper"], uri).results
+
+    def ordered(results: tuple) -> list:
+        return sorted(results, key=lambda r: (r.method, r.seed))
+
+    assert len(records) == 4
+    assert [r.retested for r in ordered(records)] == [r.retested for r in ordered(mlflow)]
+    assert selections(ordered(records)) == selections(ordered(mlflow))
+    first = find(copied)[0]
+    run = find_run(uri, "paper", first.id)
+    assert run is not None
+    entry = retests(first)["success"]
+    assert run.metric_at("retest/success/success", len(first.records)) == \
+        pytest.approx(entry["test_success"]["overall"])
+    assert "| retest, chosen by success |" in run.tags["mlflow.note.content"]
+    version = run.tags[RETESTS_TAG]
+
+    assert results_cli(["load", str(copied), "--tracking-uri", uri]) == 0
+    assert find_run(uri, "paper", first.id).tags[RETESTS_TAG] == version
+    assert results_cli(["retest", str(first.folder), "--select", "score"]) == 0
+    assert results_cli(["load", str(first.folder), "--tracking-uri", uri]) == 0
+    run = find_run(uri, "paper", first.id)
+    assert run.tags[RETESTS_TAG] != version
+    assert run.metric_at("retest/score/success", len(first.records)) == \
+        pytest.approx(first.meta["final"]["test_success"]["overall"])
+    client = MlflowClient(tracking_uri=uri)
+    assert [f.path for f in client.list_artifacts(run.run_id) if f.path == RETESTS_FILE] == \
+        [RETESTS_FILE]

@@ -12,7 +12,12 @@ import pytest
 from PIL import Image
 
 from codesign.app.config import REPO_ROOT
+from codesign.app.ledger import select
 from codesign.design import GRASP_TYPES, reference_theta
+from codesign.report.collect import from_records
+from codesign.report.tables import split_setups
+from codesign.results.cli import main as results_cli
+from codesign.results.record import find
 from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.evaluator import COST_WEIGHT
 
@@ -122,7 +127,10 @@ def test_a_mistyped_method_option_fails_with_one_line(store: Store,
     fresh = Store(store.root / "bad-option")
     assert fresh.app("method=bo", "method.options.beta=abc") == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("codesign: error: method.options.beta")
+    assert err == ["codesign: error: method.options.beta: 'abc' is not allowed; use a number"]
+    assert fresh.app("fingers=abc") == 2
+    assert capsys.readouterr().err.strip() == (
+        "codesign: error: fingers: 'abc' is not allowed; use an integer or null")
     assert fresh.app("method=foo") == 2
     assert capsys.readouterr().err.strip() == (
         "codesign: error: method=foo: no such option; use one of bo, bo_paper, cmaes, "
@@ -155,3 +163,28 @@ def test_an_unknown_test_protocol_fails_with_one_line(store: Store,
     assert capsys.readouterr().err.strip() == (
         "codesign: error: protocol.test: 'slow' is not a protocol; use one of paper, fast, "
         "rapid, or null (the run's own)")
+
+
+@pytest.mark.slow
+def test_best_by_success_tests_the_design_of_highest_training_success(
+        store: Store, capsys: pytest.CaptureFixture) -> None:
+    """``best_by=success``: the run tests (and reports) the design of highest training
+    success, says so in its tag, summary and table label, and a retest by its own rule
+    reproduces that evaluation."""
+    assert store.app(*SMOKE, "method=uniform", "budget=8", "seed=4", "best_by=success",
+                     "tracking.experiment=best-by", out="best-by") == 0
+    (record,) = find(store.results / "best-by")
+    final, records = record.meta["final"], record.records
+    by_success, by_score = select(records, "success"), select(records, "score")
+    assert by_success.evaluation != by_score.evaluation, \
+        "the two rules must choose apart on this run for this test to mean anything"
+    assert final["evaluation"] == by_success.evaluation
+    assert final["train_success"] == by_success.success["overall"]
+    assert record.meta["tags"]["best_by"] == "success"
+    assert "chosen by success" in record.meta["summary"]
+    (result,) = from_records(store.results / "best-by").results
+    ((label, _),) = split_setups([result])
+    assert result.best_by == "success" and label.endswith(", budget 8, best by success")
+    capsys.readouterr()
+    assert results_cli(["retest", str(record.folder), "--select", "success"]) == 0
+    assert f"0 of {len(final['test_tasks'])} novel tasks differ" in capsys.readouterr().out

@@ -25,6 +25,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
+from codesign.app.ledger import SELECTIONS
 from codesign.optim.configs import initial_design_size
 from codesign.optim.registry import OPTIMIZERS, config_class
 
@@ -179,6 +180,9 @@ class Config:
         seed: seed of the optimizer and of the simulation's perturbations.
         budget: number of designs evaluated (the paper's 200).
         batch: designs asked per iteration (the paper's 2).
+        best_by: how the run chooses the design it tests on novel objects, a rule of
+            ``codesign.app.ledger.SELECTIONS``: ``score`` (the paper's: the highest
+            training score) or ``success`` (the highest training success, ties by score).
         resume: what to continue instead of starting a new run: an MLflow run id, a run
             record's folder (``results/<experiment>/<id>``), or ``auto`` (this config's
             record under ``results_dir`` if there is one; a finished one is skipped).
@@ -203,6 +207,7 @@ class Config:
     seed: int = 0
     budget: int = 200
     batch: int = 2
+    best_by: str = "score"
     resume: str | None = None
     resume_finished: bool = False
     resume_changed_code: bool = False
@@ -245,6 +250,8 @@ def validate(cfg: DictConfig) -> None:
     _require(1 <= cfg.batch <= MAX_BATCH, "batch",
              f"{cfg.batch} is not allowed; use an integer 1..{MAX_BATCH}")
     _require(cfg.seed >= 0, "seed", f"{cfg.seed} is not allowed; use an integer >= 0")
+    _require(cfg.best_by in SELECTIONS, "best_by",
+             f"{cfg.best_by!r} is not a rule; use one of {', '.join(SELECTIONS)}")
     _require(cfg.method.name in METHODS, "method.name",
              f"{cfg.method.name!r} is not a method; use one of {', '.join(METHODS)}")
     for entry in cfg.method.get("start", []):
@@ -389,7 +396,7 @@ def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
     return StartFrom(optimizer, start_designs(start, dim)) if start else optimizer
 
 
-LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch")
+LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch", "best_by")
 
 
 def override_key(override: str) -> str:

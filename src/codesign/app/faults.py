@@ -111,8 +111,11 @@ def install(point: str, n: int) -> None:
 def fingerprint(uri: str, run_id: str, scratch: Path) -> dict[str, Any]:
     """What a finished run must share with the same run left alone: its status, every
     ledger record (evaluation, theta, score, cost, rejection, per-task successes), every
-    metric's ``(step, value)`` history (a duplicated step shows) and the best design."""
+    metric's ``(step, value)`` history (a duplicated step shows; of ``train/seconds``, a
+    wall time, the steps alone) and the best design."""
     from mlflow.tracking import MlflowClient
+
+    from codesign.app.loop import SECONDS_METRIC
 
     client = MlflowClient(tracking_uri=uri)
     run = client.get_run(run_id)
@@ -125,7 +128,8 @@ def fingerprint(uri: str, run_id: str, scratch: Path) -> dict[str, Any]:
                     for r in payload["records"]]
     best = json.loads(Path(client.download_artifacts(run_id, "best/theta.json",
                                                      str(scratch / run_id))).read_text())
-    metrics = {key: sorted((m.step, m.value) for m in client.get_metric_history(run_id, key))
+    metrics = {key: sorted((m.step, None if key == SECONDS_METRIC else m.value)  # wall time
+                           for m in client.get_metric_history(run_id, key))
                for key in run.data.metrics}
     return {"status": run.info.status, "records": records, "owners": sorted(map(str, owners)),
             "metrics": metrics, "best_theta": best["theta"], "best_score": best["score"]}

@@ -95,7 +95,7 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
     return {"method": cfg.method.label, "optimizer": cfg.method.name, "fingers": fingers,
             "seed": str(cfg.seed), "taskset": cfg.taskset.name,
             "protocol": protocol_label(cfg.protocol), "budget": str(cfg.budget),
-            "git_commit": commit,
+            "best_by": cfg.best_by, "git_commit": commit,
             "mlflow.source.git.commit": commit.removesuffix("+dirty"),
             DIGEST_TAG: config_digest(OmegaConf.to_container(cfg, resolve=True))}
 
@@ -184,7 +184,7 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     run.log_artifact(plot)
     run.log_artifact(artifacts.write_evaluations_csv(
         records, [t.name for t in ts.train], staging / "evaluations.csv"))
-    best = ledger.best()
+    best = ledger.best(cfg.best_by)
     if best is None:
         log.warning("every design was rejected: no best design to test")
         return Outcome(None, {})
@@ -245,8 +245,9 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
     else:
         design = decode(np.array(best.theta), fingers=cfg.fingers)
         per_type = "  ".join(f"{k} {v:.2f}" for k, v in outcome.test_success.items())
+        chosen = "" if cfg.best_by == "score" else f", chosen by {cfg.best_by}"
         lines += [f"  best score      {best.score:.4f} (evaluation {best.evaluation}, "
-                  f"training success {best.success['overall']:.2f})",
+                  f"training success {best.success['overall']:.2f}{chosen})",
                   f"  novel objects   {per_type} ({n_test} tasks)",
                   "  by complexity   " + "  ".join(f"{k} {v:.2f}"
                                                    for k, v in outcome.test_by_class.items()),

@@ -21,7 +21,6 @@ import numpy as np
 
 from codesign.cache import write_atomic
 from codesign.design import GRASP_TYPES
-from codesign.sim.objects import COMPLEXITY_CLASSES
 
 if TYPE_CHECKING:
     from codesign.sim.tasksets import Task
@@ -93,6 +92,8 @@ def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[s
 
 def class_summary(successes: np.ndarray, complexities: Sequence[str]) -> dict[str, float]:
     """Success rate per complexity class present (low, medium, high) from 0/1 per task."""
+    from codesign.sim.objects import COMPLEXITY_CLASSES  # the simulator: not for the config
+
     successes = np.asarray(successes, dtype=float)
     kinds = np.asarray(complexities)
     return {c: float(successes[kinds == c].mean()) for c in COMPLEXITY_CLASSES
@@ -157,9 +158,10 @@ class Ledger:
     def __iter__(self) -> Iterator[Record]:
         return iter(self.records)
 
-    def best(self) -> Record | None:
-        """The record of highest score (the earliest on ties), None if all were rejected."""
-        return select(self.records, "score")
+    def best(self, rule: str = "score") -> Record | None:
+        """The record ``rule`` chooses (``SELECTIONS``; ``score``: the highest score, the
+        earliest on ties), None if all were rejected."""
+        return select(self.records, rule)
 
     def append(self, batch: Sequence[Record]) -> Path:
         """Record a batch; return the batch file, durably on disk."""

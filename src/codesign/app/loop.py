@@ -47,6 +47,7 @@ STATE_ARTIFACT = "optimizer/state.json"
 PICKLED_STATE = "optimizer/state.pkl"  # written before state.json; never loaded (it could run code)
 CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
 INFRA_METRIC = "train/infra_errors"  # per batch, at its last evaluation: those it scored (mostly 0)
+SECONDS_METRIC = "train/seconds"  # wall seconds of each timed design
 ATTEMPTS_ARTIFACT = "infra/attempts.json"  # every infrastructure error of the run (InfraRetries)
 
 
@@ -189,7 +190,9 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
     (absent until a design is simulated), ``train/best_success`` the best-of-all
     overall training success so far (the paper's convergence curve);
     ``train/infra_errors`` at the batch's last evaluation counts its trials scored as
-    failed after their infrastructure errors (``InfraRetries``; mostly 0).
+    failed after their infrastructure errors (``InfraRetries``; mostly 0);
+    ``train/seconds`` is the wall time of the design (its batch's over its designs), where
+    it was timed.
     """
     history = list(before)
     rows: list[tuple[str, float, int]] = []
@@ -198,6 +201,8 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
         step = r.evaluation
         rows += [("train/cost", r.cost, step),
                  ("train/rejected", float(r.rejection is not None), step)]
+        if r.seconds is not None:
+            rows.append((SECONDS_METRIC, r.seconds, step))
         rows += [(f"train/success_{k}" if k != "overall" else "train/success", v, step)
                  for k, v in r.success.items()]
         if r.score is not None:

@@ -11,7 +11,7 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.errors import HydraException, MissingConfigException
 from hydra.types import RunMode
 from omegaconf import DictConfig
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import OmegaConfBaseException, ValidationError
 
 from codesign.app.config import CONF_DIR, ConfigError, register, validate
 from codesign.app.lease import Stopped
@@ -67,6 +67,10 @@ def _refuse(error: Exception, status: int, cfg: DictConfig, hc: DictConfig) -> f
     return float("nan")
 
 
+# What a typed config node allows, for a value that does not convert (OmegaConf's node class).
+TYPE_NAMES = {"FloatNode": "a number", "IntegerNode": "an integer", "BooleanNode": "true or false"}
+
+
 def error_line(err: BaseException) -> str | None:
     """One line saying which key is wrong and what it allows; None for a non-config error."""
     if isinstance(err, ConfigError):
@@ -76,6 +80,11 @@ def error_line(err: BaseException) -> str | None:
         return f"{group}={option}: no such option; use one of {', '.join(sorted(err.options))}"
     cause = err.__cause__
     if isinstance(cause, OmegaConfBaseException) and getattr(cause, "full_key", None):
+        node = getattr(cause, "child_node", None)
+        allowed = TYPE_NAMES.get(type(node).__name__)
+        if isinstance(cause, ValidationError) and allowed:
+            null = " or null" if node._is_optional() else ""
+            return f"{cause.full_key}: {cause.value!r} is not allowed; use {allowed}{null}"
         return f"{cause.full_key}: {str(cause.msg).splitlines()[0]}"
     if isinstance(err, HydraException | OmegaConfBaseException):
         lines = [line.strip() for line in str(err).splitlines() if line.strip()]

@@ -25,7 +25,7 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
-from codesign.report import gallery, stats
+from codesign.report import gallery, pace, stats
 from codesign.report.collect import (
     Collection,
     RunResult,
@@ -71,12 +71,22 @@ STATS_NOTE = (f"Each claim of the paper against our runs: the difference in mean
               f"replacement, seed {stats.SEED}); \"holds\" where the interval is above 0, "
               f"\"reversed\" below, \"not resolved\" where it contains 0.")
 SELECTION_NOTE = ("The tables above report the design of highest training score, as the paper "
-                  "does. `python -m codesign.results retest --select success` tries, for each "
-                  "finished record, the design of highest training success instead (ties: the "
-                  "higher score) on the same novel objects, with the run's protocol and seed; "
+                  "does (runs made with `best_by=success` have tables of their own and are "
+                  "not paired here). `python -m codesign.results retest --select success` "
+                  "tries, for each finished record, the design of highest training success "
+                  "instead (ties: the higher score) on the same novel objects, with the run's "
+                  "protocol and seed; "
                   "the difference is paired run by run (success - score), with a "
                   f"{stats.LEVEL:.0%} bootstrap interval of its mean over the runs. Runs "
                   "without that retest are left out here.")
+PACE_NOTE = ("Wall seconds per design as the runs measured them (the optimizer's ask and "
+             "the simulation of the training tasks, one core per run; the final novel-object "
+             "trials not included), the core-hours of the timed designs, and what "
+             f"{pace.PLANNED_SEEDS} seeds at budget {pace.PLANNED_BUDGET} of each row would "
+             "take at its median: the campaign's planning figure. A row's pace follows the "
+             "hands its search visits (bigger hands simulate slower), so it moves with the "
+             "method and the seed. Rows without a timed design (runs made before designs "
+             "were timed) are left out; All plans the sum of the rows shown.")
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
 
@@ -134,7 +144,7 @@ def seeds_section(results: list[RunResult]) -> str:
 
 def markdown(tables: list[Table], class_tables: list[Table], training_tables: list[Table],
              claims: list[Claims], choices: list[tuple[str, list[stats.Selection]]],
-             collection: Collection,
+             costs: list[tuple[str, list[pace.Pace]]], collection: Collection,
              images: dict[str, Path], gallery_section: str, command: str) -> str:
     """The report: the tables with their PNGs, the claims, the gallery (may be "")."""
     results = collection.results
@@ -160,6 +170,10 @@ def markdown(tables: list[Table], class_tables: list[Table], training_tables: li
                   SELECTION_NOTE, ""]
         for title, rows in choices:
             lines += [f"### {title}", "", stats.selection_markdown(rows), ""] if rows else []
+    if any(rows for _, rows in costs):
+        lines += ["## What the runs cost", "", PACE_NOTE, ""]
+        for title, rows in costs:
+            lines += [f"### {title}", "", pace.pace_markdown(rows), ""] if rows else []
     if gallery_section:
         lines += [gallery_section]
     if collection.skipped:
@@ -224,6 +238,8 @@ def main(argv: list[str] | None = None) -> int:
                seeds_section(group)) for label, group in groups]
     choices = [(f"Choice of the best design{'' if len(groups) == 1 else f' ({label})'}",
                 stats.selections(group)) for label, group in groups]
+    costs = [(f"Pace{'' if len(groups) == 1 else f' ({label})'}", pace.paces(group))
+             for label, group in groups]
     out = (args.out or default_out(args.sources)).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     images = {t.name: write_convergence(t, out.with_name(f"{out.stem}-{t.name}.png"))
@@ -235,8 +251,8 @@ def main(argv: list[str] | None = None) -> int:
         tables, collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
-    out.write_text(markdown(tables, class_tables, training_tables, claims, choices, collection,
-                            images, section, command)
+    out.write_text(markdown(tables, class_tables, training_tables, claims, choices, costs,
+                            collection, images, section, command)
                    + kept_notes(out))
     print(f"Setup: {setup_line(collection.results)}\n")
     for table in [*tables, *class_tables, *training_tables]:
@@ -248,6 +264,9 @@ def main(argv: list[str] | None = None) -> int:
     for title, rows in choices:
         if rows:
             print(f"{title}\n{stats.selection_markdown(rows)}", end="\n\n")
+    for title, rows in costs:
+        if rows:
+            print(f"{title}\n{pace.pace_markdown(rows)}", end="\n\n")
     drawn = f" and {len(entries)} hands in {out.stem}-gallery/" if entries else ""
     print(f"wrote {out}, {', '.join(p.name for p in images.values())}{drawn}")
     if not args.no_mlflow and not collection.records:

@@ -16,10 +16,11 @@ from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
+from codesign.app.loop import SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find
-from codesign.results.retest import retests
+from codesign.results.retest import RETESTS_FILE, RETESTS_TAG, retests
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
 CURVE_METRIC = "train/best_success"
@@ -44,9 +45,13 @@ class RunResult:
         theta: its design vector (185,) where the source holds it inline (records), else
             None (``best_theta`` fetches it).
         config: its resolved configuration where the source keeps it (records), else None.
+        seconds: wall seconds of each evaluation (index 0: evaluation 1), NaN where it was
+            not timed (runs made before timing, or evaluations a resume restored).
+        best_by: the rule that chose the best design (``codesign.app.ledger.SELECTIONS``;
+            runs made before the option: ``score``).
         retested: the entries of ``codesign.results.retest`` by rule (the chosen design's
-            evaluation, ``same_as_final``, ``test_success``...): records with retests, else
-            empty.
+            evaluation, ``same_as_final``, ``test_success``...), from a record's
+            ``retests.json`` or the copy ``results load`` gave its MLflow run; else empty.
     """
 
     run_id: str
@@ -65,7 +70,28 @@ class RunResult:
     train_success: float = float("nan")
     theta: tuple[float, ...] | None = field(default=None, repr=False)
     config: dict | None = field(default=None, repr=False)
+    seconds: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    best_by: str = "score"
     retested: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+
+
+def _retested(client: MlflowClient, run: MlflowRun) -> dict[str, dict[str, Any]]:
+    """The retests a run holds (``results load`` copies a record's), ``{}`` when none."""
+    if RETESTS_TAG not in run.data.tags:
+        return {}
+    with tempfile.TemporaryDirectory(prefix="codesign-retests-") as tmp:
+        return json.loads(Path(client.download_artifacts(run.info.run_id, RETESTS_FILE,
+                                                         tmp)).read_text())
+
+
+def _history(client: MlflowClient, run_id: str, key: str, budget: int) -> np.ndarray:
+    """Metric ``key`` of each evaluation 1..``budget`` (index 0: evaluation 1), NaN where
+    the run did not log it."""
+    values = np.full(budget, np.nan)
+    for m in sorted(client.get_metric_history(run_id, key), key=lambda m: m.step):
+        if 1 <= m.step <= budget:
+            values[m.step - 1] = m.value
+    return values
 
 
 def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
@@ -75,11 +101,8 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         return None
     if "test/success" not in metrics:  # every design was rejected: nothing was tested
         return None
-    history = sorted(client.get_metric_history(run.info.run_id, CURVE_METRIC), key=lambda m: m.step)
-    curve = np.full(int(tags["budget"]), np.nan)
-    for m in history:
-        if 1 <= m.step <= curve.size:
-            curve[m.step - 1] = m.value
+    curve, seconds = (_history(client, run.info.run_id, key, int(tags["budget"]))
+                      for key in (CURVE_METRIC, SECONDS_METRIC))
     return RunResult(
         run_id=run.info.run_id, experiment_id=run.info.experiment_id, method=tags["method"],
         fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
@@ -90,7 +113,8 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         by_class={c: metrics[f"test/success_class_{c}"] for c in COMPLEXITY_CLASSES
                   if f"test/success_class_{c}" in metrics},
         score=metrics.get("best/score", np.nan),
-        train_success=metrics.get("best/train_success", np.nan))
+        train_success=metrics.get("best/train_success", np.nan), seconds=seconds,
+        best_by=tags.get("best_by", "score"), retested=_retested(client, run))
 
 
 @dataclass(frozen=True)
@@ -196,7 +220,8 @@ def _from_record(record: RunRecord) -> RunResult | None:
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
         cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
-        config=meta["params"],
+        config=meta["params"], best_by=tags.get("best_by", "score"),
+        seconds=np.array([np.nan if r.seconds is None else r.seconds for r in record.records]),
         retested=retests(record))
 
 

@@ -108,6 +108,14 @@ def _groups(results: Sequence[RunResult]) -> tuple[dict[str, list[RunResult]],
     return free, fixed
 
 
+def labelled_rows(results: Sequence[RunResult]) -> list[tuple[str, list[RunResult]]]:
+    """The rows of Table 1 (free finger counts, by method, in its order) and Table 2
+    (LABO's fixed counts), each with its label (``LABO (paper)``, ``LABO 3 fingers``)."""
+    free, fixed = _groups(results)
+    rows = [(METHODS.get(m, m), free[m]) for m in sorted(free, key=method_order)]
+    return rows + [(f"LABO {n} fingers", runs) for n, runs in sorted(fixed.items())]
+
+
 @dataclass(frozen=True)
 class Resolution:
     """How far apart two methods must be for a given number of seeds to tell them apart.
@@ -191,7 +199,8 @@ class Selection:
 
     Attributes:
         label: the row (a method, a finger count, or ``All``).
-        runs: runs with a ``success`` retest; same: of them, where both rules chose the same.
+        runs: runs that chose by score (``best_by=score``) with a ``success`` retest;
+            same: of them, where both rules chose the same.
         by_score, by_success: mean novel success of the design of highest training score
             (the run's own) and of highest training success.
         low, high: the ``LEVEL`` bootstrap interval of the mean paired difference
@@ -209,11 +218,10 @@ class Selection:
 
 def selections(results: Sequence[RunResult]) -> list[Selection]:
     """Per row with retested runs, then ``All``: what choosing by training success instead
-    of by score gives on novel objects, paired run by run ([] when no run is retested)."""
-    free, fixed = _groups(results)
-    rows = [(METHODS.get(m, m), free[m]) for m in sorted(free, key=method_order)]
-    rows += [(f"LABO {n} fingers", runs) for n, runs in sorted(fixed.items())]
-    rows = [(label, [r for r in runs if "success" in r.retested]) for label, runs in rows]
+    of by score gives on novel objects, paired run by run over the runs that chose by
+    score ([] when none of them is retested)."""
+    rows = [(label, [r for r in runs if r.best_by == "score" and "success" in r.retested])
+            for label, runs in labelled_rows(results)]
     rows = [(label, runs) for label, runs in rows if runs]
     if not rows:
         return []

@@ -114,21 +114,23 @@ def _stats(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> di
     return out
 
 
-SETUP_FIELDS = ("taskset", "protocol", "budget")
+SETUP_FIELDS = ("taskset", "protocol", "budget", "best_by")
 
 
-def _setup(result: RunResult) -> tuple[str, str, int]:
-    return result.taskset, result.protocol, result.budget
+def _setup(result: RunResult) -> tuple[str, str, int, str]:
+    return result.taskset, result.protocol, result.budget, result.best_by
 
 
 def split_setups(results: Sequence[RunResult]) -> list[tuple[str, list[RunResult]]]:
-    """The runs grouped by task set, protocol and budget, each group with its label
-    (``task set quick, protocol fast, budget 24``); a table cell never mixes groups."""
-    groups: dict[tuple[str, str, int], list[RunResult]] = {}
+    """The runs grouped by task set, protocol, budget and best-design rule, each group with
+    its label (``task set quick, protocol fast, budget 24``, then ``, best by success``
+    where the rule is not the paper's); a table cell never mixes groups."""
+    groups: dict[tuple[str, str, int, str], list[RunResult]] = {}
     for r in results:
         groups.setdefault(_setup(r), []).append(r)
-    return [(f"task set {t}, protocol {p}, budget {b}", groups[(t, p, b)])
-            for t, p, b in sorted(groups)]
+    return [(f"task set {t}, protocol {p}, budget {b}"
+             + ("" if rule == "score" else f", best by {rule}"), groups[(t, p, b, rule)])
+            for t, p, b, rule in sorted(groups)]
 
 
 def for_setup(table: Table, label: str) -> Table:

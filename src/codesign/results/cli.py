@@ -21,7 +21,7 @@ from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import SELECTIONS
 from codesign.app.tracking import default_uri
 from codesign.results.record import RecordError, RunRecord, find
-from codesign.results.retest import retest, retests
+from codesign.results.retest import own_rule, retest, retests
 
 DEFAULT_DIR = REPO_ROOT / "results"
 
@@ -67,7 +67,7 @@ def retest_all(found: Sequence[RunRecord], rule: str, changed_code: bool, again:
                 f"score {entry['score']:.2f}): novel {entry['test_success']['overall']:.2f}; "
                 f"the run's (evaluation {final['evaluation']}): "
                 f"{final['test_success']['overall']:.2f}")
-        if rule == "score" and final.get("test_tasks"):
+        if rule == own_rule(record) and final.get("test_tasks"):
             differ = sum(entry["test_tasks"][k] != v for k, v in final["test_tasks"].items())
             line += f"; {differ} of {len(final['test_tasks'])} novel tasks differ from the run's"
         print(line, flush=True)
@@ -85,7 +85,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="for load (default: the repository's mlflow.db)")
     parser.add_argument("--select", default="success", choices=tuple(SELECTIONS),
                         help="for retest: the rule that chooses the design (default success; "
-                             "score: the run's own choice again, a reproducibility check)")
+                             "the run's own best_by, score by default: its own choice again, "
+                             "a reproducibility check)")
     parser.add_argument("--changed-code", action="store_true",
                         help="for retest: allow records evaluated with other code")
     parser.add_argument("--again", action="store_true",

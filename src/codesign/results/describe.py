@@ -10,6 +10,7 @@ from typing import Any
 
 from codesign.app.config import REPO_ROOT, protocol_label
 from codesign.results.record import RunRecord
+from codesign.results.retest import retests
 
 NOTE_TAG = "mlflow.note.content"
 
@@ -28,7 +29,8 @@ def _rates(rates: Mapping[str, float]) -> str:
 
 def description(params: Mapping[str, Any], status: str, evaluations: int,
                 n_tasks: tuple[int, int], best: Mapping[str, Any] | None,
-                final: Mapping[str, Any] | None, record: Path | None) -> str:
+                final: Mapping[str, Any] | None, record: Path | None,
+                retested: Mapping[str, Mapping[str, Any]] | None = None) -> str:
     """The summary of a run.
 
     Args:
@@ -40,6 +42,7 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
             ``success``), None before any was scored.
         final: the final evaluation as a record keeps it, None before the run finished.
         record: its record's folder, None without one.
+        retested: its record's retests by rule (``codesign.results.retest``), if any.
     """
     fingers = "free" if params["fingers"] is None else params["fingers"]
     method = params["method"]
@@ -50,9 +53,12 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
             ("budget reached", f"{evaluations} of {params['budget']} evaluations ({status})"),
             ("seed", str(params["seed"]))]
     if final is not None:
+        chosen = params.get("best_by", "score")
         rows += [("best training score", f"{final['score']:.4f} (evaluation "
                                          f"{final['evaluation']}, training success "
-                                         f"{final['train_success']:.2f})"),
+                                         f"{final['train_success']:.2f}"
+                                         + ("" if chosen == "score" else
+                                            f"; chosen by {chosen}") + ")"),
                  ("novel objects", f"**{final['test_success']['overall']:.2f}** overall; "
                                    + _rates({k: v for k, v in final["test_success"].items()
                                              if k != "overall"})),
@@ -67,6 +73,12 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
                                          "on novel objects")]
     else:
         rows += [("best training score", "none yet (no design scored)")]
+    for rule, entry in (retested or {}).items():
+        chosen = ("the same design" if entry["same_as_final"] else
+                  f"evaluation {entry['evaluation']} (training success "
+                  f"{entry['train_success']:.2f})")
+        rows.append((f"retest, chosen by {rule}",
+                     f"{chosen}: novel objects {entry['test_success']['overall']:.2f}"))
     rows.append(("record", _where(record)))
     title = f"### {method['label']}, fingers {fingers}, seed {params['seed']}"
     return "\n".join([title, "", "| | |", "| --- | --- |",
@@ -79,4 +91,4 @@ def of_record(record: RunRecord) -> str:
     tasks = meta["tasks"]
     return description(meta["params"], meta["status"], meta["evaluations"],
                        (len(tasks["train"]), len(tasks["test"])), meta.get("best"),
-                       meta.get("final"), record.folder)
+                       meta.get("final"), record.folder, retests(record))

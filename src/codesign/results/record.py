@@ -50,20 +50,30 @@ class RecordError(ValueError):
     """A folder that is not a readable run record (one line says what is wrong)."""
 
 
-# Keys added to the config after runs were recorded, with the value that computes what a
-# config without them did: left out of the digest while they hold it, so that the records
-# made before they existed keep their digests (and ``resume=auto`` still finds them).
-LATER_KEYS: dict[tuple[str, str], Any] = {("protocol", "test"): None}
+# Keys added to the config after runs were recorded (their paths), with the value that
+# computes what a config without them did: left out of the digest while they hold it, so
+# that the records made before they existed keep their digests (``resume=auto`` finds them).
+LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): "score"}
+
+
+def _without(tree: dict[str, Any], path: tuple[str, ...], neutral: Any) -> dict[str, Any]:
+    """``tree`` without the key at ``path`` where it holds ``neutral``."""
+    head, *rest = path
+    if head not in tree:
+        return tree
+    if not rest:
+        return {k: v for k, v in tree.items() if k != head} if tree[head] == neutral else tree
+    section = tree[head]
+    return {**tree, head: _without(section, tuple(rest), neutral)} \
+        if isinstance(section, dict) else tree
 
 
 def config_digest(resolved: dict[str, Any]) -> str:
     """A digest of a resolved config without the keys that say where and how it runs (and
     without ``LATER_KEYS`` at their old behaviour)."""
     kept = {k: v for k, v in resolved.items() if k not in RUNTIME_KEYS}
-    for (group, key), neutral in LATER_KEYS.items():
-        section = kept.get(group)
-        if isinstance(section, dict) and key in section and section[key] == neutral:
-            kept[group] = {k: v for k, v in section.items() if k != key}
+    for path, neutral in LATER_KEYS.items():
+        kept = _without(kept, path, neutral)
     return key_digest(kept, 16)
 
 

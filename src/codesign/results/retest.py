@@ -6,8 +6,11 @@ chooses a finished record's design by a rule (``codesign.app.ledger.SELECTIONS``
 evaluates it on the record's novel tasks exactly as the run's final evaluation did (its
 task set, test protocol, seed and finger count, with today's code, which must be the
 record's), and keeps the outcome in ``retests.json`` beside the record, one entry per
-rule. The record itself is not touched. Rule ``score`` is the run's own choice evaluated again: its
-outcome must equal the record's, which checks that the evaluation is reproducible.
+rule. The record itself is not touched. The run's own rule (``best_by``, the paper's
+``score`` by default) evaluates its own choice again: the outcome must equal the record's,
+which checks that the evaluation is reproducible.
+``python -m codesign.results load`` carries the file into MLflow (an artifact, metrics
+``retest/<rule>/...`` and a row of the run's description).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from codesign.cache import write_atomic
 from codesign.results.record import RecordError, RunRecord
 
 RETESTS_FILE = "retests.json"
+RETESTS_TAG = "codesign.retests"  # MLflow tag: the digest of the retests.json a run holds
 
 
 def retests(record: RunRecord) -> dict[str, dict[str, Any]]:
@@ -32,13 +36,20 @@ def retests(record: RunRecord) -> dict[str, dict[str, Any]]:
     return json.loads(path.read_text()) if path.exists() else {}
 
 
+def own_rule(record: RunRecord) -> str:
+    """The rule that chose the record's best design (``score`` for runs made before
+    ``best_by``)."""
+    return record.meta["params"].get("best_by", "score")
+
+
 def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str, Any]:
     """Evaluate the design ``rule`` chooses on the record's novel tasks; keep and return the
     entry (its evaluation number, score, training success, cost, success per grasp type
     and per class on the novel tasks, 0/1 per novel task, and the code digest).
 
-    A rule that chooses the run's own best design under another name than ``score``
-    reuses the run's own outcome (``same_as_final``) instead of evaluating it again.
+    The run's own rule (its ``best_by``, ``score`` before that option) evaluates the run's
+    design again; another rule that chooses that design reuses the run's own outcome
+    (``same_as_final``) instead of evaluating it again.
 
     Raises:
         RecordError: the record is not finished, or a design to evaluate meets code or a
@@ -60,7 +71,7 @@ def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str
     entry: dict[str, Any] = {"evaluation": chosen.evaluation, "score": chosen.score,
                              "train_success": chosen.success["overall"], "cost": chosen.cost,
                              "created": datetime.now(UTC).isoformat(timespec="seconds")}
-    if chosen.evaluation == final["evaluation"] and rule != "score":
+    if chosen.evaluation == final["evaluation"] and rule != own_rule(record):
         entry |= {"same_as_final": True, "code_digest": record.meta["tags"].get(CODE_TAG),
                   "test_success": final["test_success"],
                   "test_by_class": final["test_by_class"], "test_tasks": final["test_tasks"]}

@@ -1,11 +1,13 @@
 """Records into an MLflow store: a run per record, with its params, tags, ledger, every
 evaluation's metrics, the optimizer state, the final metrics, the best hand's files
-re-rendered from its theta and its one-screen summary as the run's description. ``sync``
-is idempotent: it adds only what the store lacks.
+re-rendered from its theta, its retests (``retests.json`` and metrics ``retest/<rule>/...``)
+and its one-screen summary as the run's description. ``sync`` is idempotent: it adds only
+what the store lacks.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import tempfile
@@ -27,6 +29,7 @@ from codesign.app.tracking import Run, ensure_experiment, flatten
 from codesign.design import decode
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RECORD_TAG, RunRecord
+from codesign.results.retest import RETESTS_FILE, RETESTS_TAG
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +50,19 @@ def final_rows(final: Mapping[str, Any], step: int) -> list[tuple[str, float, in
              ("best/train_success", final["train_success"], step),
              ("best/cost", final["cost"], step), ("best/fingers", final["fingers"], step),
              ("best/segments", final["n_segments"], step)]
+    return rows
+
+
+def retest_rows(entries: Mapping[str, Mapping[str, Any]],
+                step: int) -> list[tuple[str, float, int]]:
+    """The metrics of a record's retests (``retests.json`` as read) at ``step``: per rule,
+    the chosen evaluation, its training success and its success on novel objects."""
+    rows = []
+    for rule, entry in entries.items():
+        rows += [(f"retest/{rule}/evaluation", entry["evaluation"], step),
+                 (f"retest/{rule}/train_success", entry["train_success"], step)]
+        rows += [(f"retest/{rule}/{test_metric(k).removeprefix('test/')}", v, step)
+                 for k, v in entry["test_success"].items()]
     return rows
 
 
@@ -129,6 +145,20 @@ def _final(run: Run, record: RunRecord, staging: Path) -> None:
                                                      staging / "evaluations.csv"))
 
 
+def _retests(run: Run, record: RunRecord) -> None:
+    """The record's ``retests.json`` and its metrics, when the run lacks this version."""
+    path = record.folder / RETESTS_FILE
+    if not path.exists():
+        return
+    text = path.read_text()
+    version = hashlib.sha256(text.encode()).hexdigest()[:16]
+    if run.tags.get(RETESTS_TAG) == version:
+        return
+    run.log_text(text, RETESTS_FILE)
+    run.log_metrics(retest_rows(json.loads(text), len(record.records)))
+    run.set_tags({RETESTS_TAG: version})
+
+
 def sync(record: RunRecord, uri: str) -> tuple[Run, bool]:
     """Bring ``record`` into the store at ``uri``: its run, made if the store has none.
 
@@ -153,6 +183,7 @@ def sync(record: RunRecord, uri: str) -> tuple[Run, bool]:
             path.write_text(state_file.dumps(run.run_id, told, state))
             run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
         _final(run, record, staging)
+    _retests(run, record)
     run.set_tags({NOTE_TAG: of_record(record)})
     status = meta["status"] if meta["status"] in ENDED else "KILLED"  # nothing runs it here
     if run.status != status and holder(run.tags) is None:
