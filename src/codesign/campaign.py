@@ -58,7 +58,8 @@ def parse_duration(text: str) -> float:
 @dataclass(frozen=True)
 class Job:
     """One run of the sweep: its name, where its record goes, its config digest, its method
-    (``method.name``) and budget (evaluations)."""
+    (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace) and
+    budget (evaluations)."""
 
     name: str
     results_dir: str | None
@@ -97,7 +98,7 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
             validate(cfg)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
                             config_digest(OmegaConf.to_container(cfg, resolve=True)),
-                            cfg.method.name, int(cfg.budget)))
+                            cfg.method.label, int(cfg.budget)))
     return jobs
 
 

@@ -97,6 +97,14 @@ def test_a_refused_job_stops_a_sweep_unless_keep_going(tmp_path: Path,
     assert record is not None and record.finished and len(record.records) == 1
 
 
+def test_a_sweeps_jobs_keep_the_methods_label_apart() -> None:
+    """LABO and LABO (paper) share an optimizer (``labo``), not a pace: the time left
+    takes each label's median."""
+    jobs = campaign.sweep_jobs(["experiment=table1", "budget=100"])
+    assert len(jobs) == 21 and {j.method for j in jobs} == {
+        "uniform", "cmaes_paper", "bo_paper", "labo_paper", "bo", "turbo", "labo"}
+
+
 def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Path) -> None:
     """bo measured 30, 40 and 500 s a design (a one-off batch: median 40) and has 7 of 10
     left; uniform's run is not started, untimed, and takes the median of all (40 s) for
