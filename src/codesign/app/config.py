@@ -25,7 +25,7 @@ import numpy as np
 from hydra.core.config_store import ConfigStore
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
-from codesign.app.ledger import SELECTIONS
+from codesign.app.ledger import PAPER_SELECTION, SELECTIONS
 from codesign.optim.configs import initial_design_size
 from codesign.optim.registry import OPTIMIZERS, config_class
 
@@ -207,7 +207,7 @@ class Config:
     seed: int = 0
     budget: int = 200
     batch: int = 2
-    best_by: str = "score"
+    best_by: str = PAPER_SELECTION
     resume: str | None = None
     resume_finished: bool = False
     resume_changed_code: bool = False

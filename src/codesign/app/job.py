@@ -29,7 +29,14 @@ from codesign.app.config import (
     validate,
 )
 from codesign.app.lease import HEARTBEAT_TAG, OWNER_TAG, Lease, RunHeld, Stopped, StopSignals
-from codesign.app.ledger import Ledger, Record, class_summary, novel_outcome, success_summary
+from codesign.app.ledger import (
+    PAPER_SELECTION,
+    Ledger,
+    Record,
+    class_summary,
+    novel_outcome,
+    success_summary,
+)
 from codesign.app.loop import (
     ATTEMPTS_ARTIFACT,
     InfraRetries,
@@ -245,7 +252,7 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
     else:
         design = decode(np.array(best.theta), fingers=cfg.fingers)
         per_type = "  ".join(f"{k} {v:.2f}" for k, v in outcome.test_success.items())
-        chosen = "" if cfg.best_by == "score" else f", chosen by {cfg.best_by}"
+        chosen = "" if cfg.best_by == PAPER_SELECTION else f", chosen by {cfg.best_by}"
         lines += [f"  best score      {best.score:.4f} (evaluation {best.evaluation}, "
                   f"training success {best.success['overall']:.2f}{chosen})",
                   f"  novel objects   {per_type} ({n_test} tasks)",

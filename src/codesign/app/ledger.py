@@ -120,6 +120,7 @@ def _by_success(r: Record) -> tuple[float, ...]:
 # How a run's best design is chosen among its scored records (``select``).
 SELECTIONS: dict[str, Callable[[Record], tuple[float, ...]]] = {
     "score": _by_score, "success": _by_success}
+PAPER_SELECTION = "score"  # the paper's rule: the default, and that of runs made before best_by
 
 
 def select(records: Sequence[Record], rule: str) -> Record | None:
@@ -158,7 +159,7 @@ class Ledger:
     def __iter__(self) -> Iterator[Record]:
         return iter(self.records)
 
-    def best(self, rule: str = "score") -> Record | None:
+    def best(self, rule: str = PAPER_SELECTION) -> Record | None:
         """The record ``rule`` chooses (``SELECTIONS``; ``score``: the highest score, the
         earliest on ties), None if all were rejected."""
         return select(self.records, rule)

@@ -16,6 +16,7 @@ from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
+from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.loop import SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
@@ -71,7 +72,7 @@ class RunResult:
     theta: tuple[float, ...] | None = field(default=None, repr=False)
     config: dict | None = field(default=None, repr=False)
     seconds: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
-    best_by: str = "score"
+    best_by: str = PAPER_SELECTION
     retested: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
 
 
@@ -114,7 +115,7 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
                   if f"test/success_class_{c}" in metrics},
         score=metrics.get("best/score", np.nan),
         train_success=metrics.get("best/train_success", np.nan), seconds=seconds,
-        best_by=tags.get("best_by", "score"), retested=_retested(client, run))
+        best_by=tags.get("best_by", PAPER_SELECTION), retested=_retested(client, run))
 
 
 @dataclass(frozen=True)
@@ -220,7 +221,7 @@ def _from_record(record: RunRecord) -> RunResult | None:
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
         cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
-        config=meta["params"], best_by=tags.get("best_by", "score"),
+        config=meta["params"], best_by=tags.get("best_by", PAPER_SELECTION),
         seconds=np.array([np.nan if r.seconds is None else r.seconds for r in record.records]),
         retested=retests(record))
 

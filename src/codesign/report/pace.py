@@ -4,7 +4,7 @@ core-hours they spent, and what the campaign's next step would take at that pace
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -37,7 +37,7 @@ class Pace:
 
 
 def _pace(label: str, runs: Sequence[RunResult]) -> Pace:
-    seconds = np.concatenate([r.seconds for r in runs]) if runs else np.empty(0)
+    seconds = np.concatenate([r.seconds for r in runs])
     seconds = seconds[~np.isnan(seconds)]
     median = float(np.median(seconds)) if seconds.size else float("nan")
     return Pace(label, len(runs), int(seconds.size), median, float(seconds.sum()) / 3600,
@@ -47,13 +47,12 @@ def _pace(label: str, runs: Sequence[RunResult]) -> Pace:
 def paces(results: Sequence[RunResult]) -> list[Pace]:
     """Per row, then ``All`` (its ``planned``: the rows' sum), the pace of its runs; []
     when no run was timed."""
-    rows = [_pace(label, runs) for label, runs in labelled_rows(results)]
-    rows = [row for row in rows if row.timed]
+    groups = labelled_rows(results)
+    rows = [row for row in (_pace(label, runs) for label, runs in groups) if row.timed]
     if not rows:
         return []
-    everything = _pace("All", [r for _, runs in labelled_rows(results) for r in runs])
-    return [*rows, Pace("All", everything.runs, everything.timed, everything.median,
-                        everything.spent, sum(row.planned for row in rows))]
+    everything = _pace("All", [r for _, runs in groups for r in runs])
+    return [*rows, replace(everything, planned=sum(row.planned for row in rows))]
 
 
 def pace_markdown(rows: Sequence[Pace]) -> str:

@@ -16,6 +16,7 @@ from statistics import NormalDist
 
 import numpy as np
 
+from codesign.app.ledger import PAPER_SELECTION
 from codesign.report.collect import RunResult
 from codesign.report.tables import (
     METHODS,
@@ -220,7 +221,7 @@ def selections(results: Sequence[RunResult]) -> list[Selection]:
     """Per row with retested runs, then ``All``: what choosing by training success instead
     of by score gives on novel objects, paired run by run over the runs that chose by
     score ([] when none of them is retested)."""
-    rows = [(label, [r for r in runs if r.best_by == "score" and "success" in r.retested])
+    rows = [(label, [r for r in runs if r.best_by == PAPER_SELECTION and "success" in r.retested])
             for label, runs in labelled_rows(results)]
     rows = [(label, runs) for label, runs in rows if runs]
     if not rows:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from codesign.app.ledger import PAPER_SELECTION
 from codesign.design import GRASP_TYPES
 from codesign.report.collect import RunResult
 from codesign.sim.objects import COMPLEXITY_CLASSES
@@ -129,7 +130,7 @@ def split_setups(results: Sequence[RunResult]) -> list[tuple[str, list[RunResult
     for r in results:
         groups.setdefault(_setup(r), []).append(r)
     return [(f"task set {t}, protocol {p}, budget {b}"
-             + ("" if rule == "score" else f", best by {rule}"), groups[(t, p, b, rule)])
+             + ("" if rule == PAPER_SELECTION else f", best by {rule}"), groups[(t, p, b, rule)])
             for t, p, b, rule in sorted(groups)]
 
 

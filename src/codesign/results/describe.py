@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from codesign.app.config import REPO_ROOT, protocol_label
+from codesign.app.ledger import PAPER_SELECTION
 from codesign.results.record import RunRecord
 from codesign.results.retest import retests
 
@@ -53,11 +54,11 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
             ("budget reached", f"{evaluations} of {params['budget']} evaluations ({status})"),
             ("seed", str(params["seed"]))]
     if final is not None:
-        chosen = params.get("best_by", "score")
+        chosen = params.get("best_by", PAPER_SELECTION)
         rows += [("best training score", f"{final['score']:.4f} (evaluation "
                                          f"{final['evaluation']}, training success "
                                          f"{final['train_success']:.2f}"
-                                         + ("" if chosen == "score" else
+                                         + ("" if chosen == PAPER_SELECTION else
                                             f"; chosen by {chosen}") + ")"),
                  ("novel objects", f"**{final['test_success']['overall']:.2f}** overall; "
                                    + _rates({k: v for k, v in final["test_success"].items()

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from codesign.app import state as state_file
-from codesign.app.ledger import Record
+from codesign.app.ledger import PAPER_SELECTION, Record
 from codesign.cache import key_digest, write_atomic
 
 FORMAT = "codesign-record/1"
@@ -53,7 +53,7 @@ class RecordError(ValueError):
 # Keys added to the config after runs were recorded (their paths), with the value that
 # computes what a config without them did: left out of the digest while they hold it, so
 # that the records made before they existed keep their digests (``resume=auto`` finds them).
-LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): "score"}
+LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): PAPER_SELECTION}
 
 
 def _without(tree: dict[str, Any], path: tuple[str, ...], neutral: Any) -> dict[str, Any]:

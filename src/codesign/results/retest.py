@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from codesign.app.ledger import novel_outcome, select
+from codesign.app.ledger import PAPER_SELECTION, novel_outcome, select
 from codesign.cache import write_atomic
 from codesign.results.record import RecordError, RunRecord
 
@@ -39,7 +39,7 @@ def retests(record: RunRecord) -> dict[str, dict[str, Any]]:
 def own_rule(record: RunRecord) -> str:
     """The rule that chose the record's best design (``score`` for runs made before
     ``best_by``)."""
-    return record.meta["params"].get("best_by", "score")
+    return record.meta["params"].get("best_by", PAPER_SELECTION)
 
 
 def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str, Any]:
