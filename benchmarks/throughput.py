@@ -11,13 +11,19 @@ Prints (and writes as markdown with ``--out``):
 * the evaluator's overhead against a bare PyBullet loop that steps the same
   scene through the same schedule (same forces, release and lift) and
   measures nothing;
-* the speed-up of the process executor with 2 workers over 1.
+* the speed-up of the process executor with 2 workers over 1;
+* what makes a big hand slow: the bare loop of a 3x3 and a 6x6 hand as simulated, without
+  self-collision, and at 50 solver iterations (``--only size``; measurements only: the
+  simulator keeps its physics).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
+from collections.abc import Iterator
+from dataclasses import replace
 
 import numpy as np
 import pybullet as pb
@@ -25,6 +31,7 @@ import pybullet as pb
 from codesign.design import DIM, LAYOUT, decode, random_feasible
 from codesign.sim import PROTOCOLS as sim_protocols
 from codesign.sim import evaluate, get_protocol, load_taskset
+from codesign.sim import scene as scene_module
 from codesign.sim.executors import ProcessExecutor
 from codesign.sim.rewards import perturb_directions
 from codesign.sim.scene import build_scene
@@ -156,8 +163,44 @@ def parallel_section(rng: np.random.Generator, designs: int) -> list[str]:
     return lines
 
 
+@contextlib.contextmanager
+def no_self_collision() -> Iterator[None]:
+    """Load hands without self-collision inside the block (this process only)."""
+    kept = scene_module.SELF_COLLISION_FLAGS
+    scene_module.SELF_COLLISION_FLAGS = 0
+    try:
+        yield
+    finally:
+        scene_module.SELF_COLLISION_FLAGS = kept
+
+
+def size_section(rng: np.random.Generator, designs: int) -> list[str]:
+    """Bare-loop seconds per trial of 3x3 and 6x6 hands (fast protocol, 3 quick training
+    tasks, the best of 2 each): as simulated, without self-collision, and at 50 solver
+    iterations instead of 200 (markdown lines)."""
+    tasks = load_taskset("quick").train
+    picked = tasks[:: max(1, len(tasks) // 3)][:3]
+    fast = get_protocol("fast")
+    variants = {"as simulated": (contextlib.nullcontext, fast),
+                "no self-collision": (no_self_collision, fast),
+                "50 solver iterations": (contextlib.nullcontext,
+                                         replace(fast, solver_iterations=50))}
+    lines = ["## What a big hand costs (bare loop, fast protocol, s per trial)", "",
+             "| hand | " + " | ".join(variants) + " |", "|" + " --- |" * (len(variants) + 1)]
+    for fingers, segments in ((3, 3), (6, 6)):
+        theta = hand_theta(rng, fingers, segments)
+        cells = []
+        for context, protocol in variants.values():
+            with context():
+                trials = [min(bare_loop_seconds(theta, t, protocol) for _ in range(2))
+                          for t in picked]
+            cells.append(f"{np.mean(trials):.2f}")
+        lines.append(f"| {fingers}x{segments} | " + " | ".join(cells) + " |")
+    return lines
+
+
 SECTIONS = {"trials": trials_section, "designs": designs_section,
-            "overhead": overhead_section, "parallel": parallel_section}
+            "overhead": overhead_section, "parallel": parallel_section, "size": size_section}
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""``python -m codesign.campaign [--deadline 2h] [--jobs N] OVERRIDES``: run or continue a sweep.
+"""``python -m codesign.campaign [--deadline 2h] [--jobs N] [--plan] OVERRIDES``: run a sweep.
 
 The sweep is Hydra's: the same overrides as ``python -m codesign -m OVERRIDES`` (e.g.
 ``experiment=table1 budget=200``). The runner starts that multirun with one job per core
@@ -10,6 +10,8 @@ error prints its one line and the next job runs; the campaign lists the refused 
 the end and exits with status 2). While it runs, and at the end, it prints each run's
 progress from the records. Calling it again continues where it stopped. Each run gets
 one core: the sweep's thread pools (``THREAD_VARIABLES``) get one thread unless set.
+``--plan`` prints the progress and the estimate of what is left (``time_left``) and runs
+nothing.
 """
 
 from __future__ import annotations
@@ -26,11 +28,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import IO
 
+import numpy as np
 from omegaconf import OmegaConf
 
-from codesign.app.config import CONF_DIR, register
+from codesign.app.config import CONF_DIR, protocol_label, register
 from codesign.results.cli import progress_line
-from codesign.results.record import RunRecord, config_digest, matching
+from codesign.results.record import RunRecord, config_digest, find, matching
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
 # One core per run: the runs' own thread pools (torch's OpenMP, BLAS) get one thread each.
@@ -58,8 +61,9 @@ def parse_duration(text: str) -> float:
 @dataclass(frozen=True)
 class Job:
     """One run of the sweep: its name, where its record goes, its config digest, its method
-    (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace) and
-    budget (evaluations)."""
+    (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace), budget
+    (evaluations), fixed finger count (None: free) and task set and protocol (the tags'
+    ``taskset/protocol``, e.g. ``quick/fast``)."""
 
     name: str
     results_dir: str | None
@@ -67,6 +71,8 @@ class Job:
     digest: str
     method: str
     budget: int
+    fingers: int | None = None
+    tasks: str = ""
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
@@ -98,7 +104,8 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
             validate(cfg)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
                             config_digest(OmegaConf.to_container(cfg, resolve=True)),
-                            cfg.method.label, int(cfg.budget)))
+                            cfg.method.label, int(cfg.budget), cfg.fingers,
+                            f"{cfg.taskset.name}/{protocol_label(cfg.protocol)}"))
     return jobs
 
 
@@ -129,32 +136,81 @@ def child_environment(environ: dict[str, str]) -> dict[str, str]:
     return {**{name: "1" for name in THREAD_VARIABLES}, **environ}
 
 
+PACE_MIN = 10  # timed designs a median needs to stand for a job's pace
+Pool = tuple[str, str, int]  # timed designs of one (task set/protocol, method, finger count)
+
+
+def recorded_paces(results_dir: str) -> dict[Pool, list[float]]:
+    """Wall seconds per design of every timed evaluation recorded under ``results_dir``
+    (any experiment), by the run's task set and protocol, its method (``method.label``) and
+    the design's finger count (the run's fixed count, else theta's): a design's pace
+    follows its hand's size (docs/results.md, "What the runs cost")."""
+    from codesign.design.hand import LAYOUT
+
+    pools: dict[Pool, list[float]] = {}
+    for record in find(results_dir):
+        tags = record.meta.get("tags", {})
+        tasks, method = f"{tags.get('taskset')}/{tags.get('protocol')}", str(tags.get("method"))
+        fixed = str(tags.get("fingers", "free"))
+        for r in record.records:
+            if r.seconds is not None:
+                n = int(fixed) if fixed.isdigit() else \
+                    int(LAYOUT.values(np.asarray(r.theta), "n_fingers")[0])
+                pools.setdefault((tasks, method, n), []).append(r.seconds)
+    return pools
+
+
+def job_pace(job: Job, own: Sequence[float], pools: dict[Pool, list[float]]) -> \
+        tuple[str, float] | None:
+    """Where ``job``'s seconds per design come from, and their median: the first of its own
+    timed designs, the recorded designs of its task set with its fixed finger count, or
+    with its method, that holds ``PACE_MIN``; else all recorded designs of its task set,
+    else all recorded. None when no design is timed."""
+    same_tasks = {k: s for k, s in pools.items() if k[0] == job.tasks}
+
+    def pooled(part: dict[Pool, list[float]]) -> list[float]:
+        return [x for seconds in part.values() for x in seconds]
+
+    sources = (("its own", list(own), PACE_MIN),
+               ("its finger count's", pooled({k: s for k, s in same_tasks.items()
+                                              if job.fingers is not None and k[2] == job.fingers}),
+                PACE_MIN),
+               ("its method's", pooled({k: s for k, s in same_tasks.items()
+                                        if k[1] == job.method}), PACE_MIN),
+               ("its task set's", pooled(same_tasks), 1), ("all recorded", pooled(pools), 1))
+    return next(((name, statistics.median(s)) for name, s, least in sources if len(s) >= least),
+                None)
+
+
 def time_left(jobs: Sequence[Job]) -> str | None:
     """One line: the evaluations the unfinished jobs have left and the core-hours they take
-    at the seconds per design their records measured (each method's median over the
-    sweep's timed evaluations, so that a one-off batch such as LABO (paper)'s pretraining
-    does not stand for the rest; a method not timed yet takes the median of all). None
-    when every job is finished, or when no record of the sweep holds a timed evaluation."""
+    at each one's ``job_pace`` (medians, so that a one-off batch such as LABO (paper)'s
+    pretraining does not stand for the rest). None when every job is finished, or when one
+    has no pace."""
     records = {job: job.record() for job in jobs}
     left = {job: job.budget - (len(r.records) if r else 0) for job, r in records.items()
             if r is None or not r.finished}
-    timed: dict[str, list[float]] = {}
-    for job, record in records.items():
-        seconds = record.seconds if record else []
-        if seconds:
-            timed.setdefault(job.method, []).extend(seconds)
-    if not left or not timed:
+    if not left:
         return None
-    everything = [s for seconds in timed.values() for s in seconds]
-    rate = {m: statistics.median(s) for m, s in timed.items()}
-    fallback = statistics.median(everything)
-    untimed = sorted({job.method for job in left if job.method not in rate})
-    hours = sum(n * rate.get(job.method, fallback) for job, n in left.items()) / 3600
-    return (f"{sum(left.values())} evaluations left in {len(left)} runs: about {hours:.1f} "
-            f"core-hours at the seconds per design measured in {len(everything)} evaluations"
-            + (f" ({', '.join(untimed)} not timed yet: at the median of all)" if untimed
-               else "")
-            + "; the novel-object trials at the end of each run come on top")
+    pools = {d: recorded_paces(d) for d in {job.results_dir for job in left} if d}
+    used: dict[str, int] = {}
+    seconds_left = 0.0
+    for job, n in left.items():
+        record = records[job]
+        pace = job_pace(job, record.seconds if record else [], pools.get(job.results_dir or "", {}))
+        if pace is None:
+            return None
+        used[pace[0]] = used.get(pace[0], 0) + 1
+        seconds_left += n * pace[1]
+    bases = ", ".join(f"{name} ({count} run{'s' * (count > 1)})" for name, count in used.items())
+    return (f"{sum(left.values())} evaluations left in {len(left)} runs: about "
+            f"{seconds_left / 3600:.1f} core-hours at the median seconds per design of {bases}"
+            "; the novel-object trials at the end of each run come on top")
+
+
+def unfinished(jobs: Sequence[Job]) -> int:
+    """How many of ``jobs`` have no finished record."""
+    return sum(record is None or not record.finished for record in (j.record() for j in jobs))
 
 
 def relay_refusals(stream: IO[str]) -> tuple[threading.Thread, list[str]]:
@@ -187,6 +243,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="runs side by side, one core each (default: the cores)")
     parser.add_argument("--every", type=float, default=300.0,
                         help="seconds between progress reports (default 300)")
+    parser.add_argument("--plan", action="store_true",
+                        help="print each run's progress and the time left, and run nothing")
     parser.add_argument("overrides", nargs="+", help="the sweep, as for python -m codesign -m")
     args = parser.parse_args(argv)
     try:
@@ -199,7 +257,16 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         print(f"codesign.campaign: error: {error_line(err) or err}", file=sys.stderr)
         return 2
+    estimate = time_left(jobs)
+    if args.plan:
+        print("\n".join([f"codesign.campaign: {len(jobs)} runs", *progress(jobs)]))
+        print("codesign.campaign: " + (estimate or ("no design timed yet: no estimate"
+                                                    if unfinished(jobs) else
+                                                    "all runs finished")))
+        return 0
     print(f"codesign.campaign: {len(jobs)} runs, {args.jobs} at a time", flush=True)
+    if estimate:
+        print(f"codesign.campaign: {estimate}", flush=True)
     child = subprocess.Popen(command(args.overrides, args.jobs, deadline), stderr=subprocess.PIPE,
                              text=True, bufsize=1, env=child_environment(dict(os.environ)))
     assert child.stderr is not None
@@ -215,7 +282,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             break
     relay.join()
     lines = progress(jobs)
-    left = sum(record is None or not record.finished for record in (j.record() for j in jobs))
+    left = unfinished(jobs)
     print("\n".join(["codesign.campaign: progress", *lines]), flush=True)
     if refused:
         print(f"codesign.campaign: {len(refused)} job(s) refused; the same command refuses "

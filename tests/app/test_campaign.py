@@ -7,11 +7,13 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from codesign import campaign
 from codesign.app import job
 from codesign.app.ledger import Record
+from codesign.design.layout import DIM, LAYOUT
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import DIGEST_TAG, RunRecord
 from codesign.results.store import find_run
@@ -105,29 +107,94 @@ def test_a_sweeps_jobs_keep_the_methods_label_apart() -> None:
         "uniform", "cmaes_paper", "bo_paper", "labo_paper", "bo", "turbo", "labo"}
 
 
-def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Path) -> None:
-    """bo measured 30, 40 and 500 s a design (a one-off batch: median 40) and has 7 of 10
-    left; uniform's run is not started, untimed, and takes the median of all (40 s) for
-    its 10: 680 s; a finished run counts nothing. (Means would give 3,230 s.)"""
-    def timed(*seconds: float | None) -> list[tuple[Record, ...]]:
-        return [(Record(evaluation=i + 1, theta=(0.5,), score=0.0, cost=1.0, rejection=None,
-                        successes=(1,), success={"overall": 1.0}, seconds=s),)
-                for i, s in enumerate(seconds)]
+def _theta(fingers: int) -> tuple[float, ...]:
+    """A design vector of ``fingers`` (2, 4 or 6) fingers, 0.5 elsewhere."""
+    theta = np.full(DIM, 0.5)
+    theta[LAYOUT.slice("n_fingers")] = {2: 0.0, 4: 0.5, 6: 1.0}[fingers]
+    return tuple(theta)
 
-    jobs = [campaign.Job(f"{m}-s{i}", str(tmp_path), "t", f"{m}{i}", m, 10)
+
+def _timed(*seconds: float | None, fingers: int = 4, first: int = 1) -> list[tuple[Record, ...]]:
+    """One batch per design from evaluation ``first`` on, each of ``fingers`` fingers, timed
+    at ``seconds`` (None: untimed)."""
+    return [(Record(evaluation=first + i, theta=_theta(fingers), score=0.0, cost=1.0,
+                    rejection=None, successes=(1,), success={"overall": 1.0}, seconds=s),)
+            for i, s in enumerate(seconds)]
+
+
+def _record(job: campaign.Job, batches: list[tuple[Record, ...]], status: str) -> None:
+    """``job``'s record of ``batches`` under its ``results_dir``."""
+    taskset, protocol = job.tasks.split("/")
+    tags = {DIGEST_TAG: job.digest, "method": job.method, "fingers": str(job.fingers or "free"),
+            "taskset": taskset, "protocol": protocol}
+    record = RunRecord.new(Path(str(job.results_dir)) / job.experiment / job.name, job.name,
+                           name=job.name, experiment=job.experiment,
+                           params={"budget": job.budget}, tags=tags)
+    record.checkpoint(batches, None)
+    record.save(status=status)
+
+
+def test_the_time_left_is_each_methods_measured_seconds_per_design(tmp_path: Path) -> None:
+    """bo measured 30, 40 and 500 s a design (a one-off batch: median 40), too few to be
+    its run's or its method's own pace, and has 7 of 10 left; uniform's run is not started,
+    its method untimed: both take the task set's median (40 s), 680 s in all; a finished run
+    counts nothing. (Means would give 3,230 s.)"""
+    jobs = [campaign.Job(f"{m}-s{i}", str(tmp_path), "t", f"{m}{i}", m, 10, None, "quick/fast")
             for m, i in (("bo", 0), ("bo", 1), ("uniform", 0))]
-    for run, batches, status in ((jobs[0], timed(30.0, 500.0, 40.0), "KILLED"),
-                                 (jobs[1], timed(*[None] * 10), "FINISHED")):
-        record = RunRecord.new(tmp_path / "t" / run.name, run.name, name=run.name,
-                               experiment="t", params={"budget": 10},
-                               tags={DIGEST_TAG: run.digest})
-        record.checkpoint(batches, None)
-        record.save(status=status)
+    _record(jobs[0], _timed(30.0, 500.0, 40.0), "KILLED")
+    _record(jobs[1], _timed(*[None] * 10), "FINISHED")
     assert campaign.time_left(jobs) == (
-        "17 evaluations left in 2 runs: about 0.2 core-hours at the seconds per design "
-        "measured in 3 evaluations (uniform not timed yet: at the median of all); the "
-        "novel-object trials at the end of each run come on top")
+        "17 evaluations left in 2 runs: about 0.2 core-hours at the median seconds per "
+        "design of its task set's (2 runs); the novel-object trials at the end of each run "
+        "come on top")
     assert campaign.time_left(jobs[1:2]) is None
+
+
+def test_a_fixed_finger_count_takes_the_pace_its_hands_were_recorded_at(tmp_path: Path) -> None:
+    """Table 1's free bo run recorded 2-finger designs at 10 s and 6-finger ones at 100 s
+    (and on the full task set, 6-finger ones at 1,000 s). A LABO sweep of fixed counts: 6
+    fingers, not started, takes 100 s for its 10 (1,000 s); 2 fingers has timed 10 of its
+    own at 30 s, its pace for the 10 left (300 s); 4 fingers has no recorded 4-finger
+    design and takes its method's median, 30 s (300 s)."""
+    def job(name: str, experiment: str, method: str, budget: int, fingers: int | None,
+            tasks: str = "quick/fast") -> campaign.Job:
+        return campaign.Job(name, str(tmp_path), experiment, name, method, budget, fingers, tasks)
+
+    _record(job("bo-free-s0", "table1", "bo", 20, None),
+            _timed(*[10.0] * 10, fingers=2) + _timed(*[100.0] * 10, fingers=6, first=11),
+            "FINISHED")
+    _record(job("bo-free-full", "table1", "bo", 10, None, "full/fast"),
+            _timed(*[1000.0] * 10, fingers=6), "FINISHED")
+    jobs = [job(f"labo-{n}-s0", "fingers", "labo", budget, n)
+            for n, budget in ((6, 10), (2, 20), (4, 10))]
+    _record(jobs[1], _timed(*[30.0] * 10, fingers=2), "KILLED")
+    pools = campaign.recorded_paces(str(tmp_path))
+    assert {k: sorted(s) for k, s in pools.items()} == {
+        ("quick/fast", "bo", 2): [10.0] * 10, ("quick/fast", "bo", 6): [100.0] * 10,
+        ("full/fast", "bo", 6): [1000.0] * 10, ("quick/fast", "labo", 2): [30.0] * 10}
+    assert campaign.time_left(jobs) == (
+        "30 evaluations left in 3 runs: about 0.4 core-hours at the median seconds per "
+        "design of its finger count's (1 run), its own (1 run), its method's (1 run); the "
+        "novel-object trials at the end of each run come on top")
+
+
+def test_a_plan_prints_the_progress_and_the_time_left_and_runs_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """``--plan`` before anything is timed says so; once job 0 has timed a design (5 s),
+    the 3 evaluations left are planned at it; no run is started either time."""
+    sweep = [*SMOKE, "method=uniform", "seed=0,1", "budget=2", f"results_dir={tmp_path}"]
+    assert campaign.main(["--plan", *sweep]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0] == "codesign.campaign: 2 runs" and printed[1].endswith("not started")
+    assert printed[-1] == "codesign.campaign: no design timed yet: no estimate"
+    first = campaign.sweep_jobs(sweep)[0]
+    _record(first, _timed(5.0), "KILLED")
+    assert campaign.main(["--plan", *sweep]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == (
+        "codesign.campaign: 3 evaluations left in 2 runs: about 0.0 core-hours at the median "
+        "seconds per design of its task set's (2 runs); the novel-object trials at the end "
+        "of each run come on top")
+    assert [path.parent.name for path in tmp_path.rglob("record.json")] == [first.name]
 
 
 def test_each_run_gets_one_thread_unless_the_user_chose() -> None:

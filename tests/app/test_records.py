@@ -16,6 +16,7 @@ from codesign.app import job
 from codesign.app import state as state_file
 from codesign.app.ledger import Record
 from codesign.optim import make_optimizer
+from codesign.report.cli import left_out_markdown
 from codesign.report.cli import main as report
 from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
@@ -103,6 +104,12 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     stopped = read(folder)
     assert (stopped.meta["status"], stopped.meta["stopped"]) == ("KILLED", "deadline")
     assert len(stopped.records) == 1 and stopped.optimizer_state()[0] == 1
+    left_out = from_records(store.results).left_out  # the report's "Runs not in the tables"
+    assert left_out == from_experiments(["codesign"], store.uri).left_out
+    assert [(r.run_id, r.name, r.experiment, r.evaluations, r.budget, r.status)
+            for r in left_out] == [(stopped.id, "uniform-free-s3", "codesign", 1, 2, "KILLED")]
+    assert f"| uniform-free-s3 | codesign | 1 of 2 | KILLED | `{stopped.id}` |" in \
+        left_out_markdown(left_out)
     # a new machine: a clone with the records (results/) and an empty MLflow store
     elsewhere = Store(tmp_path / "elsewhere")
     shutil.copytree(store.results, elsewhere.results)

@@ -16,9 +16,10 @@ from PIL import Image
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
 from codesign.report.cli import main as report
-from codesign.report.collect import best_theta, from_records
+from codesign.report.collect import LeftOut, best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
 from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, paces
+from codesign.report.standing import standing_markdown
 from codesign.report.stats import (
     Resolution,
     bootstrap_difference,
@@ -134,6 +135,29 @@ def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) 
     assert everything.planned == pytest.approx(labo.planned + bo.planned)
     assert "| LABO | 5 | 10 | 20.0 | 0.1 | 5.6 |" in pace_markdown([labo])
     assert paces([replace(r, seconds=np.full(2, np.nan)) for r in results]) == []
+
+
+def test_where_the_runs_stand_puts_every_run_in_its_row_and_seed(records: Path) -> None:
+    """Finished runs show their novel success (a retest of another design in brackets),
+    unfinished ones how far they came; a setup gets its own table; `-` where no run is."""
+    results = [r for r in from_records(records).results if r.method in ("labo", "bo")]
+    bo = next(r for r in results if r.method == "bo" and r.seed == 1)
+    retested = replace(bo, retested={"success": {"same_as_final": False,
+                                                 "test_success": {"overall": 0.45}}})
+    results = [retested if r is bo else r for r in results if r.seed < 2]
+    stopped = LeftOut("r9", "bo-free-s2", "table1", 1, bo.budget, "KILLED", "bo", None, 2,
+                      bo.taskset, bo.protocol, bo.best_by)
+    failed = replace(stopped, run_id="r8", status="FAILED", method="labo", fingers=5, seed=0)
+    other = replace(stopped, run_id="r7", budget=bo.budget + 1)
+    text = standing_markdown(results, [stopped, failed, other])
+    first, second = text.split("\n\n### ")
+    assert first.splitlines()[2:] == [
+        "| Row | seed 0 | seed 1 | seed 2 |", "| --- | --- | --- | --- |",
+        "| BO | 0.10 | 0.20 (0.45) | 1/2 |", "| LABO | 0.60 | 0.70 | - |",
+        "| LABO 2 fingers | 0.20 | - | - |", "| LABO 3 fingers | 0.50 | 0.50 | - |",
+        "| LABO 5 fingers | 1/2 failed | - | - |"]
+    assert second.startswith(f"task set {bo.taskset}, protocol {bo.protocol}, budget 3")
+    assert second.splitlines()[-1] == "| BO | 1/3 |"
 
 
 def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:

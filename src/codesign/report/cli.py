@@ -19,6 +19,7 @@ import re
 import shlex
 import sys
 import tempfile
+from collections.abc import Sequence
 from pathlib import Path
 
 from mlflow.tracking import MlflowClient
@@ -28,12 +29,14 @@ from codesign.app.tracking import ROLE_TAG, default_uri
 from codesign.report import gallery, pace, stats
 from codesign.report.collect import (
     Collection,
+    LeftOut,
     RunResult,
     from_experiments,
     from_records,
     from_sweep,
 )
 from codesign.report.plot import write_classes, write_convergence
+from codesign.report.standing import standing_markdown
 from codesign.report.tables import (
     Table,
     by_class,
@@ -87,6 +90,17 @@ PACE_NOTE = ("Wall seconds per design as the runs measured them (the optimizer's
              "hands its search visits (bigger hands simulate slower), so it moves with the "
              "method and the seed. Rows without a timed design (runs made before designs "
              "were timed) are left out; All plans the sum of the rows shown.")
+STANDING_NOTE = ("Every run gathered, finished or not, per setup: the novel-object success "
+                 "of each finished run's best design (in brackets, that of its design of "
+                 "highest training success where `python -m codesign.results retest --select "
+                 "success` tried another design), or the evaluations an unfinished run has "
+                 "made of its budget; `-`: no run of that seed.")
+LEFT_OUT_NOTE = ("Runs started and not finished (KILLED: stopped before their budget, at a "
+                 "deadline or by an interrupt; RUNNING: running now, or a process that died: "
+                 "its record says so until it is resumed; FAILED: an error), and finished runs "
+                 "that tested nothing (every design rejected). `python -m codesign.campaign` "
+                 "with the sweep's overrides continues them; `python -m codesign.results list` "
+                 "gives each record's reason for stopping.")
 NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
                 "when it writes the file again -->")
 
@@ -106,13 +120,13 @@ def collect(sources: list[str], uri: str, filter_string: str) -> Collection:
     if all(_has_records(f) for f in folders):
         parts = [from_records(f) for f in folders]
         return Collection(tuple(r for p in parts for r in p.results),
-                          tuple(s for p in parts for s in p.skipped),
+                          tuple(s for p in parts for s in p.left_out),
                           ", ".join(p.uri for p in parts), records=True)
     parts = [from_sweep(f) for f in folders]
     if len({p.uri for p in parts}) > 1:
         raise LookupError("the sweep folders used several tracking stores")
     return Collection(tuple(r for p in parts for r in p.results),
-                      tuple(s for p in parts for s in p.skipped), parts[0].uri)
+                      tuple(s for p in parts for s in p.left_out), parts[0].uri)
 
 
 def default_out(sources: list[str]) -> Path:
@@ -176,9 +190,19 @@ def markdown(tables: list[Table], class_tables: list[Table], training_tables: li
             lines += [f"### {title}", "", pace.pace_markdown(rows), ""] if rows else []
     if gallery_section:
         lines += [gallery_section]
-    if collection.skipped:
-        left_out = ", ".join(collection.skipped)
-        lines += [f"Left out (unfinished, failed or nothing tested): {left_out}", ""]
+    lines += ["## Where the runs stand", "", STANDING_NOTE, "",
+              standing_markdown(results, collection.left_out), ""]
+    if collection.left_out:
+        lines += ["### Runs not in the tables", "", LEFT_OUT_NOTE, "",
+                  left_out_markdown(collection.left_out), ""]
+    return "\n".join(lines)
+
+
+def left_out_markdown(runs: Sequence[LeftOut]) -> str:
+    """The runs the tables leave out, one row each (markdown)."""
+    lines = ["| Run | Experiment | Evaluations | Status | Run id |", "|" + " --- |" * 5]
+    lines += [f"| {r.name} | {r.experiment} | {r.evaluations} of {r.budget} | {r.status} | "
+              f"`{r.run_id}` |" for r in runs]
     return "\n".join(lines)
 
 
@@ -230,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
               for label, group in groups for t in (table1(group), table2(group)) if t]
     if not tables:
         print(f"codesign.report: error: no finished runs to report in {', '.join(args.sources)}"
-              f" ({len(collection.skipped)} left out)", file=sys.stderr)
+              f" ({len(collection.left_out)} left out)", file=sys.stderr)
         return 1
     class_tables = [by_class(t) for t in tables]
     training_tables = [by_training(t) for t in tables]
@@ -267,6 +291,10 @@ def main(argv: list[str] | None = None) -> int:
     for title, rows in costs:
         if rows:
             print(f"{title}\n{pace.pace_markdown(rows)}", end="\n\n")
+    print(f"Where the runs stand\n{standing_markdown(collection.results, collection.left_out)}",
+          end="\n\n")
+    if collection.left_out:
+        print(f"Runs not in the tables\n{left_out_markdown(collection.left_out)}", end="\n\n")
     drawn = f" and {len(entries)} hands in {out.stem}-gallery/" if entries else ""
     print(f"wrote {out}, {', '.join(p.name for p in images.values())}{drawn}")
     if not args.no_mlflow and not collection.records:

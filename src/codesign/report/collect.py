@@ -119,33 +119,79 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
 
 
 @dataclass(frozen=True)
+class LeftOut:
+    """A run the tables leave out: unfinished, failed, or finished with nothing tested.
+
+    Attributes:
+        run_id: the MLflow run (a record's id is its first store's run id).
+        name: its name (``labo-free-s1``); experiment: its experiment.
+        evaluations: the designs it evaluated, of its ``budget``.
+        status: MLflow's word (RUNNING, KILLED: stopped before its budget, FAILED, or
+            FINISHED with every design rejected).
+        method, fingers, seed, taskset, protocol, best_by: its setup, as ``RunResult``'s.
+    """
+
+    run_id: str
+    name: str
+    experiment: str
+    evaluations: int
+    budget: int
+    status: str
+    method: str
+    fingers: int | None
+    seed: int
+    taskset: str
+    protocol: str
+    best_by: str
+
+
+def _left_out(run_id: str, name: str, experiment: str, evaluations: int, status: str,
+              tags: dict[str, str]) -> LeftOut:
+    """A left-out run from its tags (a record's or an MLflow run's)."""
+    return LeftOut(run_id, name, experiment, evaluations, int(tags["budget"]), status,
+                   tags["method"], None if tags["fingers"] == "free" else int(tags["fingers"]),
+                   int(tags["seed"]), tags["taskset"], tags["protocol"],
+                   tags.get("best_by", PAPER_SELECTION))
+
+
+@dataclass(frozen=True)
 class Collection:
     """Runs gathered for a report.
 
     Attributes:
         results: the usable (finished, tested) runs.
-        skipped: ids of runs left out (unfinished, failed, or nothing tested).
+        left_out: the runs left out, sorted by experiment and name.
         uri: the tracking URI they came from (the records' folder for records).
         records: whether they came from run records rather than an MLflow store.
     """
 
     results: tuple[RunResult, ...]
-    skipped: tuple[str, ...]
+    left_out: tuple[LeftOut, ...]
     uri: str
     records: bool = False
 
 
+def _sorted(left_out: Iterable[LeftOut]) -> tuple[LeftOut, ...]:
+    return tuple(sorted(left_out, key=lambda r: (r.experiment, r.name, r.run_id)))
+
+
 def _gather(client: MlflowClient, runs: Iterable[MlflowRun], uri: str) -> Collection:
-    results, skipped = [], []
+    results, left_out = [], []
+    experiments: dict[str, str] = {}
     for run in runs:
         if run.data.tags.get(ROLE_TAG) != "optimization":
             continue  # a report run, or a run made by something else
         result = _result(client, run)
-        if result is None:
-            skipped.append(run.info.run_id)
-        else:
+        if result is not None:
             results.append(result)
-    return Collection(tuple(results), tuple(skipped), uri)
+            continue
+        info = run.info
+        if info.experiment_id not in experiments:
+            experiments[info.experiment_id] = client.get_experiment(info.experiment_id).name
+        steps = {m.step for m in client.get_metric_history(info.run_id, "train/cost")}
+        left_out.append(_left_out(info.run_id, info.run_name, experiments[info.experiment_id],
+                                  len(steps), info.status, run.data.tags))
+    return Collection(tuple(results), _sorted(left_out), uri)
 
 
 def from_experiments(names: Sequence[str], uri: str, filter_string: str = "") -> Collection:
@@ -239,14 +285,16 @@ def from_records(folder: Path) -> Collection:
         raise LookupError(str(err)) from err
     if not found:
         raise LookupError(f"no run records under {folder}")
-    results, skipped = [], []
+    results, left_out = [], []
     for record in found:
         result = _from_record(record)
-        if result is None:
-            skipped.append(record.id)
-        else:
+        if result is not None:
             results.append(result)
-    return Collection(tuple(results), tuple(skipped), repo_relative(folder), records=True)
+            continue
+        meta = record.meta
+        left_out.append(_left_out(record.id, meta["name"], meta["experiment"],
+                                  len(record.records), meta["status"], meta["tags"]))
+    return Collection(tuple(results), _sorted(left_out), repo_relative(folder), records=True)
 
 
 def repo_relative(folder: Path) -> str:

@@ -12,12 +12,13 @@ import io
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.design import GRASP_TYPES
-from codesign.report.collect import RunResult
+from codesign.report.collect import LeftOut, RunResult
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
@@ -118,15 +119,18 @@ def _stats(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> di
 SETUP_FIELDS = ("taskset", "protocol", "budget", "best_by")
 
 
-def _setup(result: RunResult) -> tuple[str, str, int, str]:
+Run = TypeVar("Run", bound=RunResult | LeftOut)  # a finished run or one left out: a setup each
+
+
+def _setup(result: RunResult | LeftOut) -> tuple[str, str, int, str]:
     return result.taskset, result.protocol, result.budget, result.best_by
 
 
-def split_setups(results: Sequence[RunResult]) -> list[tuple[str, list[RunResult]]]:
+def split_setups(results: Sequence[Run]) -> list[tuple[str, list[Run]]]:
     """The runs grouped by task set, protocol, budget and best-design rule, each group with
     its label (``task set quick, protocol fast, budget 24``, then ``, best by success``
     where the rule is not the paper's); a table cell never mixes groups."""
-    groups: dict[tuple[str, str, int, str], list[RunResult]] = {}
+    groups: dict[tuple[str, str, int, str], list[Run]] = {}
     for r in results:
         groups.setdefault(_setup(r), []).append(r)
     return [(f"task set {t}, protocol {p}, budget {b}"
