@@ -1,17 +1,23 @@
-"""``python -m codesign.campaign [--deadline 2h] [--jobs N] [--plan] OVERRIDES``: run a sweep.
+"""``python -m codesign.campaign [--deadline 2h] [--jobs N] [--plan] OVERRIDES [--then ...]``:
+run a sweep, or a queue of sweeps.
 
-The sweep is Hydra's: the same overrides as ``python -m codesign -m OVERRIDES`` (e.g.
-``experiment=table1 budget=200``). The runner starts that multirun with one job per core
-(the joblib launcher, ``executor=serial``), ``resume=auto`` (each job continues its own
-run record under ``results_dir``, and a finished one is skipped) and the deadline (each
-run stops cleanly at the first batch boundary after it; a job not started by then is
-not started) and ``keep_going=true`` (a job refused by a configuration or infrastructure
-error prints its one line and the next job runs; the campaign lists the refused jobs at
-the end and exits with status 2). While it runs, and at the end, it prints each run's
-progress from the records. Calling it again continues where it stopped. Each run gets
-one core: the sweep's thread pools (``THREAD_VARIABLES``) get one thread unless set.
-``--plan`` prints the progress and the estimate of what is left (``time_left``) and runs
-nothing.
+A sweep is Hydra's: the same overrides as ``python -m codesign -m OVERRIDES`` (e.g.
+``experiment=table1 budget=200``), its jobs formed by Hydra's basic sweeper (the presets'
+``hydra.sweeper.params`` and any ``a=1,2``). Each ``--then`` queues one more sweep after
+it; a job two sweeps share runs once. The runner keeps ``--jobs`` jobs running, one core
+each, in the queue's order: a core freed at one sweep's tail takes the next sweep's first
+job. Each job is its own process, a one-job ``python -m codesign -m`` whose folder is its
+place in the queue under the first sweep's ``hydra.sweep.dir``, with ``executor=serial``,
+``resume=auto`` (each job continues its own run record under ``results_dir``; a finished
+one is skipped without starting), the deadline (each run stops cleanly at the first batch
+boundary after it; a job not started by then is not started) and ``keep_going=true`` (a
+job refused by a configuration or infrastructure error prints its one line and the next
+job runs; the campaign lists the refused jobs at the end and exits with status 2). While
+it runs, and at the end, it prints each run's progress from the records. Calling it again
+continues where it stopped. Each run gets one core: its thread pools
+(``THREAD_VARIABLES``) get one thread unless set. SIGTERM stops the running jobs cleanly,
+as Ctrl-C does. ``--plan`` prints the progress and the estimate of what is left
+(``time_left``) and runs nothing.
 """
 
 from __future__ import annotations
@@ -19,13 +25,16 @@ from __future__ import annotations
 import argparse
 import os
 import re
+import signal
 import statistics
 import subprocess
 import sys
 import threading
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
 from typing import IO
 
 import numpy as np
@@ -62,8 +71,8 @@ def parse_duration(text: str) -> float:
 class Job:
     """One run of the sweep: its name, where its record goes, its config digest, its method
     (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace), budget
-    (evaluations), fixed finger count (None: free) and task set and protocol (the tags'
-    ``taskset/protocol``, e.g. ``quick/fast``)."""
+    (evaluations), fixed finger count (None: free), task set and protocol (``tasks_key``,
+    e.g. ``quick/fast``) and the overrides that make it, as the sweeper forms them."""
 
     name: str
     results_dir: str | None
@@ -73,11 +82,18 @@ class Job:
     budget: int
     fingers: int | None = None
     tasks: str = ""
+    overrides: tuple[str, ...] = ()
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
             return None
         return matching(self.results_dir, self.experiment, self.digest)
+
+
+def tasks_key(taskset: object, protocol: object) -> str:
+    """How a job's pace pool names its task set and protocol (``quick/fast``): from a
+    config's ``taskset.name`` and ``protocol_label`` or from a record's tags alike."""
+    return f"{taskset}/{protocol}"
 
 
 def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
@@ -87,26 +103,48 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
         hydra.errors.HydraException, codesign.app.config.ConfigError: a bad override.
     """
     from hydra import compose, initialize_config_dir
-    from hydra.core.override_parser.overrides_parser import OverridesParser
 
     from codesign.app.config import validate
     from codesign.app.job import run_name
-    from codesign.app.preflight import sweep_overrides
+    from codesign.app.preflight import plain_overrides, sweep_overrides
 
     register()
-    plain = [o.input_line for o in OverridesParser.create().parse_overrides(list(overrides))
-             if not o.is_sweep_override()]
     jobs = []
     with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="campaign"):
-        primary = compose("config", overrides=plain, return_hydra_config=True)
+        primary = compose("config", overrides=plain_overrides(overrides),
+                          return_hydra_config=True)
         for job in sweep_overrides(primary, overrides):
             cfg = compose("config", overrides=job)
             validate(cfg)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
                             config_digest(OmegaConf.to_container(cfg, resolve=True)),
                             cfg.method.label, int(cfg.budget), cfg.fingers,
-                            f"{cfg.taskset.name}/{protocol_label(cfg.protocol)}"))
+                            tasks_key(cfg.taskset.name, protocol_label(cfg.protocol)),
+                            tuple(job)))
     return jobs
+
+
+def queue_jobs(sweeps: Sequence[Sequence[str]]) -> list[Job]:
+    """The jobs of each sweep in turn, a job already queued (the same record: results
+    folder, experiment and config digest) kept at its first place only."""
+    jobs: dict[tuple[str | None, str, str], Job] = {}
+    for sweep in sweeps:
+        for job in sweep_jobs(sweep):
+            jobs.setdefault((job.results_dir, job.experiment, job.digest), job)
+    return list(jobs.values())
+
+
+def sweep_folder(overrides: Sequence[str]) -> Path:
+    """The ``hydra.sweep.dir`` that ``python -m codesign -m OVERRIDES`` would write to now."""
+    from hydra import compose, initialize_config_dir
+
+    from codesign.app.preflight import plain_overrides
+
+    register()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="campaign"):
+        primary = compose("config", overrides=plain_overrides(overrides),
+                          return_hydra_config=True)
+    return Path(primary.hydra.sweep.dir)
 
 
 def progress(jobs: Sequence[Job]) -> list[str]:
@@ -119,16 +157,24 @@ def progress(jobs: Sequence[Job]) -> list[str]:
     return lines
 
 
-def command(overrides: Sequence[str], jobs: int, deadline: float | None) -> list[str]:
-    """The ``python -m codesign -m`` command line that runs the sweep."""
+def job_overrides(job: Job, deadline: float | None) -> list[str]:
+    """The overrides of ``job`` as the campaign runs it: its own (less any
+    ``hydra.sweep.*``: the campaign places it), ``resume=auto``, ``keep_going=true``,
+    ``executor=serial`` unless it names an executor, and the deadline."""
+    own = [o for o in job.overrides if not o.lstrip("+~").startswith("hydra.sweep.")]
     extra = ["resume=auto", "keep_going=true"]
-    if not any(o.lstrip("+").startswith("executor") for o in overrides):
+    if not any(o.lstrip("+").startswith("executor") for o in own):
         extra.append("executor=serial")  # one core per job: the jobs are the parallelism
     if deadline is not None:
         extra.append(f"deadline={deadline:.3f}")
-    if jobs > 1:
-        extra += ["hydra/launcher=joblib", f"hydra.launcher.n_jobs={jobs}"]
-    return [sys.executable, "-m", "codesign", "-m", *overrides, *extra]
+    return [*own, *extra]
+
+
+def command(job: Job, deadline: float | None, folder: Path, place: int) -> list[str]:
+    """The one-job ``python -m codesign -m`` command line of ``job``, the ``place``-th of
+    the queue (from 0), its folder ``folder/place``."""
+    return [sys.executable, "-m", "codesign", "-m", *job_overrides(job, deadline),
+            f"hydra.sweep.dir={folder}", f"hydra.sweep.subdir={place}"]
 
 
 def child_environment(environ: dict[str, str]) -> dict[str, str]:
@@ -148,9 +194,12 @@ def recorded_paces(results_dir: str) -> dict[Pool, list[float]]:
     from codesign.design.hand import LAYOUT
 
     pools: dict[Pool, list[float]] = {}
+    if not Path(results_dir).expanduser().is_dir():  # no run recorded there yet
+        return pools
     for record in find(results_dir):
         tags = record.meta.get("tags", {})
-        tasks, method = f"{tags.get('taskset')}/{tags.get('protocol')}", str(tags.get("method"))
+        tasks = tasks_key(tags.get("taskset"), tags.get("protocol"))
+        method = str(tags.get("method"))
         fixed = str(tags.get("fingers", "free"))
         for r in record.records:
             if r.seconds is not None:
@@ -213,27 +262,112 @@ def unfinished(jobs: Sequence[Job]) -> int:
     return sum(record is None or not record.finished for record in (j.record() for j in jobs))
 
 
-def relay_refusals(stream: IO[str]) -> tuple[threading.Thread, list[str]]:
-    """Copy a sweep's stderr to ours, line by line, on a thread; the list it returns fills
-    with the lines of refused jobs (``keep_going``)."""
+def relay_refusals(stream: IO[str], refused: list[str] | None = None) -> \
+        tuple[threading.Thread, list[str]]:
+    """Copy a job's stderr to ours, line by line, on a thread; the list it returns
+    (``refused``, else a new one) fills with the lines of refused jobs (``keep_going``)."""
     from codesign.app.main import REFUSED_PREFIX
 
-    refused: list[str] = []
+    found: list[str] = [] if refused is None else refused
 
     def copy() -> None:
         for line in stream:
             sys.stderr.write(line)
             sys.stderr.flush()
             if line.startswith(REFUSED_PREFIX + "job "):
-                refused.append(line.rstrip("\n"))
+                found.append(line.rstrip("\n"))
 
     thread = threading.Thread(target=copy, daemon=True)
     thread.start()
-    return thread, refused
+    return thread, found
+
+
+@dataclass
+class Running:
+    """A started job: its place in the queue, its process and its stderr's relay."""
+
+    place: int
+    job: Job
+    process: subprocess.Popen
+    relay: threading.Thread
+
+
+@dataclass
+class Runner:
+    """Runs a queue of jobs, ``slots`` at a time, in order (``command``), until each has
+    run or, after ``deadline`` (Unix s) or a stop (SIGINT, SIGTERM), none is started."""
+
+    jobs: Sequence[Job]
+    slots: int
+    deadline: float | None
+    folder: Path
+    every: float = 300.0  # s between progress reports
+    refused: list[str] = field(default_factory=list)  # the refused jobs' lines
+    failed: list[str] = field(default_factory=list)  # a line per job that exited non-zero
+    not_started: int = 0
+    stopping: bool = False
+    running: list[Running] = field(default_factory=list)
+
+    def run(self) -> None:
+        """Run the queue; SIGTERM meanwhile is passed on to the running jobs."""
+        previous = signal.signal(signal.SIGTERM, self._terminate)
+        try:
+            self._run()
+        finally:
+            signal.signal(signal.SIGTERM, previous)
+
+    def _terminate(self, signum: int, frame: FrameType | None) -> None:
+        self.stopping = True
+        for started in self.running:
+            started.process.send_signal(signum)
+
+    def _run(self) -> None:
+        queue = list(enumerate(self.jobs))
+        report = time.monotonic() + self.every
+        while queue or self.running:
+            try:
+                while queue and len(self.running) < self.slots and not self._over():
+                    self._start(*queue.pop(0))
+                if queue and self._over():
+                    self.not_started += len(queue)
+                    queue.clear()
+                self._reap()
+                if time.monotonic() >= report:
+                    report = time.monotonic() + self.every
+                    print("\n".join(["codesign.campaign: progress", *progress(self.jobs)]),
+                          flush=True)
+                time.sleep(0.2)
+            except KeyboardInterrupt:  # the jobs got it too: they stop cleanly, then so do we
+                self.stopping = True
+
+    def _over(self) -> bool:
+        return self.stopping or (self.deadline is not None and time.time() >= self.deadline)
+
+    def _start(self, place: int, job: Job) -> None:
+        record = job.record()
+        if record is not None and record.finished:
+            print(f"codesign.campaign: {job.name} is finished (record {record.folder}); "
+                  "skipped", flush=True)
+            return
+        process = subprocess.Popen(command(job, self.deadline, self.folder, place),
+                                   stderr=subprocess.PIPE, text=True, bufsize=1,
+                                   env=child_environment(dict(os.environ)))
+        assert process.stderr is not None
+        relay = relay_refusals(process.stderr, self.refused)[0]
+        self.running.append(Running(place, job, process, relay))
+
+    def _reap(self) -> None:
+        for started in [r for r in self.running if r.process.poll() is not None]:
+            self.running.remove(started)
+            started.relay.join()
+            status = started.process.returncode
+            if status:
+                self.failed.append(f"job {started.place} ({started.job.name}) exited with "
+                                   f"status {status}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the sweep; return its exit status (2 with one line for a bad argument)."""
+    """Run the queue of sweeps; return its exit status (2 with one line for a bad argument)."""
     parser = argparse.ArgumentParser(prog="python -m codesign.campaign", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--deadline", default=None,
@@ -246,48 +380,54 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--plan", action="store_true",
                         help="print each run's progress and the time left, and run nothing")
     parser.add_argument("overrides", nargs="+", help="the sweep, as for python -m codesign -m")
+    parser.add_argument("--then", nargs="+", action="append", default=[], metavar="OVERRIDE",
+                        help="one more sweep, queued after the ones before it (repeatable)")
     args = parser.parse_args(argv)
+    sweeps = [args.overrides, *args.then]
     try:
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} is not allowed; use 1 or more")
         deadline = None if args.deadline is None else time.time() + parse_duration(args.deadline)
-        jobs = sweep_jobs(args.overrides)
+        jobs = queue_jobs(sweeps)
     except Exception as err:  # a bad duration, override or value: one line
         from codesign.app.main import error_line
 
         print(f"codesign.campaign: error: {error_line(err) or err}", file=sys.stderr)
         return 2
+    count = f"{len(jobs)} runs" + (f" in {len(sweeps)} sweeps" if len(sweeps) > 1 else "")
     estimate = time_left(jobs)
     if args.plan:
-        print("\n".join([f"codesign.campaign: {len(jobs)} runs", *progress(jobs)]))
+        print("\n".join([f"codesign.campaign: {count}", *progress(jobs)]))
         print("codesign.campaign: " + (estimate or ("no design timed yet: no estimate"
                                                     if unfinished(jobs) else
                                                     "all runs finished")))
         return 0
-    print(f"codesign.campaign: {len(jobs)} runs, {args.jobs} at a time", flush=True)
+    runner = Runner(jobs, args.jobs, deadline, sweep_folder(sweeps[0]), args.every)
+    print(f"codesign.campaign: {count}, {args.jobs} at a time; their folders: "
+          f"{runner.folder}/<place in the queue>", flush=True)
     if estimate:
         print(f"codesign.campaign: {estimate}", flush=True)
-    child = subprocess.Popen(command(args.overrides, args.jobs, deadline), stderr=subprocess.PIPE,
-                             text=True, bufsize=1, env=child_environment(dict(os.environ)))
-    assert child.stderr is not None
-    relay, refused = relay_refusals(child.stderr)
-    while True:
-        try:
-            rc = child.wait(timeout=args.every)
-            break
-        except subprocess.TimeoutExpired:
-            print("\n".join(["codesign.campaign: progress", *progress(jobs)]), flush=True)
-        except KeyboardInterrupt:  # the jobs got it too: they stop cleanly, then so do we
-            rc = child.wait()
-            break
-    relay.join()
-    lines = progress(jobs)
+    runner.run()
+    return report_end(runner)
+
+
+def report_end(runner: Runner) -> int:
+    """Print the runs' progress and what went wrong; return the exit status: 1 when a job
+    exited non-zero, else 2 when one was refused, else 0."""
+    jobs = runner.jobs
+    print("\n".join(["codesign.campaign: progress", *progress(jobs)]), flush=True)
+    if runner.refused:
+        print(f"codesign.campaign: {len(runner.refused)} job(s) refused; the same command "
+              "refuses them again until what their line names is fixed:", flush=True)
+        print("\n".join(f"  {line}" for line in runner.refused), flush=True)
+    if runner.failed:
+        print(f"codesign.campaign: {len(runner.failed)} job(s) failed (their tracebacks are "
+              "above):", flush=True)
+        print("\n".join(f"  {line}" for line in runner.failed), flush=True)
+    if runner.not_started:
+        print(f"codesign.campaign: {runner.not_started} job(s) not started: "
+              f"{'stopped' if runner.stopping else 'the deadline passed'}", flush=True)
     left = unfinished(jobs)
-    print("\n".join(["codesign.campaign: progress", *lines]), flush=True)
-    if refused:
-        print(f"codesign.campaign: {len(refused)} job(s) refused; the same command refuses "
-              "them again until what their line names is fixed:", flush=True)
-        print("\n".join(f"  {line}" for line in refused), flush=True)
     if left:
         print(f"codesign.campaign: {left} of {len(jobs)} runs unfinished; the same command "
               "continues them", flush=True)
@@ -296,7 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"codesign.campaign: {estimate}", flush=True)
     else:
         print(f"codesign.campaign: all {len(jobs)} runs finished", flush=True)
-    return rc or (2 if refused else 0)
+    return 1 if runner.failed else 2 if runner.refused else 0
 
 
 if __name__ == "__main__":

@@ -4,6 +4,9 @@ continued to the end from its records (finished runs skipped)."""
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -42,14 +45,23 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     jobs = campaign.sweep_jobs(sweep)
     assert [j.name for j in jobs] == ["uniform-free-s0", "uniform-free-s1"]
     assert all(line.endswith("not started") for line in campaign.progress(jobs))
-    argv = campaign.command(sweep, jobs=1, deadline=time.time() + 3600)
-    assert argv[1:4] == ["-m", "codesign", "-m"] and {"resume=auto", "keep_going=true"} <= set(argv)
-    overrides = argv[4:]
+    deadline = time.time() + 3600
+    argv = campaign.command(jobs[1], deadline, tmp_path / "queue", 7)
+    assert argv[1:4] == ["-m", "codesign", "-m"] and argv[-2:] == [
+        f"hydra.sweep.dir={tmp_path / 'queue'}", "hydra.sweep.subdir=7"]
+    assert argv[4:-2] == campaign.job_overrides(jobs[1], deadline)
+    assert {"seed=1", "resume=auto", "keep_going=true", "executor=serial",
+            f"deadline={deadline:.3f}"} <= set(argv)
+
+    def call(out: str) -> list[int]:
+        """Each job as the campaign runs it, one after the other, in this process."""
+        return [store.app(*campaign.job_overrides(j, deadline), out=f"{out}/{j.name}", sweep=True)
+                for j in jobs]
 
     passed = iter([False, True, False, True])  # each job: not at its start, then after a batch
     with monkeypatch.context() as patched:
         patched.setattr(job, "_past", lambda deadline: next(passed))
-        assert store.app(*overrides, out="call1", sweep=True) == 0
+        assert call("call1") == [0, 0]
     stopped = [j.record() for j in jobs]
     assert [(r.meta["status"], r.meta["stopped"], len(r.records)) for r in stopped] == \
         [("KILLED", "deadline", 1)] * 2
@@ -63,7 +75,7 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
             of_record(record)
         assert "| budget reached | 1 of 2 evaluations (KILLED) |" in of_record(record)
 
-    assert store.app(*overrides, out="call2", sweep=True) == 0
+    assert call("call2") == [0, 0]
     done = [j.record() for j in jobs]
     assert all(r.finished and len(r.records) == 2 for r in done)
     assert campaign.time_left(jobs) is None
@@ -74,7 +86,7 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
         raise AssertionError("a finished run was simulated again")
 
     monkeypatch.setattr(job, "Evaluator", refuse)
-    assert store.app(*overrides, out="call3", sweep=True) == 0
+    assert call("call3") == [0, 0]
     assert [j.record().meta["updated"] for j in jobs] == [r.meta["updated"] for r in done]
 
 
@@ -238,3 +250,111 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
         jobs = campaign.sweep_jobs([*sweep, f"results_dir={REPO_ROOT / 'results'}"])
         found = {j.record().id for j in jobs if j.record() is not None}
         assert ids <= found, f"{' '.join(sweep)}: today's config resumes none of {ids - found}"
+
+
+def test_a_queue_of_sweeps_runs_a_shared_job_once_in_its_first_place() -> None:
+    sweeps = [[*SMOKE, "method=uniform", "seed=0,1"], [*SMOKE, "method=uniform", "seed=1,2"]]
+    jobs = campaign.queue_jobs(sweeps)
+    assert [j.name for j in jobs] == ["uniform-free-s0", "uniform-free-s1", "uniform-free-s2"]
+    assert jobs[1].overrides == tuple(campaign.sweep_jobs(sweeps[0])[1].overrides)
+    assert "seed=1" in jobs[1].overrides
+
+
+def _fake_jobs(*scripts: str) -> list[campaign.Job]:
+    """Jobs without records whose command (``_fake_command``) runs ``python -c SCRIPT``."""
+    return [campaign.Job(f"j{i}", None, "t", str(i), "uniform", 1, overrides=(script,))
+            for i, script in enumerate(scripts)]
+
+
+def _fake_command(job: campaign.Job, deadline: float | None, folder: Path, place: int) -> \
+        list[str]:
+    return [sys.executable, "-c", job.overrides[0], str(folder / f"{place}.log")]
+
+
+_SLEEP = ("import sys, time; open(sys.argv[1], 'w').write(f'{{time.time()}} '); "
+          "time.sleep({}); open(sys.argv[1], 'a').write(f'{{time.time()}}'); {}")
+
+
+def test_a_freed_core_takes_the_next_job_and_failures_are_kept(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """Two slots, three jobs: job 2 (the next sweep's, say) starts once short job 0 ends,
+    while long job 1 still runs; job 2's refusal line and job 1's exit status 3 are kept,
+    and the campaign's status says a job failed."""
+    monkeypatch.setattr(campaign, "command", _fake_command)
+    refusal = "codesign: error: job 2 (seed=2): resume: no; the sweep goes on"
+    jobs = _fake_jobs(_SLEEP.format(0.2, ""), _SLEEP.format(6, "sys.exit(3)"),
+                      _SLEEP.format(0.2, f"print({refusal!r}, file=sys.stderr)"))
+    runner = campaign.Runner(jobs, 2, None, tmp_path)
+    runner.run()
+    (start0, end0), (start1, end1), (start2, end2) = (
+        [float(t) for t in (tmp_path / f"{i}.log").read_text().split()] for i in range(3))
+    assert end0 <= start2 < end1
+    assert runner.refused == [refusal] and runner.failed == ["job 1 (j1) exited with status 3"]
+    assert runner.not_started == 0
+    assert campaign.report_end(runner) == 1
+    assert "  job 1 (j1) exited with status 3" in capsys.readouterr().out.splitlines()
+
+
+def test_after_the_deadline_or_a_sigterm_no_job_starts(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
+    """A deadline already passed starts nothing. SIGTERM to the campaign reaches the
+    running job (which stops at once) and the queued one is not started."""
+    monkeypatch.setattr(campaign, "command", _fake_command)
+    late = campaign.Runner(_fake_jobs("pass", "pass"), 1, time.time() - 1, tmp_path)
+    late.run()
+    assert late.not_started == 2 and not list(tmp_path.iterdir())
+    assert campaign.report_end(late) == 0
+    assert "codesign.campaign: 2 job(s) not started: the deadline passed" in \
+        capsys.readouterr().out.splitlines()
+
+    stops = ("import signal, sys; open(sys.argv[1], 'w').write('started'); "
+             "signal.signal(signal.SIGTERM, lambda *a: (open(sys.argv[1], 'a').write(' stopped'), "
+             "sys.exit(143))); signal.pause()")
+    runner = campaign.Runner(_fake_jobs(stops, "pass"), 1, None, tmp_path)
+    wait_started = ("import os, time\nwhile not os.path.exists({!r}): time.sleep(0.05)\n"
+                    "time.sleep(0.5)\nos.kill({}, 15)").format(str(tmp_path / "0.log"),
+                                                              os.getpid())
+    killer = subprocess.Popen([sys.executable, "-c", wait_started])
+    began = time.monotonic()
+    runner.run()
+    killer.wait(timeout=30)
+    assert time.monotonic() - began < 30
+    assert (tmp_path / "0.log").read_text() == "started stopped"
+    assert runner.failed == ["job 0 (j0) exited with status 143"] and runner.not_started == 1
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+@pytest.mark.slow
+def test_a_queue_of_two_sweeps_runs_on_two_cores_and_then_skips_what_finished(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """The real runner: two sweeps (seeds 0,1 then 1,2) are three runs, each its own
+    ``python -m codesign`` process in its place's folder, tagged with it; the same call
+    again starts no process."""
+    store = Store(tmp_path)
+    where = [f"results_dir={store.results}", f"tracking.uri={store.uri}"]
+    first = [*SMOKE, "method=uniform", "budget=1", "batch=1", *where,
+             f"hydra.sweep.dir={tmp_path / 'sweep'}"]
+    argv = ["--jobs", "2", "--every", "600", *first, "seed=0,1",
+            "--then", *SMOKE, "method=uniform", "budget=1", "batch=1", *where, "seed=1,2"]
+    assert campaign.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "codesign.campaign: 3 runs in 2 sweeps, 2 at a time" in out
+    assert out.splitlines()[-1] == "codesign.campaign: all 3 runs finished"
+    jobs = campaign.queue_jobs([[*first, "seed=0,1"], [*SMOKE, "method=uniform", *where,
+                                                     "budget=1", "batch=1", "seed=1,2"]])
+    records = [j.record() for j in jobs]
+    assert all(r is not None and r.finished and len(r.records) == 1 for r in records)
+    tags = {r.meta["name"]: store.client.get_run(r.id).data.tags for r in records}
+    assert {name: t["sweep_job"] for name, t in tags.items()} == {
+        "uniform-free-s0": "0", "uniform-free-s1": "1", "uniform-free-s2": "2"}
+    assert {t["sweep"] for t in tags.values()} == {str(tmp_path / "sweep")}
+    def folders() -> list[str]:
+        return sorted(p.name for p in (tmp_path / "sweep").iterdir() if p.is_dir())
+
+    assert folders() == ["0", "1", "2"]
+
+    (tmp_path / "sweep" / "0").rename(tmp_path / "moved")
+    assert campaign.main(argv) == 0
+    again = capsys.readouterr().out
+    assert again.count(" is finished (record ") == 3
+    assert folders() == ["1", "2"]

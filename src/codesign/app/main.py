@@ -46,7 +46,7 @@ def main(cfg: DictConfig) -> float:
 
     tags = {}
     if hc.mode == RunMode.MULTIRUN:
-        tags = {"sweep": str(Path(hc.sweep.dir).resolve()), "sweep_job": str(hc.job.num)}
+        tags = {"sweep": str(Path(hc.sweep.dir).resolve()), "sweep_job": sweep_job(hc)}
     try:
         return run_job(cfg, Path(hc.runtime.output_dir), explicit=list(hc.overrides.task),
                        extra_tags=tags)
@@ -56,13 +56,20 @@ def main(cfg: DictConfig) -> float:
         return _refuse(err, 3, cfg, hc)
 
 
+def sweep_job(hc: DictConfig) -> str:
+    """A sweep's job as its folder under the sweep's: its number (``hydra.job.num``) unless
+    ``hydra.sweep.subdir`` says otherwise (the campaign runs each job as a one-job sweep
+    with its place in the campaign's queue as the folder)."""
+    return str(hc.sweep.subdir)
+
+
 def _refuse(error: Exception, status: int, cfg: DictConfig, hc: DictConfig) -> float:
     """Raise a job's error past Hydra; in a sweep with ``keep_going``, print it as one line
     that names the job instead, and return NaN so that the sweep goes on."""
     if hc.mode != RunMode.MULTIRUN or not cfg.get("keep_going", False):
         raise _Refused(error, status) from error
     job = " ".join(hc.overrides.task)
-    print(f"{REFUSED_PREFIX}job {hc.job.num} ({job}): {error}; the sweep goes on",
+    print(f"{REFUSED_PREFIX}job {sweep_job(hc)} ({job}): {error}; the sweep goes on",
           file=sys.stderr, flush=True)
     return float("nan")
 

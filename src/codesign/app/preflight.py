@@ -26,6 +26,12 @@ _NOT_A_RUN = ("help", "hydra_help", "version", "cfg", "info", "shell_completion"
               "experimental_rerun", "config_path", "config_dir")
 
 
+def plain_overrides(overrides: Sequence[str]) -> list[str]:
+    """``overrides`` less the sweep ones (``a=1,2``): those of a sweep's primary config."""
+    return [o.input_line for o in OverridesParser.create().parse_overrides(list(overrides))
+            if not o.is_sweep_override()]
+
+
 def sweep_overrides(primary: DictConfig, overrides: Sequence[str]) -> list[list[str]]:
     """Each job's overrides as the basic sweeper will form them (sweeper params first)."""
     params = primary.hydra.sweeper.get("params") or {}
@@ -56,8 +62,7 @@ def preflight(argv: Sequence[str]) -> None:
     if any(getattr(args, name, None) for name in _NOT_A_RUN):
         return
     overrides = list(args.overrides)
-    plain = [o.input_line for o in OverridesParser.create().parse_overrides(overrides)
-             if not o.is_sweep_override()]
+    plain = plain_overrides(overrides)
     name = args.config_name or "config"
     with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="preflight"):
         primary = compose(name, overrides=plain if args.multirun else overrides,
