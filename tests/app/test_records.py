@@ -28,6 +28,7 @@ from codesign.results.record import (
     RecordError,
     RunRecord,
     config_digest,
+    matching,
     read,
 )
 from codesign.results.store import sync
@@ -75,6 +76,36 @@ def test_a_record_round_trips_and_stays_small(tmp_path: Path) -> None:
     (tmp_path / "r1" / LEDGER_FILE).write_bytes(gzip.compress(b'{"batch": 1, "records": [{}]}'))
     with pytest.raises(RecordError, match="broken ledger.jsonl.gz"):
         read(tmp_path / "r1")
+
+
+def test_matching_picks_the_most_advanced_record_of_a_digest(tmp_path: Path) -> None:
+    """``resume=auto``'s lookup: of the records with the digest, the finished one, else
+    the one with most evaluations; the others' ledgers are not read (a broken one there
+    does not stop it), and an unreadable ``record.json`` is refused in one line."""
+    rng = np.random.default_rng(0)
+    X = rng.random((3, 185))
+
+    def record(name: str, digest: str, n: int, **changes: str) -> RunRecord:
+        run = RunRecord.new(tmp_path / "x" / name, name, name=name, experiment="x",
+                            tags={"config_digest": digest})
+        run.checkpoint([_records(1, X[:n], rng)], None)
+        run.save(**changes)
+        return run
+
+    record("a", "d1", 1)
+    record("b", "d1", 2)
+    record("c", "d2", 3)
+    assert matching(tmp_path, "x", "d1").id == "b" and matching(tmp_path, "x", "d9") is None
+    assert matching(tmp_path, "y", "d1") is None
+    record("e", "d1", 1, status="FINISHED")
+    assert matching(tmp_path, "x", "d1").id == "e"
+    (tmp_path / "x" / "c" / LEDGER_FILE).write_bytes(b"not gzip")
+    assert len(matching(tmp_path, "x", "d1").records) == 1
+    with pytest.raises(RecordError, match="broken ledger.jsonl.gz"):
+        matching(tmp_path, "x", "d2")
+    (tmp_path / "x" / "a" / "record.json").write_text("{")
+    with pytest.raises(RecordError, match="holds no readable record.json"):
+        matching(tmp_path, "x", "d1")
 
 
 class _Counting(Evaluator):

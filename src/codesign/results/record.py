@@ -215,6 +215,21 @@ class RunRecord:
         return sum(p.stat().st_size for p in self.folder.iterdir() if p.is_file())
 
 
+def read_meta(folder: Path) -> dict[str, Any]:
+    """The content of ``folder``'s ``record.json`` alone (no ledger read).
+
+    Raises:
+        RecordError: no readable ``record.json`` there, or one of another format.
+    """
+    try:
+        meta = json.loads((folder / RECORD_FILE).read_text())
+    except (OSError, ValueError) as err:
+        raise RecordError(f"{folder} holds no readable {RECORD_FILE} ({err})") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise RecordError(f"{folder / RECORD_FILE} is not a {FORMAT} file")
+    return meta
+
+
 def read(folder: str | Path) -> RunRecord:
     """The record in ``folder``.
 
@@ -222,12 +237,7 @@ def read(folder: str | Path) -> RunRecord:
         RecordError: no record there, another format, or a ledger that does not parse.
     """
     folder = Path(folder).expanduser()
-    try:
-        meta = json.loads((folder / RECORD_FILE).read_text())
-    except (OSError, ValueError) as err:
-        raise RecordError(f"{folder} holds no readable {RECORD_FILE} ({err})") from err
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise RecordError(f"{folder / RECORD_FILE} is not a {FORMAT} file")
+    meta = read_meta(folder)
     batches: list[tuple[Record, ...]] = []
     ledger = folder / LEDGER_FILE
     try:
@@ -262,9 +272,16 @@ def find(results_dir: str | Path) -> list[RunRecord]:
 
 
 def matching(results_dir: str | Path, experiment: str, digest: str) -> RunRecord | None:
-    """The most advanced record of ``experiment`` whose config digest is ``digest``."""
+    """The most advanced record of ``experiment`` whose config digest is ``digest`` (chosen
+    by the ``record.json`` files alone: only its own ledger is read).
+
+    Raises:
+        RecordError: a record there that is unreadable.
+    """
     folder = Path(results_dir).expanduser() / experiment
     if not folder.is_dir():
         return None
-    found = [r for r in find(folder) if r.meta["tags"].get(DIGEST_TAG) == digest]
-    return max(found, key=lambda r: (r.finished, len(r.records)), default=None)
+    metas = [(p.parent, read_meta(p.parent)) for p in sorted(folder.rglob(RECORD_FILE))]
+    found = [(m["status"] == "FINISHED", int(m["evaluations"]), path) for path, m in metas
+             if m["tags"].get(DIGEST_TAG) == digest]
+    return read(max(found, key=lambda f: f[:2])[2]) if found else None
