@@ -22,6 +22,7 @@ from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
 from codesign.results.cli import main as results_cli
 from codesign.results.record import (
+    DIGEST_TAG,
     LEDGER_FILE,
     RUNTIME_KEYS,
     STATE_FILE,
@@ -87,7 +88,7 @@ def test_matching_picks_the_most_advanced_record_of_a_digest(tmp_path: Path) -> 
 
     def record(name: str, digest: str, n: int, **changes: str) -> RunRecord:
         run = RunRecord.new(tmp_path / "x" / name, name, name=name, experiment="x",
-                            tags={"config_digest": digest})
+                            tags={DIGEST_TAG: digest})
         run.checkpoint([_records(1, X[:n], rng)], None)
         run.save(**changes)
         return run

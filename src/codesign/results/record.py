@@ -166,7 +166,7 @@ class RunRecord:
 
     @property
     def finished(self) -> bool:
-        return self.meta["status"] == "FINISHED"
+        return _finished(self.meta)
 
     @classmethod
     def new(cls, folder: Path, record_id: str, **meta: Any) -> RunRecord:
@@ -213,6 +213,16 @@ class RunRecord:
     def size(self) -> int:
         """Bytes on disk of the record's files."""
         return sum(p.stat().st_size for p in self.folder.iterdir() if p.is_file())
+
+
+def _finished(meta: dict[str, Any]) -> bool:
+    """Whether the run a ``record.json`` content describes finished its budget."""
+    return meta["status"] == "FINISHED"
+
+
+def _folders(root: Path) -> list[Path]:
+    """The record folders under ``root`` (itself included), sorted."""
+    return [p.parent for p in sorted(root.rglob(RECORD_FILE))]
 
 
 def read_meta(folder: Path) -> dict[str, Any]:
@@ -268,7 +278,7 @@ def find(results_dir: str | Path) -> list[RunRecord]:
     root = Path(results_dir).expanduser()
     if not root.is_dir():
         raise RecordError(f"{root} is not a folder of run records")
-    return [read(p.parent) for p in sorted(root.rglob(RECORD_FILE))]
+    return [read(folder) for folder in _folders(root)]
 
 
 def matching(results_dir: str | Path, experiment: str, digest: str) -> RunRecord | None:
@@ -281,7 +291,7 @@ def matching(results_dir: str | Path, experiment: str, digest: str) -> RunRecord
     folder = Path(results_dir).expanduser() / experiment
     if not folder.is_dir():
         return None
-    metas = [(p.parent, read_meta(p.parent)) for p in sorted(folder.rglob(RECORD_FILE))]
-    found = [(m["status"] == "FINISHED", int(m["evaluations"]), path) for path, m in metas
+    metas = [(path, read_meta(path)) for path in _folders(folder)]
+    found = [(_finished(m), int(m["evaluations"]), path) for path, m in metas
              if m["tags"].get(DIGEST_TAG) == digest]
     return read(max(found, key=lambda f: f[:2])[2]) if found else None
