@@ -3,6 +3,7 @@ continued to the end from its records (finished runs skipped)."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -209,10 +210,35 @@ def test_a_plan_prints_the_progress_and_the_time_left_and_runs_nothing(
     assert [path.parent.name for path in tmp_path.rglob("record.json")] == [first.name]
 
 
-def test_each_run_gets_one_thread_unless_the_user_chose() -> None:
+def test_each_run_gets_one_thread_and_capped_numpy_unless_the_user_chose() -> None:
     env = campaign.child_environment({"PATH": "/bin", "MKL_NUM_THREADS": "4"})
+    name, cap = campaign.NUMPY_DISPATCH_CAP
     assert env == {"PATH": "/bin", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "4",
-                   "OPENBLAS_NUM_THREADS": "1"}
+                   "OPENBLAS_NUM_THREADS": "1", name: cap}
+    assert campaign.child_environment({name: ""})[name] == ""
+
+
+_QUICK_MANIFEST = ("import json, sys; from codesign.app.inputs import taskset_manifest; "
+                   "from codesign.sim import load_taskset; "
+                   "print(json.dumps(taskset_manifest(load_taskset('quick', 0, "
+                   "cache_dir=sys.argv[1]))))")
+
+
+def test_a_job_makes_the_quick_set_the_committed_runs_were_made_with(tmp_path: Path) -> None:
+    """The quick task set, generated afresh in a campaign job's environment, has each
+    task's digest that the committed runs recorded (on machines without AVX-512): on an
+    AVX-512 machine, without ``NUMPY_DISPATCH_CAP``, pinched_01 differs."""
+    from codesign.app.config import REPO_ROOT
+    from codesign.results.record import find
+
+    quick = {"name": "quick", "path": None, "seed": 0, "world": {}}
+    recorded = next(r.meta["inputs"]["taskset"] for r in find(REPO_ROOT / "results")
+                    if r.meta["params"]["taskset"] == quick)
+    environ = {k: v for k, v in os.environ.items() if k != campaign.NUMPY_DISPATCH_CAP[0]}
+    made = subprocess.run([sys.executable, "-c", _QUICK_MANIFEST, str(tmp_path)],
+                          env=campaign.child_environment(environ), capture_output=True,
+                          text=True, check=True)
+    assert json.loads(made.stdout.splitlines()[-1]) == recorded
 
 
 def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(

@@ -1,5 +1,5 @@
 """The report's statistics, per-class tables and gallery, on synthetic run records whose
-answers are known: bootstrap intervals of the paper's orderings, success per complexity
+answers are known: Welch t intervals of the paper's orderings, success per complexity
 class, each row's best hand re-rendered from the theta in its record; and the one-screen
 description of a run in MLflow (made by the app, or loaded from a record)."""
 
@@ -22,10 +22,11 @@ from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, p
 from codesign.report.standing import standing_markdown
 from codesign.report.stats import (
     Resolution,
-    bootstrap_difference,
+    mean_interval,
     paper_claims,
     paper_gaps,
     resolution,
+    welch_difference,
 )
 from codesign.report.tables import by_class, by_training, table1, to_markdown
 from codesign.results.cli import main as results_cli
@@ -85,20 +86,33 @@ def records(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-def test_bootstrap_difference_has_the_known_answer() -> None:
-    assert bootstrap_difference([1.0, 1.0, 1.0], [0.0, 0.0]) == (1.0, 1.0, 1.0)
-    rng = np.random.default_rng(1)
-    a, b = rng.normal(0.5, 1.0, 400), rng.normal(0.0, 1.0, 300)
-    difference, low, high = bootstrap_difference(a, b)
-    assert difference == pytest.approx(a.mean() - b.mean())
-    # the bootstrap interval of a difference of means, for samples this large: the normal one
-    half = 1.96 * np.sqrt(a.var() / a.size + b.var() / b.size)
-    assert (high - low) / 2 == pytest.approx(half, rel=0.05)
-    assert (low + high) / 2 == pytest.approx(difference, abs=0.02)
-    assert bootstrap_difference(a, b) == (difference, low, high), "seeded: the same every call"
-    assert bootstrap_difference(a, b, seed=2) != (difference, low, high)
-    with pytest.raises(ValueError, match="both sides need runs"):
-        bootstrap_difference([], [1.0])
+def test_welch_difference_has_the_known_answer() -> None:
+    """a = 1, 2, 3 (variance 1) and b = 0, 2 (variance 2): se^2 = 1/3 + 2/2 = 4/3 and
+    Welch-Satterthwaite dof = (4/3)^2 / ((1/3)^2 / 2 + 1^2 / 1) = 32/19; t(0.975, 32/19)
+    = 5.1762 (scipy), so 1 +- 5.1762 x sqrt(4/3) = 1 +- 5.9770."""
+    difference, low, high = welch_difference([1.0, 2.0, 3.0], [0.0, 2.0])
+    assert difference == 1.0
+    assert (low, high) == pytest.approx((1 - 5.9770, 1 + 5.9770), abs=1e-3)
+    assert welch_difference([1.0, 1.0, 1.0], [0.0, 0.0]) == (1.0, 1.0, 1.0)
+    mean, low, high = mean_interval([0.1, 0.3])  # t(0.975, 1) = 12.706, se = 0.1
+    assert mean == pytest.approx(0.2) and (low, high) == pytest.approx((0.2 - 1.2706,
+                                                                        0.2 + 1.2706), abs=1e-3)
+    with pytest.raises(ValueError, match="a side needs at least 2 runs"):
+        welch_difference([1.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="level must be in"):
+        mean_interval([1.0, 2.0], level=1.0)
+
+
+def test_welch_difference_resolves_no_difference_about_as_often_as_it_should() -> None:
+    """Of 1,000 pairs of 3-run sides drawn from one distribution, the 95% interval
+    excludes 0 in about 5% (the percentile bootstrap it replaced: 20%,
+    benchmarks/intervals.py)."""
+    rng = np.random.default_rng(0)
+    resolved = 0
+    for _ in range(1000):
+        _, low, high = welch_difference(rng.normal(0.3, 0.1, 3), rng.normal(0.3, 0.1, 3))
+        resolved += low > 0 or high < 0
+    assert 15 <= resolved <= 70
 
 
 def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
@@ -162,7 +176,7 @@ def test_where_the_runs_stand_puts_every_run_in_its_row_and_seed(records: Path) 
 
 def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
     """Pooled over the rows with 2+ runs (LABO's 2-finger row has 1); the widths and the
-    seeds a side follow the normal formulas (z 1.96 and 0.84 for 95% and 80%)."""
+    seeds a side follow Student's t at 2 (n - 1) degrees of freedom."""
     results = from_records(records).results
     rows = [[0.6, 0.7, 0.65, 0.55, 0.6], *[[0.1, 0.2, 0.15, 0.1, 0.2]] * 2,
             [0.5, 0.6, 0.55, 0.5, 0.6], [0.5, 0.5]]
@@ -170,8 +184,10 @@ def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
     got = resolution(results)
     assert (got.rows, got.runs) == (5, 22) and got.spread == pytest.approx(np.sqrt(pooled))
     res = Resolution(0.15, 3, 9)
-    assert res.half_width(5) == pytest.approx(1.95996 * 0.15 * np.sqrt(2 / 5), rel=1e-4)
-    assert res.seeds_for(0.13) == 21  # 2 (2.8016 x 0.15 / 0.13)^2 = 20.9
+    assert res.half_width(5) == pytest.approx(2.30600 * 0.15 * np.sqrt(2 / 5), rel=1e-4)
+    # n = 21 asks for 2 ((t(0.975, 40) + t(0.8, 40)) 0.15 / 0.13)^2 = 21.96 > 21 seeds,
+    # n = 22 for 21.91 <= 22
+    assert res.seeds_for(0.13) == 22
     assert res.seeds_for(1.0) == 2, "never fewer than a side needs to have a spread"
     gaps = dict(paper_gaps(results))
     assert gaps["LABO > BO"] == pytest.approx(0.13) and gaps["CMA-ES > Uniform"] == \

@@ -3,7 +3,7 @@
 SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
 an MLflow experiment name (``table1``) or a sweep folder
 (``multirun/2024-05-01/12-00-00``). The tables (Table 1 and 2, the same per complexity
-class, a bootstrap interval for each ordering the paper claims and the seeds each would
+class, a Welch t interval for each ordering the paper claims and the seeds each would
 need at the spread measured) are printed and written as markdown with a convergence PNG
 per table and a PNG per class table beside it, and a gallery of each row's best hand in
 ``<out stem>-gallery/``; the runs of an MLflow store also get a report run in their
@@ -69,10 +69,10 @@ TRAINING_NOTE = ("What the search saw of the same best designs: the training sco
                  "step, docs/sim.md), so a method can lead on score and trail on success.")
 STATS_NOTE = (f"Each claim of the paper against our runs: the difference in means between "
               f"the runs of the side it says is better and the other (success on novel "
-              f"objects; for cost, how much cheaper), with a {stats.LEVEL:.0%} percentile "
-              f"bootstrap interval ({stats.RESAMPLES:,} resamples of each side's runs with "
-              f"replacement, seed {stats.SEED}); \"holds\" where the interval is above 0, "
-              f"\"reversed\" below, \"not resolved\" where it contains 0.")
+              f"objects; for cost, how much cheaper), with a {stats.LEVEL:.0%} Welch t "
+              f"interval (each side's own variance over its seeds); \"holds\" where the "
+              f"interval is above 0, \"reversed\" below, \"not resolved\" where it contains "
+              f"0. Each claim is tested on its own, with no correction for testing many.")
 SELECTION_NOTE = ("The tables above report the design of highest training score, as the paper "
                   "does (runs made with `best_by=success` have tables of their own and are "
                   "not paired here). `python -m codesign.results retest --select success` "
@@ -80,7 +80,7 @@ SELECTION_NOTE = ("The tables above report the design of highest training score,
                   "instead (ties: the higher score) on the same novel objects, with the run's "
                   "protocol and seed; "
                   "the difference is paired run by run (success - score), with a "
-                  f"{stats.LEVEL:.0%} bootstrap interval of its mean over the runs. Runs "
+                  f"{stats.LEVEL:.0%} t interval of its mean over the runs. Runs "
                   "without that retest are left out here.")
 PACE_NOTE = ("Wall seconds per design as the runs measured them (the optimizer's ask and "
              "the simulation of the training tasks, one core per run; the final novel-object "

@@ -1,10 +1,17 @@
-"""A statistical statement for each ordering the paper claims: a seeded percentile
-bootstrap confidence interval of the difference between two groups of runs.
+"""A statistical statement for each ordering the paper claims: a Welch t confidence
+interval of the difference between two groups of runs.
 
 The claims (Pan et al. 2021): on novel objects LABO > BO > CMA-ES > uniform sampling
 (Table 1, read for the paper's settings and for ours), LABO's hands are the cheapest
 (its text), and 3 or 4 fingers do best (Table 2). Each side of a comparison is the runs
-of one row (one run: one value, its best design's), resampled with replacement on its own.
+of one row (one run: one value, its best design's), a sample of its own variance.
+
+Why Welch's t and not the percentile bootstrap this module used until 2026-12-19: a
+side is 2 to 5 seeds, and at such sizes the bootstrap's interval is too narrow. Between
+two samples of one normal distribution (no difference), its 95% interval excluded 0 in
+34% of 2,000 trials with 2 runs a side, 20% with 3, 13% with 5 and 9% with 10; Welch's
+in 2.4%, 3.2%, 4.9% and 4.7% (``benchmarks/intervals.py``). Colas et al. 2018 ("How many
+random seeds?") found the bootstrap's excess for RL seeds too.
 """
 
 from __future__ import annotations
@@ -12,9 +19,9 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from statistics import NormalDist
 
 import numpy as np
+from scipy import stats as scipy_stats
 
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.report.collect import RunResult
@@ -26,10 +33,8 @@ from codesign.report.tables import (
     split_setups,
 )
 
-RESAMPLES = 10_000
 LEVEL = 0.95
-SEED = 0
-MIN_RUNS = 2  # a side of one run has no spread to resample
+MIN_RUNS = 2  # a side of one run has no variance to estimate
 SUCCESS, COST = "novel success", "cost (lower)"  # the measures compared
 
 # Table 1's chain, with the paper's settings and with ours: each method beats the next.
@@ -39,30 +44,55 @@ CHEAPEST = (("labo_paper", ("bo_paper", "cmaes_paper", "uniform")),
 BEST_FINGERS, OTHER_FINGERS = (3, 4), (2, 5, 6)
 POWER = 0.80  # the chance of resolving a true gap that ``Resolution.seeds_for`` plans for
 SHOWN_SEEDS = (3, 5, 10, 20)  # seeds a side at which ``resolution_markdown`` gives the width
+_MOST_SEEDS = 100_000  # where ``Resolution.seeds_for`` stops looking
 
 
-def bootstrap_difference(a: Sequence[float], b: Sequence[float], resamples: int = RESAMPLES,
-                         level: float = LEVEL, seed: int = SEED) -> tuple[float, float, float]:
-    """``mean(a) - mean(b)`` and its percentile bootstrap interval at ``level``.
+def _t_interval(centre: float, parts: Sequence[tuple[float, int]],
+                level: float) -> tuple[float, float]:
+    """``centre ± t se``: ``se² = Σ v/n`` over the parts (a sample variance ``v`` of ``n``
+    values each), ``t`` Student's at ``level`` with the Welch-Satterthwaite degrees of
+    freedom. Every variance 0: the interval is ``centre`` itself."""
+    se2 = sum(v / n for v, n in parts)
+    if se2 == 0:
+        return centre, centre
+    dof = se2 ** 2 / sum((v / n) ** 2 / (n - 1) for v, n in parts)
+    half = float(scipy_stats.t.ppf((1 + level) / 2, dof)) * math.sqrt(se2)
+    return centre - half, centre + half
 
-    Each of ``a`` and ``b`` is resampled with replacement, independently, ``resamples``
-    times with ``numpy.random.default_rng(seed)``.
 
-    Raises:
-        ValueError: an empty side, ``resamples`` below 1, or ``level`` outside (0, 1).
-    """
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if a.size == 0 or b.size == 0:
-        raise ValueError(f"both sides need runs (got {a.size} and {b.size})")
-    if resamples < 1:
-        raise ValueError(f"resamples must be >= 1, got {resamples}")
+def _checked(values: Sequence[float], level: float, what: str) -> np.ndarray:
+    x = np.asarray(values, dtype=float)
+    if x.size < MIN_RUNS:
+        raise ValueError(f"{what} needs at least {MIN_RUNS} runs (got {x.size})")
     if not 0 < level < 1:
         raise ValueError(f"level must be in (0, 1), got {level}")
-    rng = np.random.default_rng(seed)
-    means_a = a[rng.integers(0, a.size, (resamples, a.size))].mean(axis=1)
-    means_b = b[rng.integers(0, b.size, (resamples, b.size))].mean(axis=1)
-    low, high = np.quantile(means_a - means_b, [(1 - level) / 2, (1 + level) / 2])
-    return float(a.mean() - b.mean()), float(low), float(high)
+    return x
+
+
+def welch_difference(a: Sequence[float], b: Sequence[float],
+                     level: float = LEVEL) -> tuple[float, float, float]:
+    """``mean(a) - mean(b)`` and its Welch t interval at ``level`` (each side's own
+    sample variance, ddof 1).
+
+    Raises:
+        ValueError: a side of fewer than ``MIN_RUNS`` values, or ``level`` outside (0, 1).
+    """
+    a, b = _checked(a, level, "a side"), _checked(b, level, "a side")
+    difference = float(a.mean() - b.mean())
+    return (difference, *_t_interval(difference, [(float(np.var(x, ddof=1)), x.size)
+                                                  for x in (a, b)], level))
+
+
+def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float, float]:
+    """``mean(values)`` and its Student t interval at ``level`` (of paired differences,
+    say).
+
+    Raises:
+        ValueError: fewer than ``MIN_RUNS`` values, or ``level`` outside (0, 1).
+    """
+    x = _checked(values, level, "a mean")
+    mean = float(x.mean())
+    return (mean, *_t_interval(mean, [(float(np.var(x, ddof=1)), x.size)], level))
 
 
 @dataclass(frozen=True)
@@ -134,18 +164,25 @@ class Resolution:
 
     def half_width(self, seeds: int) -> float:
         """The half-width of the ``LEVEL`` interval of a difference of two means of
-        ``seeds`` runs each (normal approximation, the pooled spread on both sides)."""
-        return _z((1 + LEVEL) / 2) * self.spread * math.sqrt(2 / seeds)
+        ``seeds`` runs each: ``t sqrt(2 / seeds) spread``, Student's ``t`` with
+        ``2 (seeds - 1)`` degrees of freedom (the spread on both sides)."""
+        return _t((1 + LEVEL) / 2, seeds) * self.spread * math.sqrt(2 / seeds)
 
     def seeds_for(self, gap: float) -> int:
-        """Seeds a side for a ``POWER`` chance that the interval excludes 0 when the true
-        difference is ``gap`` (> 0): ``2 (z_level + z_power)^2 spread^2 / gap^2``."""
-        z = _z((1 + LEVEL) / 2) + _z(POWER)
-        return max(MIN_RUNS, math.ceil(2 * (z * self.spread / gap) ** 2))
+        """The fewest seeds a side (at least ``MIN_RUNS``) for a ``POWER`` chance that the
+        interval excludes 0 when the true difference is ``gap`` (> 0):
+        ``n >= 2 (t_level + t_power)^2 spread^2 / gap^2``, ``t`` at ``2 (n - 1)`` degrees
+        of freedom."""
+        def enough(n: int) -> bool:
+            return n >= 2 * ((_t((1 + LEVEL) / 2, n) + _t(POWER, n)) * self.spread / gap) ** 2
+
+        return next((n for n in range(MIN_RUNS, _MOST_SEEDS) if enough(n)), _MOST_SEEDS)
 
 
-def _z(p: float) -> float:
-    return NormalDist().inv_cdf(p)
+def _t(p: float, seeds: int) -> float:
+    """Student's ``t`` quantile ``p`` for two sides of ``seeds`` runs (``2 (seeds - 1)``
+    degrees of freedom)."""
+    return float(scipy_stats.t.ppf(p, 2 * (seeds - 1)))
 
 
 def resolution(results: Sequence[RunResult]) -> Resolution | None:
@@ -184,9 +221,10 @@ def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> s
     lines = [f"Seeds and resolution: the best designs' novel success spreads over seeds by "
              f"σ = {res.spread:.2f} (pooled over the {res.rows} rows with {MIN_RUNS} or more "
              f"runs, {res.runs} runs). At that spread a {LEVEL:.0%} interval of a difference "
-             f"of two rows' means is about 1.96σ√(2/n) wide either side, n seeds a side "
-             f"(normal approximation): {widths}. The seeds a side that give a "
-             f"chance of {POWER:.0%} to resolve the gap the paper itself reports:", "",
+             f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
+             f"(Student's t at 2(n - 1) degrees of freedom): {widths}. The seeds a side "
+             f"that give a chance of {POWER:.0%} to resolve the gap the paper itself "
+             f"reports:", "",
              "| Claim (paper) | Paper's gap | Seeds a side |", "| --- | --- | --- |"]
     for claim, gap in gaps:
         need = str(res.seeds_for(gap)) if gap > 0 else "- (the paper's means do not order them)"
@@ -204,7 +242,7 @@ class Selection:
             same: of them, where both rules chose the same.
         by_score, by_success: mean novel success of the design of highest training score
             (the run's own) and of highest training success.
-        low, high: the ``LEVEL`` bootstrap interval of the mean paired difference
+        low, high: the ``LEVEL`` t interval of the mean paired difference
             (success - score) over the runs (NaN with fewer than ``MIN_RUNS``).
     """
 
@@ -231,8 +269,8 @@ def selections(results: Sequence[RunResult]) -> list[Selection]:
         score = np.array([r.test["overall"] for r in group])
         success = np.array([r.retested["success"]["test_success"]["overall"] for r in group])
         low = high = np.nan
-        if len(group) >= MIN_RUNS:  # paired: the runs' differences against no difference
-            _, low, high = bootstrap_difference(sorted(success - score), [0.0])
+        if len(group) >= MIN_RUNS:  # paired: the mean of the runs' differences
+            _, low, high = mean_interval(success - score)
         same = sum(bool(r.retested["success"]["same_as_final"]) for r in group)
         out.append(Selection(label, len(group), same, float(score.mean()),
                              float(success.mean()), low, high))
@@ -260,11 +298,11 @@ def _compare(claim: str, measure: str, better: Sequence[RunResult],
     def values(results: Sequence[RunResult]) -> list[float]:
         return [(-r.cost if measure == COST else r.test["overall"]) for r in results]
 
-    a, b = sorted(values(better)), sorted(values(worse))  # the same resamples in any order
+    a, b = values(better), values(worse)
     if min(len(a), len(b)) < MIN_RUNS:
         difference, low, high = float(np.mean(a) - np.mean(b)), np.nan, np.nan
     else:
-        difference, low, high = bootstrap_difference(a, b)
+        difference, low, high = welch_difference(a, b)
     return Comparison(claim, measure, len(a), len(b), difference, low, high)
 
 
