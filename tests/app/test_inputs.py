@@ -53,7 +53,7 @@ def recorded_run(store: Store) -> tuple[str, dict]:
     return run.run_id, recorded
 
 
-@pytest.mark.parametrize("part", ["taskset", "code"])
+@pytest.mark.parametrize("part", ["taskset", "regenerated", "code"])
 def test_a_resume_with_changed_inputs_is_refused(store: Store, recorded_run: tuple[str, dict],
                                                  tmp_path: Path, capsys: pytest.CaptureFixture,
                                                  part: str) -> None:
@@ -64,6 +64,12 @@ def test_a_resume_with_changed_inputs_is_refused(store: Store, recorded_run: tup
         gone = sorted(then["taskset"])[0]
         del then["taskset"][gone]  # a task the set has now, not when the run was made
         said = f"taskset: smoke changed since run {run_id} was made: 1 added ({gone}); start"
+    elif part == "regenerated":
+        other = sorted(then["taskset"])[0]
+        then["taskset"][other] = "0" * 64  # an object whose files differ, as on another CPU
+        said = (f"taskset: smoke changed since run {run_id} was made: 1 changed ({other}); "
+                "start a new run for the new tasks (or, on a machine of another CPU, cap "
+                "numpy at AVX2: docs/usage.md, \"No AVX-512 in numpy\")")
     else:
         then["code"]["sim/trial.py"] = "0" * 64
         said = (f"resume_changed_code: the code changed since run {run_id} was made (at "
