@@ -75,13 +75,17 @@ def digest(manifest: Mapping[str, str]) -> str:
     return hashlib.sha256(json.dumps(sorted(manifest.items())).encode()).hexdigest()[:16]
 
 
+def changed(then: Mapping[str, str], now: Mapping[str, str]) -> list[str]:
+    """The names in both manifests whose digests differ, sorted."""
+    return sorted(k for k in set(now) & set(then) if now[k] != then[k])
+
+
 def changes(then: Mapping[str, str], now: Mapping[str, str]) -> str | None:
     """What differs between two manifests (added, removed, changed names), or None."""
     parts = []
     for label, names in (("added", sorted(set(now) - set(then))),
                          ("removed", sorted(set(then) - set(now))),
-                         ("changed", sorted(k for k in set(now) & set(then)
-                                            if now[k] != then[k]))):
+                         ("changed", changed(then, now))):
         if names:
             more = f" and {len(names) - _SHOWN} more" if len(names) > _SHOWN else ""
             parts.append(f"{len(names)} {label} ({', '.join(names[:_SHOWN])}{more})")

@@ -162,9 +162,8 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
                                     f"({err}); start a new run") from err
     what = inputs.changes(then_tasks, now["taskset"])
     if what:
-        regenerated = any(then_tasks[k] != v for k, v in now["taskset"].items() if k in then_tasks)
         hint = (" (or, on a machine of another CPU, cap numpy at AVX2: docs/usage.md, \"No "
-                "AVX-512 in numpy\")") if regenerated else ""
+                "AVX-512 in numpy\")") if inputs.changed(then_tasks, now["taskset"]) else ""
         raise ConfigError("taskset", f"{cfg.taskset.name} changed since run {run.run_id} was "
                                      f"made: {what}; start a new run for the new tasks{hint}")
     what = inputs.changes(then_code, now["code"])

@@ -47,15 +47,16 @@ SHOWN_SEEDS = (3, 5, 10, 20)  # seeds a side at which ``resolution_markdown`` gi
 _MOST_SEEDS = 100_000  # where ``Resolution.seeds_for`` stops looking
 
 
-def _t_interval(centre: float, parts: Sequence[tuple[float, int]],
+def _t_interval(centre: float, samples: Sequence[np.ndarray],
                 level: float) -> tuple[float, float]:
-    """``centre ± t se``: ``se² = Σ v/n`` over the parts (a sample variance ``v`` of ``n``
-    values each), ``t`` Student's at ``level`` with the Welch-Satterthwaite degrees of
-    freedom. Every variance 0: the interval is ``centre`` itself."""
-    se2 = sum(v / n for v, n in parts)
+    """``centre ± t se``: ``se² = Σ var/n`` over the samples (each one's sample variance,
+    ddof 1, and size), ``t`` Student's at ``level`` with the Welch-Satterthwaite degrees
+    of freedom. Every variance 0: the interval is ``centre`` itself."""
+    parts = [(float(np.var(x, ddof=1)) / x.size, x.size) for x in samples]
+    se2 = sum(v for v, _ in parts)
     if se2 == 0:
         return centre, centre
-    dof = se2 ** 2 / sum((v / n) ** 2 / (n - 1) for v, n in parts)
+    dof = se2 ** 2 / sum(v ** 2 / (n - 1) for v, n in parts)
     half = float(scipy_stats.t.ppf((1 + level) / 2, dof)) * math.sqrt(se2)
     return centre - half, centre + half
 
@@ -79,8 +80,7 @@ def welch_difference(a: Sequence[float], b: Sequence[float],
     """
     a, b = _checked(a, level, "a side"), _checked(b, level, "a side")
     difference = float(a.mean() - b.mean())
-    return (difference, *_t_interval(difference, [(float(np.var(x, ddof=1)), x.size)
-                                                  for x in (a, b)], level))
+    return (difference, *_t_interval(difference, [a, b], level))
 
 
 def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float, float]:
@@ -92,7 +92,7 @@ def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float,
     """
     x = _checked(values, level, "a mean")
     mean = float(x.mean())
-    return (mean, *_t_interval(mean, [(float(np.var(x, ddof=1)), x.size)], level))
+    return (mean, *_t_interval(mean, [x], level))
 
 
 @dataclass(frozen=True)
