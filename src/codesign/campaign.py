@@ -44,7 +44,14 @@ from omegaconf import OmegaConf
 
 from codesign.app.config import CONF_DIR, protocol_label, register
 from codesign.results.cli import progress_line
-from codesign.results.record import RunRecord, config_digest, find, matching
+from codesign.results.record import (
+    RunRecord,
+    config_digest,
+    find,
+    lineage_digest,
+    matching,
+    shorter,
+)
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
 # One core per run: the runs' own thread pools (torch's OpenMP, BLAS) get one thread each.
@@ -84,7 +91,8 @@ class Job:
     """One run of the sweep: its name, where its record goes, its config digest, its method
     (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace), budget
     (evaluations), fixed finger count (None: free), task set and protocol (``tasks_key``,
-    e.g. ``quick/fast``) and the overrides that make it, as the sweeper forms them."""
+    e.g. ``quick/fast``), the overrides that make it, as the sweeper forms them, and its
+    ``lineage_digest`` (its config's but for the budget)."""
 
     name: str
     results_dir: str | None
@@ -95,11 +103,19 @@ class Job:
     fingers: int | None = None
     tasks: str = ""
     overrides: tuple[str, ...] = ()
+    lineage: str = ""
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
             return None
         return matching(self.results_dir, self.experiment, self.digest)
+
+    def head_start(self) -> int:
+        """The evaluations a job without a record starts with: those of the finished
+        record of a smaller budget it continues (``resume=auto``), else 0."""
+        found = shorter(self.results_dir, self.experiment, self.lineage, self.budget) \
+            if self.results_dir and self.lineage else None
+        return len(found.records) if found else 0
 
 
 def tasks_key(taskset: object, protocol: object) -> str:
@@ -128,11 +144,12 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
         for job in sweep_overrides(primary, overrides):
             cfg = compose("config", overrides=job)
             validate(cfg)
+            resolved = OmegaConf.to_container(cfg, resolve=True)
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
-                            config_digest(OmegaConf.to_container(cfg, resolve=True)),
-                            cfg.method.label, int(cfg.budget), cfg.fingers,
+                            config_digest(resolved), cfg.method.label, int(cfg.budget),
+                            cfg.fingers,
                             tasks_key(cfg.taskset.name, protocol_label(cfg.protocol)),
-                            tuple(job)))
+                            tuple(job), lineage_digest(resolved)))
     return jobs
 
 
@@ -160,12 +177,17 @@ def sweep_folder(overrides: Sequence[str]) -> Path:
 
 
 def progress(jobs: Sequence[Job]) -> list[str]:
-    """One line per job: its record's progress, or ``not started``."""
+    """One line per job: its record's progress, or ``not started`` (and the evaluations
+    of a shorter run it continues)."""
     lines = []
     for job in jobs:
         record = job.record()
-        lines.append(progress_line(record) if record else f"{job.experiment}/{job.name:<18}"
-                     "    0      not started")
+        if record:
+            lines.append(progress_line(record))
+            continue
+        head = job.head_start()
+        lines.append(f"{job.experiment}/{job.name:<18}    0      not started"
+                     + (f" (continues a finished run's {head} evaluations)" if head else ""))
     return lines
 
 
@@ -251,8 +273,8 @@ def time_left(jobs: Sequence[Job]) -> str | None:
     pretraining does not stand for the rest). None when every job is finished, or when one
     has no pace."""
     records = {job: job.record() for job in jobs}
-    left = {job: job.budget - (len(r.records) if r else 0) for job, r in records.items()
-            if r is None or not r.finished}
+    left = {job: job.budget - (len(r.records) if r else job.head_start())
+            for job, r in records.items() if r is None or not r.finished}
     if not left:
         return None
     pools = {d: recorded_paces(d) for d in {job.results_dir for job in left} if d}

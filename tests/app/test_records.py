@@ -6,14 +6,19 @@ from __future__ import annotations
 
 import gzip
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from hydra import compose, initialize_config_dir
 from mlflow.tracking import MlflowClient
+from omegaconf import OmegaConf
 
+from codesign import campaign
 from codesign.app import job
 from codesign.app import state as state_file
+from codesign.app.config import CONF_DIR, register
 from codesign.app.ledger import Record
 from codesign.optim import make_optimizer
 from codesign.report.cli import left_out_markdown
@@ -29,6 +34,8 @@ from codesign.results.record import (
     RecordError,
     RunRecord,
     config_digest,
+    find,
+    lineage_digest,
     matching,
     read,
 )
@@ -176,6 +183,59 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     assert copy.data.metrics["test/success"] == run.data.metrics["test/success"]
     best = {f.path for f in client.list_artifacts(copy.info.run_id, "best")}
     assert {"best/hand.urdf", "best/hand.png", "best/theta.json"} <= best
+
+
+@pytest.mark.slow
+def test_a_longer_run_continues_a_finished_shorter_one(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    """``resume=auto`` at budget 4 after a finished budget-2 CMA-ES run of the same setup
+    simulates only designs 3 and 4 (and the test), in a new record whose evaluations equal
+    a fresh budget-4 run's; the campaign's plan counts the head start; a changed setup, or
+    a run of the same budget, starts nothing from it."""
+    store, fresh = Store(tmp_path / "here"), Store(tmp_path / "fresh")
+    setup = (*SMOKE, "method=cmaes", "batch=1", "seed=2", "resume=auto")
+    assert store.app(*setup, "budget=2", out="short") == 0
+    (short,) = find(store.results)
+    resolved = short.meta["params"]
+    job4 = campaign.Job("cmaes-free-s2", str(store.results), "codesign", "-", "cmaes", 4,
+                        lineage=lineage_digest({**resolved, "budget": 4}))
+    assert job4.head_start() == 2 and replace(job4, budget=2).head_start() == 0
+    monkeypatch.setattr(job, "Evaluator", _Counting)
+    _Counting.designs = 0
+    assert store.app(*setup, "budget=4", out="long") == 0
+    assert _Counting.designs == 2 + 1  # designs 3 and 4 on the training tasks, one test
+    (longer,) = [r for r in find(store.results) if r.id != short.id]
+    assert longer.meta["status"] == "FINISHED" and longer.meta["params"]["budget"] == 4
+    assert longer.meta["tags"][job.EXTENDS_TAG] == f"{short.id} (2 evaluations)"
+    assert longer.records[:2] == short.records
+    assert [r.seconds is None for r in longer.records] == [True, True, False, False]
+    monkeypatch.undo()
+    assert fresh.app(*setup, "budget=4", out="fresh") == 0
+    (alone,) = find(fresh.results)
+    assert alone.records == longer.records and alone.meta["final"] == longer.meta["final"]
+    _Counting.designs = 0
+    monkeypatch.setattr(job, "Evaluator", _Counting)
+    assert store.app(*setup, "budget=4", out="again") == 0  # finished: skipped
+    assert store.app(*setup, "budget=2", "seed=3", out="other") == 0  # another seed
+    assert _Counting.designs == 2 + 1 and len(find(store.results)) == 3
+
+
+def test_only_a_budget_independent_method_shares_its_lineage_across_budgets() -> None:
+    """Uniform's and CMA-ES's configs at budgets 100 and 200 differ in the budget alone;
+    a GP method's do not (its initial design grows with the budget)."""
+    register()
+    with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="test"):
+        def lineage(*overrides: str) -> str:
+            return lineage_digest(OmegaConf.to_container(compose("config", list(overrides)),
+                                                         resolve=True))
+
+        for method in ("uniform", "cmaes_paper", "cmaes"):
+            assert lineage(f"method={method}", "budget=100") == \
+                lineage(f"method={method}", "budget=200")
+        for method in ("bo", "bo_paper", "turbo", "labo"):
+            assert lineage(f"method={method}", "budget=100") != \
+                lineage(f"method={method}", "budget=200")
+        assert lineage("method=uniform", "seed=1") != lineage("method=uniform", "seed=2")
 
 
 @pytest.mark.slow

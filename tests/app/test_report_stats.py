@@ -16,7 +16,7 @@ from PIL import Image
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
 from codesign.report.cli import main as report
-from codesign.report.collect import LeftOut, best_theta, from_records
+from codesign.report.collect import LeftOut, RunResult, best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
 from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, paces
 from codesign.report.standing import standing_markdown
@@ -132,6 +132,30 @@ def test_the_paper_claims_get_their_verdicts(records: Path) -> None:
     assert "LABO 4 fingers > 2 fingers" not in got
     with pytest.raises(ValueError, match="would compare runs of 2 setups"):
         paper_claims([*results, replace(results[0], budget=3)])
+    assert got["LABO > BO"].seeds == 5 and got["LABO > BO"].paired_verdict == "holds"
+    assert got["LABO > BO"].paired == pytest.approx(0.47)
+    assert got["CMA-ES > Uniform"].paired_verdict == "reversed"  # -0.40 at every seed
+    assert got["LABO 3 fingers > 2 fingers"].seeds == 1
+    assert got["LABO 3 fingers > 2 fingers"].paired_verdict.startswith("too few seeds")
+
+
+def test_pairing_by_seed_resolves_a_gap_that_the_seeds_hide() -> None:
+    """LABO 0.05 above BO at each seed, the seeds 0.4 apart: Welch's interval holds 0; the
+    paired one (differences 0.04, 0.05, 0.06: mean 0.05 ± 4.303 x 0.01 / sqrt 3) does not,
+    and a seed on one side only is left out of it."""
+    base = {0: 0.1, 1: 0.5, 2: 0.9}
+    labo = [RunResult(run_id=f"l{s}", experiment_id="0", method="labo", fingers=None, seed=s,
+                      taskset="smoke", protocol="fast", budget=2, cost=1.0,
+                      test={"overall": v + 0.04 + 0.01 * s}, curve=np.zeros(2))
+            for s, v in base.items()]
+    bo = [replace(r, run_id=f"b{r.seed}", method="bo", test={"overall": base[r.seed]})
+          for r in labo] + [replace(labo[0], run_id="b9", method="bo", seed=9)]
+    (claim,) = [c for c in paper_claims([*labo, *bo]) if c.claim == "LABO > BO"]
+    assert claim.verdict == "not resolved" and claim.seeds == 3
+    assert claim.paired == pytest.approx(0.05)
+    half = 4.302653 * 0.01 / np.sqrt(3)
+    assert (claim.paired_low, claim.paired_high) == pytest.approx((0.05 - half, 0.05 + half))
+    assert claim.paired_verdict == "holds"
 
 
 def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) -> None:

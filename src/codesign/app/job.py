@@ -9,6 +9,7 @@ import json
 import logging
 import sys
 import time
+import uuid
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,7 +58,9 @@ from codesign.results.record import (
     RunRecord,
     config_digest,
     is_record,
+    lineage_digest,
     matching,
+    shorter,
 )
 from codesign.results.record import read as read_record
 from codesign.results.store import CONFIG_ARTIFACT, best_files, final_rows, sync, test_metric
@@ -71,6 +74,7 @@ RUN_FILE = "run.json"  # in the run's folder: where its MLflow run lives (for th
 SUMMARY_FILE = "summary.txt"  # the printed summary, in the run's folder and as an artifact
 TEST_INFRA_METRIC = "test/infra_errors"  # the novel-object evaluation's infrastructure errors
 ATTEMPTS_KEY = "infra_attempts"  # in a run record's record.json: InfraRetries.attempts
+EXTENDS_TAG = "extends_record"  # a run that continues a shorter one: its record id, evaluations
 
 
 @dataclass(frozen=True)
@@ -313,6 +317,50 @@ def _find_record(cfg: DictConfig) -> RunRecord | None:
         raise ConfigError("resume", str(err)) from err
 
 
+def _extension(cfg: DictConfig) -> RunRecord | None:
+    """With ``resume=auto`` and no record of this configuration: a new record under
+    ``results_dir`` that continues the finished record of the same configuration at the
+    largest smaller budget (``shorter``), None when there is none to continue.
+
+    Its evaluations are exactly a fresh run's first ones, so they are not made again: the
+    configurations differ in the budget alone (uniform, CMA-ES; a GP method's ``n_init``
+    grows with the budget), every batch of the shorter run is full (a fresh run asks the
+    same batches), and the task set and code are those it was made with.
+    """
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    experiment = cfg.tracking.experiment
+    try:
+        source = shorter(cfg.results_dir, experiment, lineage_digest(resolved), cfg.budget)
+    except RecordError as err:
+        raise ConfigError("resume", str(err)) from err
+    if source is None:
+        return None
+    then = source.meta.get("inputs", {})
+    now = inputs.manifests(build_taskset(cfg))
+    why = ("it has no optimizer state" if source.state is None
+           else "it recorded no inputs" if not {"taskset", "code"} <= set(then)
+           else inputs.changes(then["taskset"], now["taskset"])
+           or inputs.changes(then["code"], now["code"]))
+    if why:
+        log.info("not continuing the finished record %s: %s", source.folder, why)
+        return None
+    record_id = uuid.uuid4().hex
+    n = len(source.records)
+    tags = {k: v for k, v in run_tags(cfg).items() if not k.startswith("mlflow.")}
+    extended = source.extended(
+        Path(cfg.results_dir).expanduser() / experiment / record_id, record_id,
+        name=run_name(cfg), experiment=experiment,
+        config=OmegaConf.to_yaml(OmegaConf.merge(cfg, {"resume": None})), params=resolved,
+        tags={**tags, **inputs.tags(now), EXTENDS_TAG: f"{source.id} ({n} evaluations)"},
+        inputs=now, tasks=source.meta["tasks"], mlflow=None,
+        stopped=f"continues record {source.id}", **{ATTEMPTS_KEY: source.meta.get(
+            ATTEMPTS_KEY, [])})
+    print(f"codesign: {run_name(cfg)} continues the finished {source.meta['params']['budget']}"
+          f"-evaluation record {source.folder}: its {n} evaluations are this run's first "
+          f"(record {extended.folder})", flush=True)
+    return extended
+
+
 def _past(deadline: float | None) -> bool:
     return deadline is not None and time.time() >= deadline
 
@@ -348,6 +396,8 @@ def run_job(cfg: DictConfig, output_dir: Path, explicit: Sequence[str] = (),
     with StopSignals() as signals:
         run = None
         found = _find_record(cfg) if cfg.resume is not None else None
+        if found is None and cfg.resume == AUTO and cfg.results_dir:
+            found = _extension(cfg)
         if found is not None and found.finished and cfg.resume == AUTO:
             print(f"codesign: {run_name(cfg)} is finished (record {found.folder}); skipped",
                   flush=True)

@@ -52,7 +52,8 @@ class Record:
             before it was kept.
         seconds: wall seconds per design of its batch (the optimizer's ask and the
             evaluation, divided by the batch's designs); None in batches written before it
-            was kept. Not part of a record's equality: two runs of the same designs match.
+            was kept, and in those a run took over from a shorter one (``resume=auto``).
+            Not part of a record's equality: two runs of the same designs match.
     """
 
     evaluation: int

@@ -1,5 +1,6 @@
 """A statistical statement for each ordering the paper claims: a Welch t confidence
-interval of the difference between two groups of runs.
+interval of the difference between two groups of runs, and a paired t interval of their
+difference seed by seed.
 
 The claims (Pan et al. 2021): on novel objects LABO > BO > CMA-ES > uniform sampling
 (Table 1, read for the paper's settings and for ours), LABO's hands are the cheapest
@@ -12,6 +13,14 @@ two samples of one normal distribution (no difference), its 95% interval exclude
 34% of 2,000 trials with 2 runs a side, 20% with 3, 13% with 5 and 9% with 10; Welch's
 in 2.4%, 3.2%, 4.9% and 4.7% (``benchmarks/intervals.py``). Colas et al. 2018 ("How many
 random seeds?") found the bootstrap's excess for RL seeds too.
+
+Why pair by seed: a seed fixes every trial's perturbations (``(seed, task name)`` alone,
+``codesign.sim.evaluator``) and the uniform initial designs, so the runs of one seed, in
+any row, face the same draws; at budget 100 the seed carried 53% (Table 1) and 64%
+(Table 2) of the variance of the runs' novel success that is not between rows (two-way
+ANOVA, docs/results.md). The difference within a seed removes that share. The paired
+interval is the primary test from budget 200 on, fixed before any budget-200 run finished;
+at budget 100 the Welch interval was, and the paired one there came after.
 """
 
 from __future__ import annotations
@@ -105,7 +114,11 @@ class Comparison:
         n_better, n_worse: runs on the side claimed better and on the other.
         difference: the claimed-better side's advantage (success: better - worse; cost:
             worse - better), so that the claim holds when it is above 0.
-        low, high: its confidence interval (NaN with fewer than ``MIN_RUNS`` a side).
+        low, high: its Welch confidence interval (NaN with fewer than ``MIN_RUNS`` a side).
+        seeds: the seeds with runs on both sides.
+        paired, paired_low, paired_high: the mean over those seeds of the per-seed
+            advantage (a side's runs of one seed averaged), and its t interval (NaN with
+            fewer than ``MIN_RUNS`` seeds).
     """
 
     claim: str
@@ -115,15 +128,30 @@ class Comparison:
     difference: float
     low: float
     high: float
+    seeds: int = 0
+    paired: float = float("nan")
+    paired_low: float = float("nan")
+    paired_high: float = float("nan")
 
     @property
     def verdict(self) -> str:
-        """``holds`` (interval above 0), ``reversed`` (below), ``not resolved`` (holds 0)."""
-        if np.isnan(self.low):
-            return f"too few runs (needs {MIN_RUNS} a side)"
-        if self.low > 0:
-            return "holds"
-        return "reversed" if self.high < 0 else "not resolved"
+        """``holds`` (the Welch interval above 0), ``reversed`` (below), ``not resolved``
+        (holds 0)."""
+        return _verdict(self.low, self.high, f"too few runs (needs {MIN_RUNS} a side)")
+
+    @property
+    def paired_verdict(self) -> str:
+        """The verdict of the paired interval."""
+        return _verdict(self.paired_low, self.paired_high,
+                        f"too few seeds (needs {MIN_RUNS} on both sides)")
+
+
+def _verdict(low: float, high: float, too_few: str) -> str:
+    if np.isnan(low):
+        return too_few
+    if low > 0:
+        return "holds"
+    return "reversed" if high < 0 else "not resolved"
 
 
 def _groups(results: Sequence[RunResult]) -> tuple[dict[str, list[RunResult]],
@@ -295,15 +323,25 @@ def selection_markdown(rows: Sequence[Selection]) -> str:
 
 def _compare(claim: str, measure: str, better: Sequence[RunResult],
              worse: Sequence[RunResult]) -> Comparison:
-    def values(results: Sequence[RunResult]) -> list[float]:
-        return [(-r.cost if measure == COST else r.test["overall"]) for r in results]
+    def value(r: RunResult) -> float:
+        return -r.cost if measure == COST else r.test["overall"]
 
-    a, b = values(better), values(worse)
+    def by_seed(results: Sequence[RunResult]) -> dict[int, float]:
+        seeds: dict[int, list[float]] = {}
+        for r in results:
+            seeds.setdefault(r.seed, []).append(value(r))
+        return {seed: float(np.mean(v)) for seed, v in seeds.items()}
+
+    a, b = [value(r) for r in better], [value(r) for r in worse]
     if min(len(a), len(b)) < MIN_RUNS:
         difference, low, high = float(np.mean(a) - np.mean(b)), np.nan, np.nan
     else:
         difference, low, high = welch_difference(a, b)
-    return Comparison(claim, measure, len(a), len(b), difference, low, high)
+    seeds_a, seeds_b = by_seed(better), by_seed(worse)
+    diffs = [seeds_a[s] - seeds_b[s] for s in sorted(set(seeds_a) & set(seeds_b))]
+    paired = mean_interval(diffs) if len(diffs) >= MIN_RUNS else \
+        (float(np.mean(diffs)) if diffs else np.nan, np.nan, np.nan)
+    return Comparison(claim, measure, len(a), len(b), difference, low, high, len(diffs), *paired)
 
 
 def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
@@ -334,19 +372,28 @@ def to_markdown(comparisons: Sequence[Comparison], title: str) -> str:
     level = f"{LEVEL:.0%}"
     lines = [f"### {title}", "",
              f"| Claim (paper) | Measure | Runs (claimed better) | Runs (other) | Difference | "
-             f"{level} CI | Verdict |", "|" + " --- |" * 7]
+             f"{level} CI, Welch | Verdict | Seeds paired | Paired difference | "
+             f"{level} CI, paired | Verdict, paired |", "|" + " --- |" * 11]
     for c in comparisons:
         lines.append(f"| {c.claim} | {c.measure} | {c.n_better} | {c.n_worse} | "
-                     f"{c.difference:+.2f} | {_interval(c.low, c.high)} | {c.verdict} |")
+                     f"{c.difference:+.2f} | {_interval(c.low, c.high)} | {c.verdict} | "
+                     f"{c.seeds} | {_signed(c.paired)} | "
+                     f"{_interval(c.paired_low, c.paired_high)} | {c.paired_verdict} |")
     return "\n".join(lines)
+
+
+def _signed(x: float) -> str:
+    return "-" if np.isnan(x) else f"{x:+.2f}"
 
 
 def to_text(comparisons: Sequence[Comparison], title: str) -> str:
     """The comparisons in fixed-width columns, for the terminal."""
     rows = [(c.claim, c.measure, f"{c.n_better} v {c.n_worse}", f"{c.difference:+.2f}",
-             _interval(c.low, c.high), c.verdict)
+             _interval(c.low, c.high), c.verdict, str(c.seeds), _signed(c.paired),
+             _interval(c.paired_low, c.paired_high), c.paired_verdict)
             for c in comparisons]
-    header = ("Claim (paper)", "Measure", "Runs", "Difference", f"{LEVEL:.0%} CI", "Verdict")
+    header = ("Claim (paper)", "Measure", "Runs", "Difference", f"{LEVEL:.0%} CI", "Verdict",
+              "Seeds", "Paired", f"{LEVEL:.0%} CI", "Verdict")
     widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
     return "\n".join([title, fmt.format(*header), *(fmt.format(*r) for r in rows)])

@@ -1,7 +1,8 @@
 """A run's record: everything about it that is worth keeping, as small files meant for git.
 
 One folder per run, ``<results_dir>/<experiment>/<record id>/`` (the record id is the
-MLflow run id of the run's first store), holds three files, each rewritten atomically
+MLflow run id of the run's first store; a fresh id for a run that continues a finished
+shorter one, ``RunRecord.extended``), holds three files, each rewritten atomically
 (``codesign.cache.write_atomic``) after every batch:
 
 - ``record.json``: the format, the run's name, experiment, status (MLflow's words:
@@ -28,7 +29,7 @@ import base64
 import gzip
 import json
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +76,13 @@ def config_digest(resolved: dict[str, Any]) -> str:
     for path, neutral in LATER_KEYS.items():
         kept = _without(kept, path, neutral)
     return key_digest(kept, 16)
+
+
+def lineage_digest(resolved: dict[str, Any]) -> str:
+    """``config_digest`` of a resolved config without its budget: the runs that differ only
+    in how many designs they evaluate share it (a GP method's ``n_init`` grows with the
+    budget, so its runs of two budgets do not)."""
+    return config_digest({k: v for k, v in resolved.items() if k != "budget"})
 
 
 def is_record(path: str | Path) -> bool:
@@ -202,6 +210,23 @@ class RunRecord:
         text = json.dumps(self.meta, indent=1, allow_nan=False)
         write_atomic(self.folder / RECORD_FILE, lambda tmp: tmp.write_text(text + "\n"))
 
+    def extended(self, folder: Path, record_id: str, **meta: Any) -> RunRecord:
+        """A new record ``record_id`` in ``folder`` holding this record's evaluations and
+        optimizer state as the first of a longer run's (``meta``: that run's name, config,
+        params, tags, inputs, tasks...), KILLED so that a resume continues it. Their
+        wall times are left out (``seconds`` None): the longer run did not spend them.
+
+        Raises:
+            codesign.app.state.StateError: this record's optimizer state is broken.
+        """
+        saved = self.optimizer_state()
+        if saved is None:
+            raise state_file.StateError(f"record {self.id} has no optimizer state")
+        longer = RunRecord.new(folder, record_id, **{**meta, "status": "KILLED"})
+        batches = [tuple(replace(r, seconds=None) for r in batch) for batch in self.batches]
+        longer.checkpoint(batches, state_file.dumps(record_id, *saved))
+        return longer
+
     def optimizer_state(self) -> tuple[int, dict[str, Any]] | None:
         """``(evaluations told, state)`` from ``state.json.gz``, None when there is none.
 
@@ -295,3 +320,27 @@ def matching(results_dir: str | Path, experiment: str, digest: str) -> RunRecord
     found = [(_finished(m), int(m["evaluations"]), path) for path, m in metas
              if m["tags"].get(DIGEST_TAG) == digest]
     return read(max(found, key=lambda f: f[:2])[2]) if found else None
+
+
+def shorter(results_dir: str | Path, experiment: str, lineage: str,
+            budget: int) -> RunRecord | None:
+    """The finished record of ``experiment`` with ``lineage_digest`` ``lineage`` and the
+    largest budget below ``budget`` (chosen by the ``record.json`` files alone), None when
+    there is none or its batches are not all full: a run of ``budget`` would ask its
+    designs in the same batches, so it can continue from there.
+
+    Raises:
+        RecordError: a record there that is unreadable.
+    """
+    folder = Path(results_dir).expanduser() / experiment
+    if not folder.is_dir():
+        return None
+    found = [(int(m["params"]["budget"]), path) for path, m in
+             ((path, read_meta(path)) for path in _folders(folder))
+             if _finished(m) and int(m["params"].get("budget", budget)) < budget
+             and lineage_digest(m["params"]) == lineage]
+    if not found:
+        return None
+    record = read(max(found)[1])
+    batch = record.meta["params"]["batch"]
+    return record if all(len(b) == batch for b in record.batches) else None
