@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from scipy import stats
 
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
@@ -218,6 +219,38 @@ def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
         pytest.approx(0.19)
     assert gaps["LABO 4 fingers > 6 fingers"] == pytest.approx(-0.06), "the paper's own Table 2"
     assert resolution(results[:1]) is None
+
+
+def test_the_seed_blocks_split_the_spread_by_least_squares(records: Path) -> None:
+    """Table 1's four rows x seeds 0-4 (Table 2 has one row of 2 runs: no block): the
+    residual and seed sums of squares of rows + seeds, fitted by least squares here, give
+    the paired spread, the seed's share and the paired seeds for a gap."""
+    got = resolution(from_records(records).results)
+    (block,) = got.blocks
+    assert block.table == "Table 1" and block.seeds == (0, 1, 2, 3, 4)
+    y = block.values.ravel()  # rows bo, cmaes, labo, uniform (the records' order)
+    rows, seeds = np.indices(block.values.shape).reshape(2, -1)
+    ones = np.ones_like(y)[:, None]
+    by_row = np.hstack([ones, np.eye(4)[rows][:, 1:]])
+    full = np.hstack([by_row, np.eye(5)[seeds][:, 1:]])
+
+    def rss(design: np.ndarray) -> float:
+        fitted = design @ np.linalg.lstsq(design, y, rcond=None)[0]
+        return float(np.sum((y - fitted) ** 2))
+
+    ms_resid, ms_seed = rss(full) / 12, (rss(by_row) - rss(full)) / 4
+    assert got.paired_spread == pytest.approx(np.sqrt(2 * ms_resid))
+    between = (ms_seed - ms_resid) / 4
+    assert block.seed_share == pytest.approx(between / (between + ms_resid))
+    assert got.paired_half_width(5) == pytest.approx(2.776445 * got.paired_spread / np.sqrt(5))
+    need = got.paired_seeds_for(0.05)
+
+    def enough(n: int) -> bool:
+        t = stats.t.ppf(0.975, n - 1) + stats.t.ppf(0.8, n - 1)
+        return n >= (t * got.paired_spread / 0.05) ** 2
+
+    assert enough(need) and not enough(need - 1)
+    assert Resolution(0.15, 3, 9).paired_seeds_for(0.1) is None
 
 
 def test_success_per_complexity_class(records: Path) -> None:

@@ -18,9 +18,10 @@ Why pair by seed: a seed fixes every trial's perturbations (``(seed, task name)`
 ``codesign.sim.evaluator``) and the uniform initial designs, so the runs of one seed, in
 any row, face the same draws; at budget 100 the seed carried 53% (Table 1) and 64%
 (Table 2) of the variance of the runs' novel success that is not between rows (two-way
-ANOVA, docs/results.md). The difference within a seed removes that share. The paired
-interval is the primary test from budget 200 on, fixed before any budget-200 run finished;
-at budget 100 the Welch interval was, and the paired one there came after.
+ANOVA, ``seed_blocks``; the report prints it). The difference within a seed removes that
+share. The paired interval is the primary test from budget 200 on, fixed before any
+budget-200 run finished; at budget 100 the Welch interval was, and the paired one there
+came after.
 """
 
 from __future__ import annotations
@@ -176,6 +177,66 @@ def labelled_rows(results: Sequence[RunResult]) -> list[tuple[str, list[RunResul
 
 
 @dataclass(frozen=True)
+class SeedBlock:
+    """One table's rows x the seeds all of them ran, as a two-way ANOVA without
+    interaction (novel success = mean + row + seed + residual).
+
+    Attributes:
+        table: ``Table 1`` (free finger count) or ``Table 2`` (LABO's fixed counts).
+        values: novel success, shape (rows, seeds); a row's runs of one seed averaged.
+        seeds: the seeds, in the columns' order.
+    """
+
+    table: str
+    values: np.ndarray
+    seeds: tuple[int, ...]
+
+    def _parts(self) -> tuple[float, float]:
+        """The seeds' and the residual sums of squares."""
+        x = self.values
+        seed = x.mean(axis=0) - x.mean()
+        resid = x - x.mean(axis=1, keepdims=True) - x.mean(axis=0, keepdims=True) + x.mean()
+        return x.shape[0] * float(np.sum(seed ** 2)), float(np.sum(resid ** 2))
+
+    @property
+    def resid_dof(self) -> int:
+        return (self.values.shape[0] - 1) * (self.values.shape[1] - 1)
+
+    @property
+    def resid_ss(self) -> float:
+        return self._parts()[1]
+
+    @property
+    def seed_share(self) -> float:
+        """The seed's share of the variance that is not between rows (the intra-seed
+        correlation: ``s / (s + MS_resid)``, ``s = max(0, (MS_seed - MS_resid) / rows)``)."""
+        rows, seeds = self.values.shape
+        ms_seed, ms_resid = self._parts()[0] / (seeds - 1), self.resid_ss / self.resid_dof
+        if ms_resid == 0:
+            return 1.0 if ms_seed > 0 else 0.0
+        between = max(0.0, (ms_seed - ms_resid) / rows)
+        return between / (between + ms_resid)
+
+
+def seed_blocks(results: Sequence[RunResult]) -> list[SeedBlock]:
+    """Per table, its rows of ``MIN_RUNS`` or more runs on the seeds all of them ran, where
+    that makes 2 rows and ``MIN_RUNS`` seeds or more."""
+    free, fixed = _groups(results)
+    blocks = []
+    for table, rows in (("Table 1", free.values()), ("Table 2", fixed.values())):
+        rows = [runs for runs in rows if len(runs) >= MIN_RUNS]
+        if len(rows) < 2:
+            continue
+        seeds = sorted(set.intersection(*({r.seed for r in runs} for runs in rows)))
+        if len(seeds) < MIN_RUNS:
+            continue
+        values = np.array([[np.mean([r.test["overall"] for r in runs if r.seed == s])
+                            for s in seeds] for runs in rows])
+        blocks.append(SeedBlock(table, values, tuple(seeds)))
+    return blocks
+
+
+@dataclass(frozen=True)
 class Resolution:
     """How far apart two methods must be for a given number of seeds to tell them apart.
 
@@ -184,11 +245,39 @@ class Resolution:
             row's sample variance, weighted by its runs - 1).
         rows: rows with 2 or more runs that it pools.
         runs: their runs.
+        blocks: the tables' ``seed_blocks``, for the paired figures (none: NaN).
     """
 
     spread: float
     rows: int
     runs: int
+    blocks: tuple[SeedBlock, ...] = ()
+
+    @property
+    def paired_spread(self) -> float:
+        """The standard deviation of one seed's difference between two rows,
+        ``sqrt(2 MS_resid)``, the residual mean square pooled over ``blocks``."""
+        dof = sum(b.resid_dof for b in self.blocks)
+        return math.sqrt(2 * sum(b.resid_ss for b in self.blocks) / dof) if dof else np.nan
+
+    def paired_half_width(self, seeds: int) -> float:
+        """The half-width of the ``LEVEL`` paired interval over ``seeds`` seeds:
+        ``t paired_spread / sqrt(seeds)``, Student's ``t`` at ``seeds - 1``."""
+        return float(scipy_stats.t.ppf((1 + LEVEL) / 2, seeds - 1)) * self.paired_spread / \
+            math.sqrt(seeds)
+
+    def paired_seeds_for(self, gap: float) -> int | None:
+        """The fewest seeds (at least ``MIN_RUNS``) for a ``POWER`` chance that the paired
+        interval excludes 0 when the true difference is ``gap`` (> 0): ``n >= ((t_level
+        + t_power) paired_spread / gap)^2``, ``t`` at ``n - 1``; None without blocks."""
+        if np.isnan(self.paired_spread):
+            return None
+
+        def enough(n: int) -> bool:
+            t = scipy_stats.t.ppf((1 + LEVEL) / 2, n - 1) + scipy_stats.t.ppf(POWER, n - 1)
+            return n >= (t * self.paired_spread / gap) ** 2
+
+        return next((n for n in range(MIN_RUNS, _MOST_SEEDS) if enough(n)), _MOST_SEEDS)
 
     def half_width(self, seeds: int) -> float:
         """The half-width of the ``LEVEL`` interval of a difference of two means of
@@ -222,7 +311,8 @@ def resolution(results: Sequence[RunResult]) -> Resolution | None:
         return None
     dof = sum(len(row) - 1 for row in rows)
     pooled = sum((len(row) - 1) * float(np.var(row, ddof=1)) for row in rows) / dof
-    return Resolution(math.sqrt(pooled), len(rows), sum(len(row) for row in rows))
+    return Resolution(math.sqrt(pooled), len(rows), sum(len(row) for row in rows),
+                      tuple(seed_blocks(results)))
 
 
 def paper_gaps(results: Sequence[RunResult]) -> list[tuple[str, float]]:
@@ -246,16 +336,32 @@ def paper_gaps(results: Sequence[RunResult]) -> list[tuple[str, float]]:
 def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> str:
     """The resolution as a paragraph and a table of the seeds each paper gap needs."""
     widths = ", ".join(f"±{res.half_width(n):.2f} with {n}" for n in SHOWN_SEEDS)
-    lines = [f"Seeds and resolution: the best designs' novel success spreads over seeds by "
-             f"σ = {res.spread:.2f} (pooled over the {res.rows} rows with {MIN_RUNS} or more "
-             f"runs, {res.runs} runs). At that spread a {LEVEL:.0%} interval of a difference "
-             f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
-             f"(Student's t at 2(n - 1) degrees of freedom): {widths}. The seeds a side "
-             f"that give a chance of {POWER:.0%} to resolve the gap the paper itself "
-             f"reports:", "",
-             "| Claim (paper) | Paper's gap | Seeds a side |", "| --- | --- | --- |"]
+    text = (f"Seeds and resolution: the best designs' novel success spreads over seeds by "
+            f"σ = {res.spread:.2f} (pooled over the {res.rows} rows with {MIN_RUNS} or more "
+            f"runs, {res.runs} runs). At that spread a {LEVEL:.0%} interval of a difference "
+            f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
+            f"(Student's t at 2(n - 1) degrees of freedom): {widths}.")
+    if res.blocks:
+        shares = ", ".join(f"{b.seed_share:.0%} in {b.table} ({b.values.shape[0]} rows x "
+                           f"seeds {', '.join(map(str, b.seeds))})" for b in res.blocks)
+        paired = ", ".join(f"±{res.paired_half_width(n):.2f} with {n}" for n in SHOWN_SEEDS)
+        text += (f" Paired by seed (the primary test from budget 200 on): the seed "
+                     f"carries {shares} of the variance of novel success that is not between "
+                     f"rows (a two-way ANOVA without interaction); a per-seed difference of "
+                     f"two rows spreads by σd = {res.paired_spread:.2f} (the residual mean "
+                     f"square, pooled, times 2, square-rooted), so a paired {LEVEL:.0%} "
+                     f"interval over n seeds is about tσd/√n wide either side (t at n - 1): "
+                     f"{paired}.")
+    text += (f" The seeds (a side, and paired) that give a chance of {POWER:.0%} to resolve "
+             f"the gap the paper itself reports:")
+    lines = [text, "", "| Claim (paper) | Paper's gap | Seeds a side | Seeds, paired |",
+             "| --- | --- | --- | --- |"]
     for claim, gap in gaps:
-        need = str(res.seeds_for(gap)) if gap > 0 else "- (the paper's means do not order them)"
+        if gap > 0:
+            paired_need = res.paired_seeds_for(gap)
+            need = f"{res.seeds_for(gap)} | {'-' if paired_need is None else paired_need}"
+        else:
+            need = "- (the paper's means do not order them) | -"
         lines.append(f"| {claim} | {gap:+.2f} | {need} |")
     return "\n".join(lines)
 
