@@ -102,6 +102,30 @@ def test_runs_of_different_budgets_are_never_averaged(store: Store, tmp_path: Pa
         "task set smoke, protocol fast, budget 2", "task set smoke, protocol fast, budget 3"]
 
 
+def test_a_report_written_again_removes_the_pictures_it_no_longer_draws(
+        store: Store, tmp_path: Path) -> None:
+    client = store.client
+    experiment_id = ensure_experiment(store.uri, "renamed")
+    _finished_run(client, experiment_id, budget=2, seed=0, success=0.5)
+    out = tmp_path / "results.md"
+    args = ["renamed", "--tracking-uri", store.uri, "--out", str(out), "--no-mlflow",
+            "--no-gallery"]
+    assert report(args) == 0
+    single = tmp_path / "results-table1.png"
+    assert single.is_file(), "one setup: the tables keep their plain names"
+    other, noted = tmp_path / "results-v0-table1.png", tmp_path / "results-sketch.png"
+    for png in (other, noted):
+        png.write_bytes(single.read_bytes())
+    out.write_text(out.read_text() + f"{NOTES_MARKER}\n\n![a sketch]({noted.name})\n")
+    _finished_run(client, experiment_id, budget=3, seed=0, success=1.0)
+    assert report(args) == 0
+    text = out.read_text()
+    assert not single.exists() and "(results-table1.png)" not in text
+    assert (tmp_path / "results-table1-smoke-fast-b3.png").is_file()
+    assert "(results-table1-smoke-fast-b3.png)" in text
+    assert other.is_file() and noted.is_file(), "another report's and the notes' pictures stay"
+
+
 def test_a_bad_filter_gives_one_line(store: Store, capsys: pytest.CaptureFixture) -> None:
     ensure_experiment(store.uri, "budgets")
     assert report(["budgets", "--tracking-uri", store.uri, "--filter", "tags.x = = 'a'"]) == 1
