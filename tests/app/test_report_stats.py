@@ -27,6 +27,7 @@ from codesign.report.stats import (
     paper_claims,
     paper_gaps,
     resolution,
+    resolution_markdown,
     welch_difference,
 )
 from codesign.report.tables import by_class, by_training, table1, to_markdown
@@ -219,6 +220,14 @@ def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
         pytest.approx(0.19)
     assert gaps["LABO 4 fingers > 6 fingers"] == pytest.approx(-0.06), "the paper's own Table 2"
     assert resolution(results[:1]) is None
+
+
+def test_a_spread_from_few_degrees_of_freedom_is_flagged_as_a_rough_guess() -> None:
+    gaps = [("LABO > BO", 0.13)]
+    thin = resolution_markdown(Resolution(0.07, 1, 2), gaps)
+    assert "2 runs, 1 degree of freedom). That is a rough guess" in thin
+    firm = resolution_markdown(Resolution(0.15, 3, 9), gaps)
+    assert "9 runs, 6 degrees of freedom). At that spread" in firm and "rough" not in firm
 
 
 def test_the_seed_blocks_split_the_spread_by_least_squares(records: Path) -> None:

@@ -53,6 +53,7 @@ CHEAPEST = (("labo_paper", ("bo_paper", "cmaes_paper", "uniform")),
             ("labo", ("bo", "cmaes", "uniform")))
 BEST_FINGERS, OTHER_FINGERS = (3, 4), (2, 5, 6)
 POWER = 0.80  # the chance of resolving a true gap that ``Resolution.seeds_for`` plans for
+FIRM_DOF = 6  # degrees of freedom below which a pooled spread is flagged as a rough guess
 SHOWN_SEEDS = (3, 5, 10, 20)  # seeds a side at which ``resolution_markdown`` gives the width
 _MOST_SEEDS = 100_000  # where ``Resolution.seeds_for`` stops looking
 
@@ -336,9 +337,14 @@ def paper_gaps(results: Sequence[RunResult]) -> list[tuple[str, float]]:
 def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> str:
     """The resolution as a paragraph and a table of the seeds each paper gap needs."""
     widths = ", ".join(f"±{res.half_width(n):.2f} with {n}" for n in SHOWN_SEEDS)
+    dof = res.runs - res.rows
+    rough = (f" That is a rough guess: a spread from under {FIRM_DOF} degrees of freedom can be "
+             f"several times too small or too large, and so can every figure below."
+             if dof < FIRM_DOF else "")
     text = (f"Seeds and resolution: the best designs' novel success spreads over seeds by "
             f"σ = {res.spread:.2f} (pooled over the {res.rows} rows with {MIN_RUNS} or more "
-            f"runs, {res.runs} runs). At that spread a {LEVEL:.0%} interval of a difference "
+            f"runs, {res.runs} runs, {dof} degree{'s' * (dof != 1)} of freedom).{rough} "
+            f"At that spread a {LEVEL:.0%} interval of a difference "
             f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
             f"(Student's t at 2(n - 1) degrees of freedom): {widths}.")
     if res.blocks:
