@@ -225,7 +225,8 @@ def test_the_seeds_resolution_pools_the_rows_spread(records: Path) -> None:
 def test_a_spread_from_few_degrees_of_freedom_is_flagged_as_a_rough_guess() -> None:
     gaps = [("LABO > BO", 0.13)]
     thin = resolution_markdown(Resolution(0.07, 1, 2), gaps)
-    assert "2 runs, 1 degree of freedom). That is a rough guess" in thin
+    assert "over the 1 row with 2 or more runs, 2 runs, 1 degree of freedom). That is a " \
+        "rough guess" in thin
     firm = resolution_markdown(Resolution(0.15, 3, 9), gaps)
     assert "9 runs, 6 degrees of freedom). At that spread" in firm and "rough" not in firm
 
