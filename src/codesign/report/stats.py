@@ -341,8 +341,9 @@ def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> s
     rough = (f" That is a rough guess: a spread from under {FIRM_DOF} degrees of freedom can be "
              f"several times too small or too large, and so can every figure below."
              if dof < FIRM_DOF else "")
+    rows = f"{res.rows} row{'s' * (res.rows != 1)}"
     text = (f"Seeds and resolution: the best designs' novel success spreads over seeds by "
-            f"σ = {res.spread:.2f} (pooled over the {res.rows} row{'s' * (res.rows != 1)} with {MIN_RUNS} or more "
+            f"σ = {res.spread:.2f} (pooled over the {rows} with {MIN_RUNS} or more "
             f"runs, {res.runs} runs, {dof} degree{'s' * (dof != 1)} of freedom).{rough} "
             f"At that spread a {LEVEL:.0%} interval of a difference "
             f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
