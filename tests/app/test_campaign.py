@@ -337,6 +337,7 @@ def test_after_the_deadline_or_a_sigterm_no_job_starts(
              "signal.signal(signal.SIGTERM, lambda *a: (open(sys.argv[1], 'a').write(' stopped'), "
              "sys.exit(143))); signal.pause()")
     runner = campaign.Runner(_fake_jobs(stops, "pass"), 1, None, tmp_path)
+    before = signal.getsignal(signal.SIGTERM)  # not SIG_DFL where an earlier test ran ray
     wait_started = ("import os, time\nwhile not os.path.exists({!r}): time.sleep(0.05)\n"
                     "time.sleep(0.5)\nos.kill({}, 15)").format(str(tmp_path / "0.log"),
                                                               os.getpid())
@@ -347,7 +348,7 @@ def test_after_the_deadline_or_a_sigterm_no_job_starts(
     assert time.monotonic() - began < 30
     assert (tmp_path / "0.log").read_text() == "started stopped"
     assert runner.failed == ["job 0 (j0) exited with status 143"] and runner.not_started == 1
-    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+    assert signal.getsignal(signal.SIGTERM) is before, "the runner puts the handler back"
 
 
 @pytest.mark.slow
