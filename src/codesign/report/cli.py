@@ -6,11 +6,11 @@ an MLflow experiment name (``table1``) or a sweep folder
 class, a Welch t interval for each ordering the paper claims and the seeds each would
 need at the spread measured) are printed and written as markdown with a convergence PNG
 per table and a PNG per class table beside it, and a gallery of each row's best hand in
-``<out stem>-gallery/``; the PNGs and hands an earlier report left there that this one
-no longer draws are removed. The runs of an MLflow store also get a report run in their
-experiment (records have no store: none is logged). Text below a ``NOTES_MARKER`` line
-in an existing markdown file (the reader's discussion of the numbers) is kept when the
-file is written again.
+``<out stem>-gallery/``; the table PNGs beside the markdown and the hands in the gallery
+that an earlier report left and this one no longer draws are removed. The runs of an
+MLflow store also get a report run in their experiment (records have no store: none is
+logged). Text below a ``NOTES_MARKER`` line in an existing markdown file (the reader's
+discussion of the numbers) is kept when the file is written again.
 """
 
 from __future__ import annotations
@@ -146,26 +146,21 @@ def default_out(sources: list[str]) -> Path:
     return REPO_ROOT / "outputs" / "reports" / name / "results.md"
 
 
-def stale_images(out: Path, written: Sequence[Path]) -> list[Path]:
-    """The PNGs beside ``out`` that its earlier text links above the notes marker, named
-    ``<out stem>-*.png``, that this report did not write again (a table renamed or gone).
-    Pictures linked only from the notes, or of other reports, are not stale."""
-    if not out.is_file():
-        return []
-    generated = out.read_text().split(NOTES_MARKER, 1)[0]
+def stale_images(out: Path, earlier: str, written: Sequence[Path]) -> list[Path]:
+    """The PNGs beside ``out`` that its ``earlier`` text links above the notes marker,
+    named ``<out stem>-*.png``, that this report did not write again (a table renamed or
+    gone). Pictures linked only from the notes, or of other reports, are not stale."""
+    generated = earlier.split(NOTES_MARKER, 1)[0]
     pattern = re.compile(rf"\]\(({re.escape(out.stem)}-[^/()]+\.png)\)")
     kept = {p.name for p in written}
     return [out.with_name(name) for name in dict.fromkeys(pattern.findall(generated))
             if name not in kept and out.with_name(name).is_file()]
 
 
-def kept_notes(out: Path) -> str:
-    """``NOTES_MARKER`` and the text after it in an existing ``out``, else ""."""
-    if not out.is_file():
-        return ""
-    text = out.read_text()
-    at = text.find(NOTES_MARKER)
-    return "" if at < 0 else text[at:]
+def kept_notes(earlier: str) -> str:
+    """``NOTES_MARKER`` and the text after it in the ``earlier`` report, else ""."""
+    at = earlier.find(NOTES_MARKER)
+    return "" if at < 0 else earlier[at:]
 
 
 Claims = tuple[str, list[stats.Comparison], str]  # title, comparisons, seeds section or ""
@@ -296,10 +291,11 @@ def main(argv: list[str] | None = None) -> int:
         tables, collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
-    stale = stale_images(out, list(images.values()))
+    earlier = out.read_text() if out.is_file() else ""
+    stale = stale_images(out, earlier, list(images.values()))
     out.write_text(markdown(tables, class_tables, training_tables, claims, choices, costs,
                             collection, images, section, command)
-                   + kept_notes(out))
+                   + kept_notes(earlier))
     for path in stale:
         path.unlink()
     print(f"Setup: {setup_line(collection.results)}\n")

@@ -255,6 +255,11 @@ class Resolution:
     blocks: tuple[SeedBlock, ...] = ()
 
     @property
+    def dof(self) -> int:
+        """The pooled spread's degrees of freedom: ``runs - rows``."""
+        return self.runs - self.rows
+
+    @property
     def paired_spread(self) -> float:
         """The standard deviation of one seed's difference between two rows,
         ``sqrt(2 MS_resid)``, the residual mean square pooled over ``blocks``."""
@@ -310,9 +315,9 @@ def resolution(results: Sequence[RunResult]) -> Resolution | None:
             if len(runs) >= MIN_RUNS]
     if not rows:
         return None
-    dof = sum(len(row) - 1 for row in rows)
-    pooled = sum((len(row) - 1) * float(np.var(row, ddof=1)) for row in rows) / dof
-    return Resolution(math.sqrt(pooled), len(rows), sum(len(row) for row in rows),
+    runs = sum(len(row) for row in rows)
+    squares = sum((len(row) - 1) * float(np.var(row, ddof=1)) for row in rows)
+    return Resolution(math.sqrt(squares / (runs - len(rows))), len(rows), runs,
                       tuple(seed_blocks(results)))
 
 
@@ -337,14 +342,13 @@ def paper_gaps(results: Sequence[RunResult]) -> list[tuple[str, float]]:
 def resolution_markdown(res: Resolution, gaps: Sequence[tuple[str, float]]) -> str:
     """The resolution as a paragraph and a table of the seeds each paper gap needs."""
     widths = ", ".join(f"±{res.half_width(n):.2f} with {n}" for n in SHOWN_SEEDS)
-    dof = res.runs - res.rows
     rough = (f" That is a rough guess: a spread from under {FIRM_DOF} degrees of freedom can be "
              f"several times too small or too large, and so can every figure below."
-             if dof < FIRM_DOF else "")
+             if res.dof < FIRM_DOF else "")
     rows = f"{res.rows} row{'s' * (res.rows != 1)}"
     text = (f"Seeds and resolution: the best designs' novel success spreads over seeds by "
             f"σ = {res.spread:.2f} (pooled over the {rows} with {MIN_RUNS} or more "
-            f"runs, {res.runs} runs, {dof} degree{'s' * (dof != 1)} of freedom).{rough} "
+            f"runs, {res.runs} runs, {res.dof} degree{'s' * (res.dof != 1)} of freedom).{rough} "
             f"At that spread a {LEVEL:.0%} interval of a difference "
             f"of two rows' means is about tσ√(2/n) wide either side, n seeds a side "
             f"(Student's t at 2(n - 1) degrees of freedom): {widths}.")
