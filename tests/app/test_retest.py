@@ -108,6 +108,12 @@ def test_a_record_of_other_code_is_refused_and_the_others_are_retested(
     with pytest.raises(RecordError, match="only a finished run can be retested"):
         first.meta["status"] = "KILLED"
         retest(first, "success")
+    meta["status"] = "KILLED"
+    (first.folder / "record.json").write_text(json.dumps(meta))
+    assert results_cli(["retest", str(first.folder), "--select", "success"]) == 0
+    assert f"not finished (KILLED, {meta['evaluations']} of {meta['params']['budget']} " \
+        "evaluations); skipped" in capsys.readouterr().out
+    assert not (first.folder / RETESTS_FILE).exists()
 
 
 @pytest.mark.slow

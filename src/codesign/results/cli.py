@@ -45,11 +45,16 @@ def progress_line(record: RunRecord) -> str:
 
 def retest_all(found: Sequence[RunRecord], rule: str, changed_code: bool, again: bool) -> int:
     """Retest each finished record by ``rule`` (those done before skipped unless ``again``),
-    one line each; 1 when one was refused (the others are kept)."""
+    one line each, and name each unfinished one skipped; 1 when one was refused (the others
+    are kept)."""
     refused = 0
     for record in found:
         name = f"{record.meta['experiment']}/{record.meta['name']}"
         if not record.finished:
+            meta = record.meta
+            print(f"{name}: not finished ({meta['status']}, {meta['evaluations']} of "
+                  f"{meta['params']['budget']} evaluations); skipped (only a finished run "
+                  "can be retested)")
             continue
         if rule in retests(record) and not again:
             print(f"{name}: retested by {rule} already; skipped (--again evaluates it again)")
