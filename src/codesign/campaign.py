@@ -33,7 +33,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
@@ -92,7 +92,8 @@ class Job:
     (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace), budget
     (evaluations), fixed finger count (None: free), task set and protocol (``tasks_key``,
     e.g. ``quick/fast``), the overrides that make it, as the sweeper forms them, and its
-    ``lineage_digest`` (its config's but for the budget)."""
+    ``lineage_digest`` (its config's but for the budget), and the files its run would
+    read (``codesign.app.inputs.manifests``: task set and code; None: not known)."""
 
     name: str
     results_dir: str | None
@@ -104,18 +105,32 @@ class Job:
     tasks: str = ""
     overrides: tuple[str, ...] = ()
     lineage: str = ""
+    inputs: Mapping[str, Mapping[str, str]] | None = field(default=None, compare=False)
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
             return None
         return matching(self.results_dir, self.experiment, self.digest)
 
-    def head_start(self) -> int:
-        """The evaluations a job without a record starts with: those of the finished
-        record of a smaller budget it continues (``resume=auto``), else 0."""
+    def extension(self) -> tuple[RunRecord | None, str | None]:
+        """The finished record of a smaller budget that a job without a record would
+        continue (``resume=auto``) and, when the job cannot continue it, why (as the job
+        itself decides: ``codesign.app.job.not_continued`` on the job's ``inputs``; unknown
+        inputs cannot); (None, None) when there is no such record."""
+        from codesign.app.job import not_continued
+
         found = shorter(self.results_dir, self.experiment, self.lineage, self.budget) \
             if self.results_dir and self.lineage else None
-        return len(found.records) if found else 0
+        if found is None:
+            return None, None
+        return found, (not_continued(found, self.inputs) if self.inputs is not None
+                       else "the job's inputs are not known")
+
+    def head_start(self) -> int:
+        """The evaluations a job without a record starts with: those of the finished
+        record of a smaller budget it continues (``extension``), else 0."""
+        found, why = self.extension()
+        return len(found.records) if found and why is None else 0
 
 
 def tasks_key(taskset: object, protocol: object) -> str:
@@ -132,12 +147,14 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
     """
     from hydra import compose, initialize_config_dir
 
-    from codesign.app.config import validate
+    from codesign.app.config import build_taskset, validate
+    from codesign.app.inputs import manifests
     from codesign.app.job import run_name
     from codesign.app.preflight import plain_overrides, sweep_overrides
 
     register()
     jobs = []
+    inputs: dict[str, dict[str, dict[str, str]]] = {}  # by the task set's config
     with initialize_config_dir(str(CONF_DIR), version_base="1.3", job_name="campaign"):
         primary = compose("config", overrides=plain_overrides(overrides),
                           return_hydra_config=True)
@@ -145,11 +162,14 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
             cfg = compose("config", overrides=job)
             validate(cfg)
             resolved = OmegaConf.to_container(cfg, resolve=True)
+            taskset = OmegaConf.to_yaml(cfg.taskset)
+            if taskset not in inputs:
+                inputs[taskset] = manifests(build_taskset(cfg))
             jobs.append(Job(run_name(cfg), cfg.results_dir, cfg.tracking.experiment,
                             config_digest(resolved), cfg.method.label, int(cfg.budget),
                             cfg.fingers,
                             tasks_key(cfg.taskset.name, protocol_label(cfg.protocol)),
-                            tuple(job), lineage_digest(resolved)))
+                            tuple(job), lineage_digest(resolved), inputs[taskset]))
     return jobs
 
 
@@ -178,16 +198,19 @@ def sweep_folder(overrides: Sequence[str]) -> Path:
 
 def progress(jobs: Sequence[Job]) -> list[str]:
     """One line per job: its record's progress, or ``not started`` (and the evaluations
-    of a shorter run it continues)."""
+    of a shorter run it continues, or why it cannot)."""
     lines = []
     for job in jobs:
         record = job.record()
         if record:
             lines.append(progress_line(record))
             continue
-        head = job.head_start()
-        lines.append(f"{job.experiment}/{job.name:<18}    0      not started"
-                     + (f" (continues a finished run's {head} evaluations)" if head else ""))
+        found, why = job.extension()
+        note = ("" if found is None
+                else f" (continues a finished run's {len(found.records)} evaluations)"
+                if why is None else f" (starts afresh: not continuing the finished "
+                f"{len(found.records)}-evaluation record {found.id}: {why})")
+        lines.append(f"{job.experiment}/{job.name:<18}    0      not started{note}")
     return lines
 
 

@@ -79,6 +79,8 @@ def test_a_sweep_stops_at_its_deadline_and_continues(tmp_path: Path,
     assert call("call2") == [0, 0]
     done = [j.record() for j in jobs]
     assert all(r.finished and len(r.records) == 2 for r in done)
+    assert all(j.inputs == r.meta["inputs"] for j, r in zip(jobs, done, strict=True)), \
+        "the plan's view of the files a run reads is the run's"
     assert campaign.time_left(jobs) is None
     assert [r.records[:1] for r in done] == [r.records for r in stopped]
     assert {r.folder for r in done} == {r.folder for r in stopped}

@@ -190,16 +190,26 @@ def test_a_longer_run_continues_a_finished_shorter_one(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch) -> None:
     """``resume=auto`` at budget 4 after a finished budget-2 CMA-ES run of the same setup
     simulates only designs 3 and 4 (and the test), in a new record whose evaluations equal
-    a fresh budget-4 run's; the campaign's plan counts the head start; a changed setup, or
-    a run of the same budget, starts nothing from it."""
+    a fresh budget-4 run's; the campaign's plan counts the head start, unless the code
+    changed (the job would start afresh, and the plan says why); a changed setup, or a run
+    of the same budget, starts nothing from it."""
     store, fresh = Store(tmp_path / "here"), Store(tmp_path / "fresh")
     setup = (*SMOKE, "method=cmaes", "batch=1", "seed=2", "resume=auto")
     assert store.app(*setup, "budget=2", out="short") == 0
     (short,) = find(store.results)
     resolved = short.meta["params"]
     job4 = campaign.Job("cmaes-free-s2", str(store.results), "codesign", "-", "cmaes", 4,
-                        lineage=lineage_digest({**resolved, "budget": 4}))
+                        lineage=lineage_digest({**resolved, "budget": 4}),
+                        inputs=short.meta["inputs"])
     assert job4.head_start() == 2 and replace(job4, budget=2).head_start() == 0
+    assert replace(job4, inputs=None).head_start() == 0, "unknown inputs claim nothing"
+    code = {**short.meta["inputs"]["code"], "design/hand.py": "0" * 16}
+    edited = replace(job4, inputs={**short.meta["inputs"], "code": code})
+    assert edited.head_start() == 0 and edited.extension() == \
+        (short, "1 changed (design/hand.py)")
+    assert campaign.progress([edited])[0].endswith(
+        f"not started (starts afresh: not continuing the finished 2-evaluation record "
+        f"{short.id}: 1 changed (design/hand.py))")
     monkeypatch.setattr(job, "Evaluator", _Counting)
     _Counting.designs = 0
     assert store.app(*setup, "budget=4", out="long") == 0

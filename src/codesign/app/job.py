@@ -10,7 +10,7 @@ import logging
 import sys
 import time
 import uuid
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -317,6 +317,17 @@ def _find_record(cfg: DictConfig) -> RunRecord | None:
         raise ConfigError("resume", str(err)) from err
 
 
+def not_continued(source: RunRecord, now: Mapping[str, Mapping[str, str]]) -> str | None:
+    """Why a run whose inputs are ``now`` (``inputs.manifests``) cannot continue the
+    finished record ``source`` of a smaller budget (no optimizer state, no recorded inputs,
+    or the task set's or code's files changed), None when it can."""
+    then = source.meta.get("inputs", {})
+    return ("it has no optimizer state" if source.state is None
+            else "it recorded no inputs" if not {"taskset", "code"} <= set(then)
+            else inputs.changes(then["taskset"], now["taskset"])
+            or inputs.changes(then["code"], now["code"]))
+
+
 def _extension(cfg: DictConfig) -> RunRecord | None:
     """With ``resume=auto`` and no record of this configuration: a new record under
     ``results_dir`` that continues the finished record of the same configuration at the
@@ -335,12 +346,8 @@ def _extension(cfg: DictConfig) -> RunRecord | None:
         raise ConfigError("resume", str(err)) from err
     if source is None:
         return None
-    then = source.meta.get("inputs", {})
     now = inputs.manifests(build_taskset(cfg))
-    why = ("it has no optimizer state" if source.state is None
-           else "it recorded no inputs" if not {"taskset", "code"} <= set(then)
-           else inputs.changes(then["taskset"], now["taskset"])
-           or inputs.changes(then["code"], now["code"]))
+    why = not_continued(source, now)
     if why:
         log.info("not continuing the finished record %s: %s", source.folder, why)
         return None
