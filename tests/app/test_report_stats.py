@@ -23,13 +23,16 @@ from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, p
 from codesign.report.standing import standing_markdown
 from codesign.report.stats import (
     Resolution,
+    holm,
     mean_interval,
     paper_claims,
     paper_gaps,
     resolution,
     resolution_markdown,
+    t_test_p,
     welch_difference,
 )
+from codesign.report.stats import to_markdown as claims_markdown
 from codesign.report.tables import by_class, by_training, table1, to_markdown
 from codesign.results.cli import main as results_cli
 from codesign.results.describe import NOTE_TAG, of_record
@@ -158,6 +161,48 @@ def test_pairing_by_seed_resolves_a_gap_that_the_seeds_hide() -> None:
     half = 4.302653 * 0.01 / np.sqrt(3)
     assert (claim.paired_low, claim.paired_high) == pytest.approx((0.05 - half, 0.05 + half))
     assert claim.paired_verdict == "holds"
+
+
+def test_holm_adjusts_the_paired_p_over_the_claims_of_a_table(records: Path) -> None:
+    """Holm's known answer (0.01, 0.04, 0.03 -> 0.03, 0.06, 0.06: 3 x 0.01, then 2 x 0.03,
+    then 0.04 raised to the running 0.06); the paired p is scipy's one-sample t test; the
+    family is the claims with 2 or more paired seeds, and a claim that holds alone can
+    fall to not resolved at the family's level."""
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.02, 0.3]) == pytest.approx([0.04, 0.3]) and holm([0.5, 0.9]) == [1.0, 1.0]
+    assert holm([]) == []
+    diffs = [0.5, 0.5, 0.5, 0.45, 0.4]
+    assert t_test_p(diffs) == pytest.approx(stats.ttest_1samp(diffs, 0.0).pvalue)
+    assert (t_test_p([0.4, 0.4]), t_test_p([0.0, 0.0])) == (0.0, 1.0)
+    with pytest.raises(ValueError, match="a t test needs at least 2 runs"):
+        t_test_p([0.1])
+    claims = paper_claims(from_records(records).results)
+    got = {c.claim: c for c in claims}
+    tested = [c for c in claims if c.seeds >= 2]
+    assert {c.family for c in tested} == {6} and len(tested) == 6
+    assert [c.holm_p for c in tested] == pytest.approx(holm([c.paired_p for c in tested]))
+    assert got["LABO > BO"].holm_verdict == "holds"
+    assert got["BO > CMA-ES"].holm_p == 1.0 and got["BO > CMA-ES"].holm_verdict == "not resolved"
+    assert got["CMA-ES > Uniform"].holm_verdict == "reversed"
+    assert got["LABO 3 fingers > 2 fingers"].holm_verdict.startswith("too few seeds")
+    assert np.isnan(got["LABO 3 fingers > 2 fingers"].holm_p)
+    # three seeds 0.04, 0.05, 0.06 (LABO > BO and the three cost claims): p = 0.013 alone
+    # holds; in a family of 6 it does not
+    labo = [RunResult(run_id=f"l{s}", experiment_id="0", method="labo", fingers=None, seed=s,
+                      taskset="smoke", protocol="fast", budget=2, cost=1.0,
+                      test={"overall": 0.54 + 0.01 * s}, curve=np.zeros(2))
+            for s in range(3)]
+    others = [replace(r, run_id=f"{m}{r.seed}", method=m, cost=1.0 + 0.04 + 0.01 * r.seed,
+                      test={"overall": 0.5}) for m in ("bo", "cmaes", "uniform") for r in labo]
+    small = {c.claim: c for c in paper_claims([*labo, *others])}
+    claim = small["LABO > BO"]
+    assert claim.paired_verdict == "holds" and claim.paired_p == pytest.approx(0.0131, abs=1e-4)
+    assert claim.family == 6 and claim.holm_verdict == "not resolved"
+    assert claim.holm_p == pytest.approx(6 * claim.paired_p)  # the smallest p, times 6
+    table = claims_markdown(list(small.values()), "Orderings")
+    assert "| p, paired | p, Holm | Verdict, Holm |" in table
+    assert f"| {claim.paired_p:.3g} | {claim.holm_p:.3g} | not resolved |" in table
+    assert "| 0.0131 | 0.0784 | not resolved |" in table
 
 
 def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) -> None:

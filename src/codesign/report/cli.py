@@ -79,8 +79,10 @@ STATS_NOTE = (f"Each claim of the paper against our runs: the difference in mean
               f"0, \"reversed\" below, \"not resolved\" where it contains 0. The paired "
               f"verdict is the primary one from budget 200 on (fixed before any budget-200 "
               f"run finished); at budget 100 the Welch one was, and the paired one is "
-              f"exploratory there. Each claim is tested on its own, with no correction for "
-              f"testing many.")
+              f"exploratory there. Each claim is tested on its own there; beside it, the "
+              f"paired t test's two-sided p and that p adjusted by Holm's step-down over "
+              f"the claims of the table with 2 or more paired seeds, whose verdict keeps "
+              f"the chance of any false verdict among them at {1 - stats.LEVEL:.0%}.")
 SELECTION_NOTE = ("The tables above report the design of highest training score, as the paper "
                   "does (runs made with `best_by=success` have tables of their own and are "
                   "not paired here). `python -m codesign.results retest --select success` "

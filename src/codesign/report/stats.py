@@ -22,13 +22,20 @@ ANOVA, ``seed_blocks``; the report prints it). The difference within a seed remo
 share. The paired interval is the primary test from budget 200 on, fixed before any
 budget-200 run finished; at budget 100 the Welch interval was, and the paired one there
 came after.
+
+Why Holm beside it: a report tests up to 18 claims, so about one in twenty true nulls
+reads ``holds`` or ``reversed`` by chance. Each paired test also gets a two-sided p, and
+Holm's step-down adjustment of those p over the claims of its table (one setup's claims
+with 2 or more paired seeds: the family) keeps the chance of any false verdict in the
+family at ``1 - LEVEL``. It is added on 2026-12-21 as a check on the primary verdict,
+which stays the uncorrected paired interval.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import stats as scipy_stats
@@ -94,6 +101,33 @@ def welch_difference(a: Sequence[float], b: Sequence[float],
     return (difference, *_t_interval(difference, [a, b], level))
 
 
+def t_test_p(values: Sequence[float]) -> float:
+    """The two-sided p of Student's one-sample t test that ``values`` have mean 0
+    (size - 1 degrees of freedom). Every value equal: 0 where they are not 0, else 1.
+
+    Raises:
+        ValueError: fewer than ``MIN_RUNS`` values.
+    """
+    x = _checked(values, LEVEL, "a t test")
+    mean, sd = float(x.mean()), float(x.std(ddof=1))
+    if sd == 0:
+        return 0.0 if mean != 0 else 1.0
+    t = mean / (sd / math.sqrt(x.size))
+    return float(2 * scipy_stats.t.sf(abs(t), x.size - 1))
+
+
+def holm(p_values: Sequence[float]) -> list[float]:
+    """Holm's step-down adjustment, in the order given: the i-th smallest of m p values
+    becomes ``max over j <= i of min(1, (m - j + 1) p_(j))``. Rejecting each adjusted p
+    below alpha keeps the chance of any false rejection among the m at most alpha."""
+    order = sorted(range(len(p_values)), key=lambda i: p_values[i])
+    adjusted, running = [0.0] * len(p_values), 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p_values) - rank) * p_values[i]))
+        adjusted[i] = running
+    return adjusted
+
+
 def mean_interval(values: Sequence[float], level: float = LEVEL) -> tuple[float, float, float]:
     """``mean(values)`` and its Student t interval at ``level`` (of paired differences,
     say).
@@ -121,6 +155,10 @@ class Comparison:
         paired, paired_low, paired_high: the mean over those seeds of the per-seed
             advantage (a side's runs of one seed averaged), and its t interval (NaN with
             fewer than ``MIN_RUNS`` seeds).
+        paired_p: the two-sided p of that paired t test (NaN with fewer than ``MIN_RUNS``
+            seeds).
+        holm_p, family: ``paired_p`` adjusted by Holm's step-down over the ``family``
+            claims of its table that have a ``paired_p`` (``paper_claims`` sets them).
     """
 
     claim: str
@@ -134,6 +172,9 @@ class Comparison:
     paired: float = float("nan")
     paired_low: float = float("nan")
     paired_high: float = float("nan")
+    paired_p: float = float("nan")
+    holm_p: float = float("nan")
+    family: int = 0
 
     @property
     def verdict(self) -> str:
@@ -146,6 +187,16 @@ class Comparison:
         """The verdict of the paired interval."""
         return _verdict(self.paired_low, self.paired_high,
                         f"too few seeds (needs {MIN_RUNS} on both sides)")
+
+    @property
+    def holm_verdict(self) -> str:
+        """The paired verdict at the family's level: ``holds`` or ``reversed`` (by the
+        paired difference's sign) where ``holm_p < 1 - LEVEL``, else ``not resolved``."""
+        if np.isnan(self.holm_p):
+            return f"too few seeds (needs {MIN_RUNS} on both sides)"
+        if self.holm_p >= 1 - LEVEL:
+            return "not resolved"
+        return "holds" if self.paired > 0 else "reversed"
 
 
 def _verdict(low: float, high: float, too_few: str) -> str:
@@ -456,9 +507,12 @@ def _compare(claim: str, measure: str, better: Sequence[RunResult],
         difference, low, high = welch_difference(a, b)
     seeds_a, seeds_b = by_seed(better), by_seed(worse)
     diffs = [seeds_a[s] - seeds_b[s] for s in sorted(set(seeds_a) & set(seeds_b))]
-    paired = mean_interval(diffs) if len(diffs) >= MIN_RUNS else \
-        (float(np.mean(diffs)) if diffs else np.nan, np.nan, np.nan)
-    return Comparison(claim, measure, len(a), len(b), difference, low, high, len(diffs), *paired)
+    if len(diffs) >= MIN_RUNS:
+        paired, p = mean_interval(diffs), t_test_p(diffs)
+    else:
+        paired, p = (float(np.mean(diffs)) if diffs else np.nan, np.nan, np.nan), np.nan
+    return Comparison(claim, measure, len(a), len(b), difference, low, high, len(diffs), *paired,
+                      paired_p=p)
 
 
 def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
@@ -479,9 +533,13 @@ def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
               for a, others in CHEAPEST for b in others]
     pairs += [(SUCCESS, f"LABO {a} fingers", f"{b} fingers", fixed.get(a), fixed.get(b))
               for a in BEST_FINGERS for b in OTHER_FINGERS]
-    return [_compare(f"{name_a} > {name_b}" if measure == SUCCESS
-                     else f"{name_a} cheaper than {name_b}", measure, a, b)
-            for measure, name_a, name_b, a, b in pairs if a and b]
+    claims = [_compare(f"{name_a} > {name_b}" if measure == SUCCESS
+                       else f"{name_a} cheaper than {name_b}", measure, a, b)
+              for measure, name_a, name_b, a, b in pairs if a and b]
+    tested = [i for i, c in enumerate(claims) if not np.isnan(c.paired_p)]
+    for i, p in zip(tested, holm([claims[i].paired_p for i in tested]), strict=True):
+        claims[i] = replace(claims[i], holm_p=p, family=len(tested))
+    return claims
 
 
 def to_markdown(comparisons: Sequence[Comparison], title: str) -> str:
@@ -490,13 +548,23 @@ def to_markdown(comparisons: Sequence[Comparison], title: str) -> str:
     lines = [f"### {title}", "",
              f"| Claim (paper) | Measure | Runs (claimed better) | Runs (other) | Difference | "
              f"{level} CI, Welch | Verdict | Seeds paired | Paired difference | "
-             f"{level} CI, paired | Verdict, paired |", "|" + " --- |" * 11]
+             f"{level} CI, paired | Verdict, paired | p, paired | p, Holm | "
+             f"Verdict, Holm |", "|" + " --- |" * 14]
     for c in comparisons:
         lines.append(f"| {c.claim} | {c.measure} | {c.n_better} | {c.n_worse} | "
                      f"{c.difference:+.2f} | {_interval(c.low, c.high)} | {c.verdict} | "
                      f"{c.seeds} | {_signed(c.paired)} | "
-                     f"{_interval(c.paired_low, c.paired_high)} | {c.paired_verdict} |")
+                     f"{_interval(c.paired_low, c.paired_high)} | {c.paired_verdict} | "
+                     f"{_p(c.paired_p)} | {_p(c.holm_p)} | {c.holm_verdict} |")
     return "\n".join(lines)
+
+
+def _p(p: float) -> str:
+    """Three significant digits (``0.0499``, so that one near 0.05 reads which side it is),
+    ``<0.001``, or ``-`` where there is none (NaN)."""
+    if np.isnan(p):
+        return "-"
+    return "<0.001" if p < 0.001 else f"{p:.3g}"
 
 
 def _signed(x: float) -> str:
@@ -507,10 +575,11 @@ def to_text(comparisons: Sequence[Comparison], title: str) -> str:
     """The comparisons in fixed-width columns, for the terminal."""
     rows = [(c.claim, c.measure, f"{c.n_better} v {c.n_worse}", f"{c.difference:+.2f}",
              _interval(c.low, c.high), c.verdict, str(c.seeds), _signed(c.paired),
-             _interval(c.paired_low, c.paired_high), c.paired_verdict)
+             _interval(c.paired_low, c.paired_high), c.paired_verdict, _p(c.holm_p),
+             c.holm_verdict)
             for c in comparisons]
     header = ("Claim (paper)", "Measure", "Runs", "Difference", f"{LEVEL:.0%} CI", "Verdict",
-              "Seeds", "Paired", f"{LEVEL:.0%} CI", "Verdict")
+              "Seeds", "Paired", f"{LEVEL:.0%} CI", "Verdict", "p, Holm", "Verdict")
     widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
     fmt = "  ".join(f"{{:<{w}}}" for w in widths)
     return "\n".join([title, fmt.format(*header), *(fmt.format(*r) for r in rows)])
