@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign.app import state as state_file
 from codesign.app.ledger import Ledger
 from codesign.app.loop import PICKLED_STATE, STATE_ARTIFACT, _save_state, restore, to_records
 from codesign.app.tracking import Run
@@ -86,6 +87,35 @@ def test_state_of_another_run_or_off_a_batch_boundary_is_not_used(store: Store,
         fresh = make_optimizer("uniform", 185, 3)
         restore(run, fresh, tmp_path / f"staging-{told}")
         assert (fresh.ask(2) == expected).all(), "replayed, not loaded"
+
+
+def test_a_state_refused_partway_leaves_the_optimizer_fresh(store: Store,
+                                                             tmp_path: Path) -> None:
+    """CMA-ES replays its log into pycma before it compares the mean it reaches with the
+    saved one (which other BLAS threads move in the last bits). A refused state must not
+    leave that replay behind: the ledger's replay would tell its populations twice."""
+    run = Run.start(store.uri, "restore", "refused", {})
+    original = make_optimizer("cmaes", 185, 3, popsize=4)
+    ledger = Ledger(tmp_path / "w", run.run_id)
+    for first in (1, 3):
+        X = original.ask(2)
+        evals = [Evaluation(x, -float(first + i), 1.0, 3, (2, 2, 2), None, ())
+                 for i, x in enumerate(X)]
+        batch = to_records(X, evals, first, ["power", "pinch"])
+        run.log_artifact(ledger.append(batch), "ledger")
+        original.tell(X, [r.score for r in batch], np.array([r.successes for r in batch]))
+    state = original.state_dict()
+    assert len(state["log"]) == 1, "one full population told, so the load replays it"
+    state["es_mean"] = state["es_mean"] + 1e-12  # a mean this log does not reach
+    text = state_file.dumps(run.run_id, 4, state)
+    (tmp_path / Path(STATE_ARTIFACT).name).write_text(text)
+    run.log_artifact(tmp_path / Path(STATE_ARTIFACT).name, str(Path(STATE_ARTIFACT).parent))
+
+    fresh = make_optimizer("cmaes", 185, 3, popsize=4)
+    restore(run, fresh, tmp_path / "staging")
+    assert len(fresh.state_dict()["log"]) == 1, "the population was told once"
+    assert np.array_equal(fresh.mean, original.mean)
+    assert np.array_equal(fresh.ask(2), original.ask(2))
 
 
 def test_a_batch_of_another_run_ends_the_ledger(tmp_path: Path) -> None:

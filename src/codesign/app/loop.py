@@ -233,7 +233,9 @@ def _save_state(run: Run, optimizer: Optimizer, evaluations: int, staging: Path)
 def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -> int:
     """Load the run's saved optimizer state; return the evaluations it has been told (0: none).
 
-    A state is used only when it was saved at a batch boundary of ``ledger``.
+    A state is used only when it was saved at a batch boundary of ``ledger``. A state
+    refused partway through its load (CMA-ES replays its log before it checks the mean it
+    reaches) leaves ``optimizer`` as it was before, for the replay of every evaluation.
     """
     if run.has_artifact(PICKLED_STATE):
         log.warning("ignoring %s (pickle can run code when loaded); replaying the ledger instead",
@@ -241,6 +243,7 @@ def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -
     path = run.download(STATE_ARTIFACT, staging)
     if path is None:
         return 0
+    before = optimizer.state_dict()
     try:
         told, saved = state_file.loads(path.read_text(), run.run_id)
         boundaries = {sum(len(b) for b in ledger.batches[:i])
@@ -252,6 +255,7 @@ def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -
     except (state_file.StateError, UnicodeDecodeError, KeyError, TypeError, ValueError) as err:
         # an upload cut short by a kill, or a state this optimizer refuses
         log.warning("optimizer state unreadable (%s); replaying all evaluations", err)
+        optimizer.load_state_dict(before)
         return 0
     return told
 
