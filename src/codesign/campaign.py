@@ -33,14 +33,16 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
 from types import FrameType
 from typing import IO
 
 import numpy as np
 from omegaconf import OmegaConf
+from threadpoolctl import threadpool_limits
 
 from codesign.app.config import CONF_DIR, protocol_label, register
 from codesign.results.cli import progress_line
@@ -92,8 +94,10 @@ class Job:
     (``method.label``: ``labo`` and ``labo_paper`` share an optimizer, not a pace), budget
     (evaluations), fixed finger count (None: free), task set and protocol (``tasks_key``,
     e.g. ``quick/fast``), the overrides that make it, as the sweeper forms them, and its
-    ``lineage_digest`` (its config's but for the budget), and the files its run would
-    read (``codesign.app.inputs.manifests``: task set and code; None: not known)."""
+    ``lineage_digest`` (its config's but for the budget), the files its run would
+    read (``codesign.app.inputs.manifests``: task set and code; None: not known), and
+    what builds its fresh optimizer (``codesign.app.config.build_optimizer``; None: not
+    known)."""
 
     name: str
     results_dir: str | None
@@ -106,6 +110,7 @@ class Job:
     overrides: tuple[str, ...] = ()
     lineage: str = ""
     inputs: Mapping[str, Mapping[str, str]] | None = field(default=None, compare=False)
+    optimizer: Callable[[], object] | None = field(default=None, compare=False)
 
     def record(self) -> RunRecord | None:
         if not self.results_dir:
@@ -115,16 +120,18 @@ class Job:
     def extension(self) -> tuple[RunRecord | None, str | None]:
         """The finished record of a smaller budget that a job without a record would
         continue (``resume=auto``) and, when the job cannot continue it, why (as the job
-        itself decides: ``codesign.app.job.not_continued`` on the job's ``inputs``; unknown
-        inputs cannot); (None, None) when there is no such record."""
+        itself decides: ``codesign.app.job.not_continued`` on the job's ``inputs`` and
+        ``optimizer``; unknown ones cannot); (None, None) when there is no such record."""
         from codesign.app.job import not_continued
 
         found = shorter(self.results_dir, self.experiment, self.lineage, self.budget) \
             if self.results_dir and self.lineage else None
         if found is None:
             return None, None
-        return found, (not_continued(found, self.inputs) if self.inputs is not None
-                       else "the job's inputs are not known")
+        if self.inputs is None or self.optimizer is None:
+            return found, "the job's inputs or optimizer are not known"
+        with threadpool_limits(job_blas_threads(), user_api="blas"):  # as in the job
+            return found, not_continued(found, self.inputs, self.optimizer)
 
     def head_start(self) -> int:
         """The evaluations a job without a record starts with: those of the finished
@@ -147,10 +154,11 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
     """
     from hydra import compose, initialize_config_dir
 
-    from codesign.app.config import build_taskset, validate
+    from codesign.app.config import build_optimizer, build_taskset, validate
     from codesign.app.inputs import manifests
     from codesign.app.job import run_name
     from codesign.app.preflight import plain_overrides, sweep_overrides
+    from codesign.design import DIM
 
     register()
     jobs = []
@@ -169,7 +177,8 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
                             config_digest(resolved), cfg.method.label, int(cfg.budget),
                             cfg.fingers,
                             tasks_key(cfg.taskset.name, protocol_label(cfg.protocol)),
-                            tuple(job), lineage_digest(resolved), inputs[taskset]))
+                            tuple(job), lineage_digest(resolved), inputs[taskset],
+                            partial(build_optimizer, cfg, DIM)))
     return jobs
 
 
@@ -239,6 +248,14 @@ def child_environment(environ: dict[str, str]) -> dict[str, str]:
     set where they are not set."""
     return {**{name: "1" for name in THREAD_VARIABLES}, NUMPY_DISPATCH_CAP[0]:
             NUMPY_DISPATCH_CAP[1], **environ}
+
+
+def job_blas_threads() -> int:
+    """The BLAS threads a job of this runner gets (``OPENBLAS_NUM_THREADS`` of
+    ``child_environment``). Where a job loads a record's optimizer state its numbers
+    depend on them (pycma's eigendecomposition), so the plan loads it with as many."""
+    threads = child_environment(dict(os.environ))["OPENBLAS_NUM_THREADS"]
+    return int(threads) if threads.isdigit() and int(threads) > 0 else 1
 
 
 PACE_MIN = 10  # timed designs a median needs to stand for a job's pace

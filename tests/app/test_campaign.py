@@ -220,6 +220,18 @@ def test_each_run_gets_one_thread_and_capped_numpy_unless_the_user_chose() -> No
     assert campaign.child_environment({name: ""})[name] == ""
 
 
+def test_the_plan_loads_a_record_state_with_the_blas_threads_of_a_job(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A job gets OPENBLAS_NUM_THREADS from ``child_environment`` (1 unless the user set
+    it); the plan's check that a record's state loads runs with as many."""
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    assert campaign.job_blas_threads() == 1
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "3")
+    assert campaign.job_blas_threads() == 3
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "")
+    assert campaign.job_blas_threads() == 1
+
+
 _QUICK_MANIFEST = ("import json, sys; from codesign.app.inputs import taskset_manifest; "
                    "from codesign.sim import load_taskset; "
                    "print(json.dumps(taskset_manifest(load_taskset('quick', 0, "

@@ -20,7 +20,9 @@ from codesign.app import job
 from codesign.app import state as state_file
 from codesign.app.config import CONF_DIR, register
 from codesign.app.ledger import Record
+from codesign.design import DIM
 from codesign.optim import make_optimizer
+from codesign.optim.cmaes import CMAESOptimizer
 from codesign.report.cli import left_out_markdown
 from codesign.report.cli import main as report
 from codesign.report.collect import from_experiments, from_records
@@ -191,8 +193,9 @@ def test_a_longer_run_continues_a_finished_shorter_one(tmp_path: Path,
     """``resume=auto`` at budget 4 after a finished budget-2 CMA-ES run of the same setup
     simulates only designs 3 and 4 (and the test), in a new record whose evaluations equal
     a fresh budget-4 run's; the campaign's plan counts the head start, unless the code
-    changed (the job would start afresh, and the plan says why); a changed setup, or a run
-    of the same budget, starts nothing from it."""
+    changed or the record's optimizer state does not load here (the job would start
+    afresh, and the plan says why); a changed setup, or a run of the same budget, starts
+    nothing from it."""
     store, fresh = Store(tmp_path / "here"), Store(tmp_path / "fresh")
     setup = (*SMOKE, "method=cmaes", "batch=1", "seed=2", "resume=auto")
     assert store.app(*setup, "budget=2", out="short") == 0
@@ -200,9 +203,29 @@ def test_a_longer_run_continues_a_finished_shorter_one(tmp_path: Path,
     resolved = short.meta["params"]
     job4 = campaign.Job("cmaes-free-s2", str(store.results), "codesign", "-", "cmaes", 4,
                         lineage=lineage_digest({**resolved, "budget": 4}),
-                        inputs=short.meta["inputs"])
+                        inputs=short.meta["inputs"],
+                        optimizer=lambda: make_optimizer("cmaes", DIM, 2,
+                                                         **resolved["method"]["options"]))
     assert job4.head_start() == 2 and replace(job4, budget=2).head_start() == 0
     assert replace(job4, inputs=None).head_start() == 0, "unknown inputs claim nothing"
+    assert replace(job4, optimizer=None).head_start() == 0, "an unknown optimizer neither"
+    refusing = Store(tmp_path / "refusing")  # a copy of the records, as another machine has
+    shutil.copytree(store.results, refusing.results)
+
+    def replays_elsewhere(self: CMAESOptimizer, state: dict) -> None:  # noqa: ARG001
+        raise ValueError("the CMA-ES log does not replay to the saved mean")
+
+    with monkeypatch.context() as patch:  # what pycma does under another BLAS thread count
+        patch.setattr(CMAESOptimizer, "_load_extra_state", replays_elsewhere)
+        why = "its optimizer state does not load here (the CMA-ES log does not replay to " \
+              "the saved mean)"
+        assert job4.extension() == (short, why) and job4.head_start() == 0
+        patch.setattr(job, "Evaluator", _Counting)
+        _Counting.designs = 0
+        assert refusing.app(*setup, "budget=4", out="refused") == 0
+        assert _Counting.designs == 4 + 1, "afresh: all four designs and the test"
+        (afresh,) = [r for r in find(refusing.results) if r.id != short.id]
+        assert job.EXTENDS_TAG not in afresh.meta["tags"]
     code = {**short.meta["inputs"]["code"], "design/hand.py": "0" * 16}
     edited = replace(job4, inputs={**short.meta["inputs"], "code": code})
     assert edited.head_start() == 0 and edited.extension() == \
@@ -223,6 +246,7 @@ def test_a_longer_run_continues_a_finished_shorter_one(tmp_path: Path,
     assert fresh.app(*setup, "budget=4", out="fresh") == 0
     (alone,) = find(fresh.results)
     assert alone.records == longer.records and alone.meta["final"] == longer.meta["final"]
+    assert afresh.records == alone.records
     _Counting.designs = 0
     monkeypatch.setattr(job, "Evaluator", _Counting)
     assert store.app(*setup, "budget=4", out="again") == 0  # finished: skipped

@@ -10,7 +10,7 @@ import logging
 import sys
 import time
 import uuid
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -317,15 +317,31 @@ def _find_record(cfg: DictConfig) -> RunRecord | None:
         raise ConfigError("resume", str(err)) from err
 
 
-def not_continued(source: RunRecord, now: Mapping[str, Mapping[str, str]]) -> str | None:
-    """Why a run whose inputs are ``now`` (``inputs.manifests``) cannot continue the
-    finished record ``source`` of a smaller budget (no optimizer state, no recorded inputs,
-    or the task set's or code's files changed), None when it can."""
+def not_continued(source: RunRecord, now: Mapping[str, Mapping[str, str]],
+                  optimizer: Callable[[], Optimizer]) -> str | None:
+    """Why a run whose inputs are ``now`` (``inputs.manifests``) and whose optimizer
+    ``optimizer()`` builds fresh cannot continue the finished record ``source`` of a
+    smaller budget (no optimizer state, no recorded inputs, the task set's or code's files
+    changed, or its state does not load into that optimizer), None when it can."""
     then = source.meta.get("inputs", {})
     return ("it has no optimizer state" if source.state is None
             else "it recorded no inputs" if not {"taskset", "code"} <= set(then)
             else inputs.changes(then["taskset"], now["taskset"])
-            or inputs.changes(then["code"], now["code"]))
+            or inputs.changes(then["code"], now["code"])
+            or state_refused(source, optimizer()))
+
+
+def state_refused(source: RunRecord, optimizer: Optimizer) -> str | None:
+    """Why ``source``'s optimizer state does not load into ``optimizer`` (CMA-ES replays
+    its log to another mean where BLAS runs on another number of threads, and then treats
+    its own designs as foreign: the run would go on from another distribution), None when
+    it loads."""
+    try:
+        _, state = source.optimizer_state()
+        optimizer.load_state_dict(state)
+    except (state_file.StateError, KeyError, TypeError, ValueError) as err:
+        return f"its optimizer state does not load here ({err})"
+    return None
 
 
 def _extension(cfg: DictConfig) -> RunRecord | None:
@@ -347,7 +363,7 @@ def _extension(cfg: DictConfig) -> RunRecord | None:
     if source is None:
         return None
     now = inputs.manifests(build_taskset(cfg))
-    why = not_continued(source, now)
+    why = not_continued(source, now, lambda: build_optimizer(cfg, DIM))
     if why:
         log.info("not continuing the finished record %s: %s", source.folder, why)
         return None
