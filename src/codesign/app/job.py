@@ -40,6 +40,7 @@ from codesign.app.ledger import (
 )
 from codesign.app.loop import (
     ATTEMPTS_ARTIFACT,
+    REFUSED_STATE,
     InfraRetries,
     Optimizer,
     executor_lost_stops,
@@ -339,7 +340,7 @@ def state_refused(source: RunRecord, optimizer: Optimizer) -> str | None:
     try:
         _, state = source.optimizer_state()
         optimizer.load_state_dict(state)
-    except (state_file.StateError, KeyError, TypeError, ValueError) as err:
+    except REFUSED_STATE as err:
         return f"its optimizer state does not load here ({err})"
     return None
 

@@ -230,6 +230,11 @@ def _save_state(run: Run, optimizer: Optimizer, evaluations: int, staging: Path)
     run.log_artifact(path, str(Path(STATE_ARTIFACT).parent))
 
 
+# What a state that cannot be loaded raises: an upload cut short by a kill, or a state
+# the optimizer refuses (``load_state_dict``'s ValueError).
+REFUSED_STATE = (state_file.StateError, UnicodeDecodeError, KeyError, TypeError, ValueError)
+
+
 def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -> int:
     """Load the run's saved optimizer state; return the evaluations it has been told (0: none).
 
@@ -252,8 +257,7 @@ def _load_state(run: Run, optimizer: Optimizer, staging: Path, ledger: Ledger) -
             raise ValueError(f"it was saved after {told} evaluations, not at a batch boundary "
                              f"of the {len(ledger)} recorded")
         optimizer.load_state_dict(saved)
-    except (state_file.StateError, UnicodeDecodeError, KeyError, TypeError, ValueError) as err:
-        # an upload cut short by a kill, or a state this optimizer refuses
+    except REFUSED_STATE as err:
         log.warning("optimizer state unreadable (%s); replaying all evaluations", err)
         optimizer.load_state_dict(before)
         return 0
