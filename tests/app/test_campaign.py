@@ -272,7 +272,8 @@ def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
 
 def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     """Each run record committed under ``results/`` is the record of one job of the sweep
-    that made it (its experiment, budget, task set and protocol): a change to the config
+    that made it (its experiment, budget, task set and protocol, over the seeds the records
+    have, which may reach past the experiment's default seeds): a change to the config
     schema, a default or the digest that would orphan the campaign's records
     (``resume=auto`` would start those runs again) fails here."""
     from codesign.app.config import REPO_ROOT
@@ -281,13 +282,17 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     records = find(REPO_ROOT / "results")
     assert records, "the campaign's records are committed under results/"
     sweeps: dict[tuple[str, ...], set[str]] = {}
+    seeds: dict[tuple[str, ...], set[int]] = {}
     for record in records:
         tags = record.meta["tags"]
         sweep = (f"experiment={record.meta['experiment']}", f"budget={tags['budget']}",
                  f"taskset={tags['taskset']}", f"protocol={tags['protocol']}")
         sweeps.setdefault(sweep, set()).add(record.id)
+        seeds.setdefault(sweep, set()).add(int(tags["seed"]))
     for sweep, ids in sweeps.items():
-        jobs = campaign.sweep_jobs([*sweep, f"results_dir={REPO_ROOT / 'results'}"])
+        seed_list = ",".join(str(s) for s in sorted(seeds[sweep]))
+        jobs = campaign.sweep_jobs([*sweep, f"seed={seed_list}",
+                                    f"results_dir={REPO_ROOT / 'results'}"])
         found = {j.record().id for j in jobs if j.record() is not None}
         assert ids <= found, f"{' '.join(sweep)}: today's config resumes none of {ids - found}"
 
