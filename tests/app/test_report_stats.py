@@ -355,6 +355,22 @@ def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
     assert "## Best hands" not in text and not (tmp_path / "results-gallery").exists()
 
 
+def test_the_report_of_some_seeds_leaves_the_others_out(records: Path, tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture) -> None:
+    out = tmp_path / "results.md"
+    assert report([str(records), "--seeds", "0,2,1", "--out", str(out), "--no-gallery"]) == 0
+    text = out.read_text()
+    assert "seeds 0, 1, 2;" in text and "seeds 0, 1, 2, 3, 4" not in text
+    assert "| LABO > BO | novel success | 3 | 3 |" in text
+    assert report([str(records), "--seeds", "9", "--no-gallery"]) == 1
+    assert "no finished runs of seeds 9 to report" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as bad:
+        report([str(records), "--seeds", "0,one"])
+    assert bad.value.code == 2
+    assert "'0,one' is not a list of seeds; give integers joined by commas" in \
+        capsys.readouterr().err
+
+
 def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) -> None:
     """Each row's best run (highest novel success) re-rendered from its record's theta,
     640x480, alone and holding a novel object of each grasp type (the smoke set's)."""

@@ -1,4 +1,4 @@
-"""``python -m codesign.report [SOURCE ...] [--out FILE.md]``.
+"""``python -m codesign.report [SOURCE ...] [--seeds 0,1,2] [--out FILE.md]``.
 
 SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
 an MLflow experiment name (``table1``) or a sweep folder
@@ -21,6 +21,7 @@ import shlex
 import sys
 import tempfile
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from mlflow.tracking import MlflowClient
@@ -245,6 +246,27 @@ def log_report(collection: Collection, tables: list[Table], files: list[Path], n
     return run_id
 
 
+def seed_list(text: str) -> frozenset[int]:
+    """``--seeds``' value (``0,1,2``) as a set of seeds; argparse turns the ValueError of
+    anything else into one line that says what is allowed."""
+    try:
+        seeds = frozenset(int(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a list of seeds; give integers joined by commas, e.g. 0,1,2"
+        ) from None
+    return seeds
+
+
+def of_seeds(collection: Collection, seeds: frozenset[int] | None) -> Collection:
+    """The runs of ``collection`` (usable and left out) with a seed in ``seeds``; all of
+    them when ``seeds`` is None."""
+    if seeds is None:
+        return collection
+    return replace(collection, results=tuple(r for r in collection.results if r.seed in seeds),
+                   left_out=tuple(r for r in collection.left_out if r.seed in seeds))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Print, write and log the tables; 1 when there is nothing to report."""
     parser = argparse.ArgumentParser(prog="python -m codesign.report", description=__doc__,
@@ -256,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="for experiment names (default: the repository's mlflow.db)")
     parser.add_argument("--filter", default="", help="MLflow filter on the experiments' runs, "
                         "e.g. \"tags.taskset = 'quick'\"")
+    parser.add_argument("--seeds", type=seed_list, default=None, metavar="0,1,2",
+                        help="report only the runs of these seeds (default: every seed)")
     parser.add_argument("--out", type=Path, default=None, help="the markdown file to write")
     parser.add_argument("--no-mlflow", action="store_true", help="do not log a report run")
     parser.add_argument("--no-gallery", action="store_true",
@@ -263,7 +287,8 @@ def main(argv: list[str] | None = None) -> int:
                              "each type per row, seconds each)")
     args = parser.parse_args(argv)
     try:
-        collection = collect(args.sources, args.tracking_uri or default_uri(), args.filter)
+        collection = of_seeds(collect(args.sources, args.tracking_uri or default_uri(),
+                                      args.filter), args.seeds)
     except LookupError as err:
         print(f"codesign.report: error: {err}", file=sys.stderr)
         return 1
@@ -271,8 +296,10 @@ def main(argv: list[str] | None = None) -> int:
     tables = [t if len(groups) == 1 else for_setup(t, label)
               for label, group in groups for t in (table1(group), table2(group)) if t]
     if not tables:
-        print(f"codesign.report: error: no finished runs to report in {', '.join(args.sources)}"
-              f" ({len(collection.left_out)} left out)", file=sys.stderr)
+        seeds = "" if args.seeds is None else \
+            f" of seeds {', '.join(map(str, sorted(args.seeds)))}"
+        print(f"codesign.report: error: no finished runs{seeds} to report in "
+              f"{', '.join(args.sources)} ({len(collection.left_out)} left out)", file=sys.stderr)
         return 1
     class_tables = [by_class(t) for t in tables]
     training_tables = [by_training(t) for t in tables]
