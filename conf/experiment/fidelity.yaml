@@ -1,0 +1,17 @@
+# @package _global_
+# Search at a cheap fidelity, judge at the reference one: TuRBO searching under `rapid`,
+# its best design tested on the novel objects under `fast`; paired by seed with Table 1's
+# turbo row (`fast` throughout).
+# python -m codesign -m experiment=fidelity [budget=200] [taskset=quick]
+defaults:
+  - override /method: turbo
+  - override /protocol: rapid
+fingers: null
+protocol:
+  test: fast
+tracking:
+  experiment: fidelity
+hydra:
+  sweeper:
+    params:
+      seed: 0,1,2,3,4
