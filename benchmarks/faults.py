@@ -4,7 +4,7 @@ same run left alone.
     .venv/bin/python benchmarks/faults.py [--method uniform] [--budget 6] [--batch 2]
         [--out faults.jsonl]
 
-Each chain starts a run killed at its first point (``codesign.app.faults``), resumes it
+Each chain starts a run killed at its first point (``codesign.run.faults``), resumes it
 killed at the next, and so on, then lets it finish. Prints, per chain and in total: kill
 points reached, evaluations lost (recorded at a kill, missing or different at the end),
 recomputed (recorded, yet evaluated again by a resume), duplicated (an evaluation number
@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 from codesign.app.config import REPO_ROOT
-from codesign.app.faults import fingerprint, run_chain
+from codesign.run.faults import fingerprint, run_chain
 
 # With budget 6 and batch 2 (three batches): each list is one chain of processes. A point
 # is not reached when its process finishes first (``recorded``/``told`` count the tells

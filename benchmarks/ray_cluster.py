@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 from codesign.app.config import REPO_ROOT
-from codesign.app.faults import fingerprint
+from codesign.run.faults import fingerprint
 
 RAY = Path(sys.executable).with_name("ray")
 MARKER = "CODESIGN_RAY_NODE"

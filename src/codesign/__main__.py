@@ -2,7 +2,7 @@
 
 import sys
 
-from codesign.app.main import cli
+from codesign.run.main import cli
 
 if __name__ == "__main__":
     sys.exit(cli())

@@ -120,9 +120,9 @@ class Job:
     def extension(self) -> tuple[RunRecord | None, str | None]:
         """The finished record of a smaller budget that a job without a record would
         continue (``resume=auto``) and, when the job cannot continue it, why (as the job
-        itself decides: ``codesign.app.job.not_continued`` on the job's ``inputs`` and
+        itself decides: ``codesign.run.job.not_continued`` on the job's ``inputs`` and
         ``optimizer``; unknown ones cannot); (None, None) when there is no such record."""
-        from codesign.app.job import not_continued
+        from codesign.run.job import not_continued
 
         found = shorter(self.results_dir, self.experiment, self.lineage, self.budget) \
             if self.results_dir and self.lineage else None
@@ -156,9 +156,9 @@ def sweep_jobs(overrides: Sequence[str]) -> list[Job]:
 
     from codesign.app.config import build_optimizer, build_taskset, validate
     from codesign.app.inputs import manifests
-    from codesign.app.job import run_name
     from codesign.app.preflight import plain_overrides, sweep_overrides
     from codesign.design import DIM
+    from codesign.run.job import run_name
 
     register()
     jobs = []
@@ -342,7 +342,7 @@ def relay_refusals(stream: IO[str], refused: list[str] | None = None) -> \
         tuple[threading.Thread, list[str]]:
     """Copy a job's stderr to ours, line by line, on a thread; the list it returns
     (``refused``, else a new one) fills with the lines of refused jobs (``keep_going``)."""
-    from codesign.app.main import REFUSED_PREFIX
+    from codesign.run.main import REFUSED_PREFIX
 
     found: list[str] = [] if refused is None else refused
 
@@ -466,7 +466,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         deadline = None if args.deadline is None else time.time() + parse_duration(args.deadline)
         jobs = queue_jobs(sweeps)
     except Exception as err:  # a bad duration, override or value: one line
-        from codesign.app.main import error_line
+        from codesign.run.main import error_line
 
         print(f"codesign.campaign: error: {error_line(err) or err}", file=sys.stderr)
         return 2

@@ -11,7 +11,7 @@ from unittest.mock import patch
 import pytest
 from mlflow.tracking import MlflowClient
 
-from codesign.app.main import cli
+from codesign.run.main import cli
 
 # LABO with its schedules cut to the bone: the loop, not the optimizer, is under test.
 TINY_LABO = ("method=labo", "method.options.n_init=2", "method.options.pretrain_samples=256",

@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 from codesign import campaign
-from codesign.app import job
 from codesign.app.ledger import Record
 from codesign.design.layout import DIM, LAYOUT
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import DIGEST_TAG, RunRecord
 from codesign.results.store import find_run
+from codesign.run import job
 
 from .conftest import SMOKE, Store
 

@@ -24,10 +24,10 @@ from codesign.app.config import (
     register,
     validate,
 )
-from codesign.app.job import run_tags
 from codesign.app.preflight import sweep_overrides
 from codesign.design import reference_theta
 from codesign.optim import OPTIMIZERS, PRESETS, config_class
+from codesign.run.job import run_tags
 from codesign.sim.executors import EXECUTORS
 from codesign.sim.protocol import PROTOCOLS
 from codesign.sim.tasksets import TASKSET_NAMES as TASKSETS

@@ -13,8 +13,8 @@ import pytest
 from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
-from codesign.app.faults import fingerprint, run_chain
 from codesign.app.tracking import ensure_experiment
+from codesign.run.faults import fingerprint, run_chain
 
 from .conftest import CHEAP_TRIALS, Store
 

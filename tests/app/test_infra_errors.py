@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from codesign.app import loop
-from codesign.app.job import ATTEMPTS_KEY
 from codesign.app.ledger import Ledger, Record
 from codesign.design import Design, reference_design, reference_theta
 from codesign.results.record import read as read_record
+from codesign.run.job import ATTEMPTS_KEY
 from codesign.sim import Simulator, Task, executors, load_taskset
 
 from .conftest import CHEAP_TRIALS, Store

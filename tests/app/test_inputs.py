@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 
 from codesign.app import inputs
 from codesign.app.config import CONF_DIR, register
-from codesign.app.job import start_run
+from codesign.run.job import start_run
 from codesign.sim import load_taskset
 
 from .conftest import Store

@@ -16,7 +16,6 @@ from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
 from codesign import campaign
-from codesign.app import job
 from codesign.app import state as state_file
 from codesign.app.config import CONF_DIR, register
 from codesign.app.ledger import Record
@@ -42,6 +41,7 @@ from codesign.results.record import (
     read,
 )
 from codesign.results.store import sync
+from codesign.run import job
 from codesign.sim import Evaluator
 
 from .conftest import SMOKE, Store

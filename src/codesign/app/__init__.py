@@ -1,4 +1,4 @@
 """The Hydra app: config schema, the optimization loop, MLflow tracking, resume.
 
-Entry point: ``python -m codesign`` (``codesign.app.main.cli``).
+Its entry point, ``python -m codesign``, is :mod:`codesign.run`.
 """

@@ -397,6 +397,8 @@ def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
 
 
 LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch", "best_by")
+RUNTIME_KEYS = ("executor", "tracking", "resume", "resume_finished", "resume_changed_code",
+                "results_dir", "deadline", "keep_going")  # where and how a run runs, not what
 
 
 def override_key(override: str) -> str:
@@ -426,8 +428,6 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
             shown = then.get("name", then) if isinstance(then, DictConfig) else then
             raise ConfigError(key, f"the run {current.resume} was made with {key}={shown}; "
                                    "drop the override or start a new run")
-    from codesign.results.record import RUNTIME_KEYS  # the keys that say where and how
-
     merged = OmegaConf.merge(recorded, {key: current[key] for key in RUNTIME_KEYS})
     assert isinstance(merged, DictConfig)
     return merged

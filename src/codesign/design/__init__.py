@@ -6,7 +6,10 @@ Public API: ``DIM``, ``N_MORPHOLOGY``, ``N_CONTROL``, ``GRASP_TYPES``, ``LAYOUT`
 """
 
 from codesign.design.hand import (
+    JOINT_RANGE,
     MIN_FINGER_SEPARATION_DEG,
+    PALM_RADIUS,
+    PALM_THICKNESS,
     Design,
     check_fingers,
     check_theta,
@@ -17,7 +20,6 @@ from codesign.design.hand import (
 )
 from codesign.design.layout import DIM, GRASP_TYPES, LAYOUT, N_CONTROL, N_MORPHOLOGY
 from codesign.design.reference import reference_design, reference_theta
-from codesign.design.urdf import JOINT_RANGE, PALM_RADIUS, PALM_THICKNESS
 
 __all__ = [
     "DIM",

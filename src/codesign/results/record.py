@@ -36,15 +36,15 @@ from typing import Any
 import numpy as np
 
 from codesign.app import state as state_file
+from codesign.app.config import RUNTIME_KEYS
 from codesign.app.ledger import PAPER_SELECTION, Record
 from codesign.cache import key_digest, write_atomic
+from codesign.optim.configs import LABO_ADDED
 
 FORMAT = "codesign-record/1"
 RECORD_FILE, LEDGER_FILE, STATE_FILE = "record.json", "ledger.jsonl.gz", "state.json.gz"
 RECORD_TAG = "codesign.record"  # MLflow tag: the id of the record a run is kept in
 DIGEST_TAG = "config_digest"  # what the run computes (the config without where/how it runs)
-RUNTIME_KEYS = ("executor", "tracking", "resume", "resume_finished", "resume_changed_code",
-                "results_dir", "deadline", "keep_going")
 
 
 class RecordError(ValueError):
@@ -54,7 +54,9 @@ class RecordError(ValueError):
 # Keys added to the config after runs were recorded (their paths), with the value that
 # computes what a config without them did: left out of the digest while they hold it, so
 # that the records made before they existed keep their digests (``resume=auto`` finds them).
-LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): PAPER_SELECTION}
+LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): PAPER_SELECTION,
+                                          **{("method", "options", k): v
+                                             for k, v in LABO_ADDED.items()}}
 
 
 def _without(tree: dict[str, Any], path: tuple[str, ...], neutral: Any) -> dict[str, Any]:

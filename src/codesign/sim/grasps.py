@@ -30,18 +30,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from codesign.design import Design
+from codesign.sim.bodies import Scene
+from codesign.sim.protocol import Protocol
 from codesign.sim.rewards import orientation_change
-
-if TYPE_CHECKING:
-    from codesign.sim.protocol import Protocol
-    from codesign.sim.scene import Scene
 
 HAND_HEIGHT = 10.0  # m, palm height for power and lateral (no ground below)
 MIN_GAP = 0.05  # m, smallest initial palm-to-object gap

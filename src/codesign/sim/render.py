@@ -14,9 +14,10 @@ import numpy as np
 import pybullet as pb
 
 from codesign.design import GRASP_TYPES, decode
+from codesign.sim.bodies import Scene
 from codesign.sim.protocol import Protocol, get_protocol
 from codesign.sim.rollout import Blowup, Rollout
-from codesign.sim.scene import Scene, build_scene, load_hand
+from codesign.sim.scene import build_scene, load_hand
 from codesign.sim.tasksets import Task, TaskSet
 from codesign.sim.trial import Simulator
 

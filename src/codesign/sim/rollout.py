@@ -16,9 +16,9 @@ import numpy as np
 import pybullet as pb
 
 from codesign.sim import rewards
+from codesign.sim.bodies import Scene
 from codesign.sim.grasps import Drive, GraspTask
 from codesign.sim.protocol import Protocol
-from codesign.sim.scene import Scene
 from codesign.sim.termination import Termination
 
 Observer = Callable[[int, Scene], None]  # (client, scene) -> None, e.g. a frame recorder

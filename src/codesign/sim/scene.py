@@ -11,52 +11,18 @@ import contextlib
 import hashlib
 import tempfile
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pybullet as pb
 
 from codesign.design import PALM_RADIUS, PALM_THICKNESS, Design
+from codesign.sim.bodies import Scene
 from codesign.sim.grasps import MIN_GAP, finger_reach
 from codesign.sim.protocol import Protocol
 from codesign.sim.tasksets import Task
 
 SELF_COLLISION_FLAGS = pb.URDF_USE_SELF_COLLISION | pb.URDF_USE_SELF_COLLISION_EXCLUDE_PARENT
-
-
-@dataclass
-class Scene:
-    """Body ids and the bookkeeping a rollout needs.
-
-    Attributes:
-        hand, obj: PyBullet body ids.
-        joints: movable joint indices, in the design's joint order.
-        targets: target velocity (rad/s) of each joint in ``joints``.
-        tips: link indices of the fingertip spheres.
-        constraint: the grasp task's constraint (the pinch hand's mounting, the lateral
-            plate's holding until its release), or None.
-        hand_position: initial base position of the hand (m).
-        start_position, start_euler: the object's initial pose.
-        object_radius: radius (m) of a sphere about the object's centre of mass
-            that contains it.
-        object_max_inertia: the object's largest principal moment of inertia (kg m^2).
-        hand_reach: no point of the hand is farther than this (m) below its base
-            position, whatever its joint angles.
-    """
-
-    hand: int
-    obj: int
-    joints: list[int]
-    targets: list[float]
-    tips: frozenset[int]
-    constraint: int | None
-    hand_position: np.ndarray
-    start_position: np.ndarray
-    start_euler: np.ndarray
-    object_radius: float
-    object_max_inertia: float
-    hand_reach: float
 
 
 @contextlib.contextmanager

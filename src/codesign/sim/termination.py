@@ -10,19 +10,62 @@ vicinity. ``FullSchedule`` (the ``paper`` protocol) never ends anything early;
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 import pybullet as pb
 
-if TYPE_CHECKING:
-    from codesign.sim.rollout import Rollout
+from codesign.sim.bodies import Scene
 
 FELL_IN_GRASP_PHASE = "object fell out of the hand's reach and the vicinity in the grasp phase"
 
 GRAVITY = 9.81  # m/s^2
 DECISION_MARGIN = 0.02  # m, slack on the bounds that declare a failure certain
 HAND_SAG = 0.25  # m, margin for the pinch hand's constraint yielding (the reference: < 1 mm)
+
+
+class _Grasp(Protocol):
+    """The grasp task's constants a rule reads (a :class:`codesign.sim.grasps.GraspTask`)."""
+
+    @property
+    def object_mass(self) -> float: ...  # kg
+
+    @property
+    def vicinity_floor(self) -> float: ...  # m, below the start height
+
+
+class _Schedule(Protocol):
+    """The protocol's constants a rule reads (a :class:`codesign.sim.protocol.Protocol`)."""
+
+    @property
+    def force_range(self) -> tuple[float, float]: ...  # N
+
+    @property
+    def time_step(self) -> float: ...  # s
+
+
+class RunningTrial(Protocol):
+    """What a rule reads of a running trial (a :class:`codesign.sim.rollout.Rollout`)."""
+
+    @property
+    def client(self) -> int: ...
+
+    @property
+    def scene(self) -> Scene: ...
+
+    @property
+    def grasp(self) -> _Grasp: ...
+
+    @property
+    def protocol(self) -> _Schedule: ...
+
+    def object_position(self) -> np.ndarray:
+        """The object's centre of mass (m), shape (3,)."""
+        ...
+
+    def joints_slower_than(self, limit: float) -> bool:
+        """Whether every joint turns slower than ``limit`` (rad/s)."""
+        ...
 
 
 class Termination:
@@ -37,7 +80,7 @@ class Termination:
     def start_phase(self) -> None:
         """A grasp phase (closing or transfer) begins."""
 
-    def after_sample(self, rollout: Rollout, chunk: int, touching: bool, speed: float,
+    def after_sample(self, rollout: RunningTrial, chunk: int, touching: bool, speed: float,
                      spin: float, scheduled: bool) -> tuple[str | None, bool]:
         """Decide after a grasp-phase sample standing for ``chunk`` steps.
 
@@ -82,7 +125,7 @@ class EarlyStopping(Termination):
     def start_phase(self) -> None:
         self._joints_rested = self._object_rested = 0
 
-    def after_sample(self, rollout: Rollout, chunk: int, touching: bool, speed: float,
+    def after_sample(self, rollout: RunningTrial, chunk: int, touching: bool, speed: float,
                      spin: float, scheduled: bool) -> tuple[str | None, bool]:
         if self.rest_speed > 0:
             at_rest = rollout.joints_slower_than(self.rest_speed)
@@ -100,7 +143,7 @@ class EarlyStopping(Termination):
         return None, not scheduled and rested
 
 
-def certain_failure(rollout: Rollout, touching: bool, speed: float, spin: float,
+def certain_failure(rollout: RunningTrial, touching: bool, speed: float, spin: float,
                     hand_rigid: bool, object_resting: bool) -> str | None:
     """Why the object cannot be in the vicinity when the perturbations start, or None.
 
@@ -132,7 +175,7 @@ def certain_failure(rollout: Rollout, touching: bool, speed: float, spin: float,
     return f"{FELL_IN_GRASP_PHASE} (moved {drift} m)"
 
 
-def out_of_reach(rollout: Rollout, top: float, footprint: tuple[np.ndarray, np.ndarray] | None,
+def out_of_reach(rollout: RunningTrial, top: float, footprint: tuple[np.ndarray, np.ndarray] | None,
                  hand_rigid: bool) -> bool:
     """Whether the hand can no longer touch an object that stays below height ``top`` (m).
 

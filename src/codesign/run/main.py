@@ -41,8 +41,8 @@ def main(cfg: DictConfig) -> float:
         validate(cfg)
     except ConfigError as err:
         return _refuse(err, 2, cfg, hc)
-    from codesign.app.job import run_job  # the simulator and torch: only once a job is valid
     from codesign.app.loop import InfrastructureError
+    from codesign.run.job import run_job  # the simulator and torch: only once a job is valid
 
     tags = {}
     if hc.mode == RunMode.MULTIRUN:

@@ -1,4 +1,4 @@
-"""Kill points for the fault tests: ``python -m codesign.app.faults POINT:N -- OVERRIDES``.
+"""Kill points for the fault tests: ``python -m codesign.run.faults POINT:N -- OVERRIDES``.
 
 Runs ``python -m codesign OVERRIDES`` in this process and SIGKILLs it (no
 handler, no cleanup: as ``kill -9`` or a lost machine would) the ``N``-th time
@@ -200,7 +200,7 @@ def run_chain(overrides: Sequence[str], uri: str, kills: Sequence[str], root: Pa
         if spec is None and finish is not None:
             returncode, text = finish(args), ""
         else:
-            command = [sys.executable, "-m", "codesign.app.faults", spec, "--", *args] if spec \
+            command = [sys.executable, "-m", "codesign.run.faults", spec, "--", *args] if spec \
                 else [sys.executable, "-m", "codesign", *args]
             done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
             returncode, text = done.returncode, done.stdout + done.stderr
@@ -236,16 +236,16 @@ def run_chain(overrides: Sequence[str], uri: str, kills: Sequence[str], root: Pa
 def main(argv: list[str]) -> int:
     """``POINT:N [--] OVERRIDES...``: install the kill point, then run the app."""
     if not argv or ":" not in argv[0]:
-        print(f"usage: python -m codesign.app.faults POINT:N -- OVERRIDES (POINT: "
+        print(f"usage: python -m codesign.run.faults POINT:N -- OVERRIDES (POINT: "
               f"{', '.join(POINTS)})", file=sys.stderr)
         return 2
     point, _, count = argv[0].partition(":")
     try:
         install(point, int(count))
     except ValueError as err:
-        print(f"codesign.app.faults: error: {err}", file=sys.stderr)
+        print(f"codesign.run.faults: error: {err}", file=sys.stderr)
         return 2
-    from codesign.app.main import cli
+    from codesign.run.main import cli
 
     rest = argv[1:][1:] if argv[1:2] == ["--"] else argv[1:]
     sys.argv = ["codesign", *rest]
