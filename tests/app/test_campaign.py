@@ -118,8 +118,8 @@ def test_a_sweeps_jobs_keep_the_methods_label_apart() -> None:
     """LABO and LABO (paper) share an optimizer (``labo``), not a pace: the time left
     takes each label's median."""
     jobs = campaign.sweep_jobs(["experiment=table1", "budget=100"])
-    assert len(jobs) == 21 and {j.method for j in jobs} == {
-        "uniform", "cmaes_paper", "bo_paper", "labo_paper", "bo", "turbo", "labo"}
+    assert len(jobs) == 27 and {j.method for j in jobs} == {
+        "uniform", "cmaes_paper", "bo_paper", "labo_paper", "bo", "turbo", "labo", "tpe", "ngopt"}
 
 
 def _theta(fingers: int) -> tuple[float, ...]:
@@ -316,19 +316,29 @@ def _fake_command(job: campaign.Job, deadline: float | None, folder: Path, place
     return [sys.executable, "-c", job.overrides[0], str(folder / f"{place}.log")]
 
 
-_SLEEP = ("import sys, time; open(sys.argv[1], 'w').write(f'{{time.time()}} '); "
-          "time.sleep({}); open(sys.argv[1], 'a').write(f'{{time.time()}}'); {}")
+#: Seconds after which a fake job stops waiting for what the test expects of the runner:
+#: a guard against a hung test, never a verdict on speed (a runner that misbehaves makes
+#: the job end without what it waited for, and the test's assertions fail).
+HANG_S = 900
+#: A fake job: writes its start time, waits until ``WAIT_FOR`` (a file; '' for none)
+#: exists, writes its end time, then runs ``THEN``.
+_JOB = ("import os, sys, time; open(sys.argv[1], 'w').write(f'{{time.time()}} '); "
+        "guard = time.monotonic() + " + str(HANG_S) + "\n"
+        "while {wait_for!r} and not os.path.exists({wait_for!r}) and time.monotonic() < guard: "
+        "time.sleep(0.02)\n"
+        "open(sys.argv[1], 'a').write(f'{{time.time()}}'); {then}")
 
 
 def test_a_freed_core_takes_the_next_job_and_failures_are_kept(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     """Two slots, three jobs: job 2 (the next sweep's, say) starts once short job 0 ends,
-    while long job 1 still runs; job 2's refusal line and job 1's exit status 3 are kept,
-    and the campaign's status says a job failed."""
+    while job 1 still runs (job 1 waits until job 2 has started); job 2's refusal line and
+    job 1's exit status 3 are kept, and the campaign's status says a job failed."""
     monkeypatch.setattr(campaign, "command", _fake_command)
     refusal = "codesign: error: job 2 (seed=2): resume: no; the sweep goes on"
-    jobs = _fake_jobs(_SLEEP.format(0.2, ""), _SLEEP.format(6, "sys.exit(3)"),
-                      _SLEEP.format(0.2, f"print({refusal!r}, file=sys.stderr)"))
+    jobs = _fake_jobs(_JOB.format(wait_for="", then=""),
+                      _JOB.format(wait_for=str(tmp_path / "2.log"), then="sys.exit(3)"),
+                      _JOB.format(wait_for="", then=f"print({refusal!r}, file=sys.stderr)"))
     runner = campaign.Runner(jobs, 2, None, tmp_path)
     runner.run()
     (start0, end0), (start1, end1), (start2, end2) = (
@@ -352,20 +362,22 @@ def test_after_the_deadline_or_a_sigterm_no_job_starts(
     assert "codesign.campaign: 2 job(s) not started: the deadline passed" in \
         capsys.readouterr().out.splitlines()
 
-    stops = ("import signal, sys; open(sys.argv[1], 'w').write('started'); "
-             "signal.signal(signal.SIGTERM, lambda *a: (open(sys.argv[1], 'a').write(' stopped'), "
-             "sys.exit(143))); signal.pause()")
+    # The job says 'started' once its handler is in place; without the runner's SIGTERM it
+    # would end by itself after HANG_S, not 'stopped', with status 0.
+    stops = ("import signal, sys, time; signal.signal(signal.SIGTERM, lambda *a: "
+             "(open(sys.argv[1], 'a').write(' stopped'), sys.exit(143))); "
+             f"open(sys.argv[1], 'w').write('started'); time.sleep({HANG_S})")
     runner = campaign.Runner(_fake_jobs(stops, "pass"), 1, None, tmp_path)
     before = signal.getsignal(signal.SIGTERM)  # not SIG_DFL where an earlier test ran ray
-    wait_started = ("import os, time\nwhile not os.path.exists({!r}): time.sleep(0.05)\n"
-                    "time.sleep(0.5)\nos.kill({}, 15)").format(str(tmp_path / "0.log"),
-                                                              os.getpid())
+    log = tmp_path / "0.log"
+    wait_started = (f"import os, pathlib, time\nguard = time.monotonic() + {HANG_S}\n"
+                    f"while time.monotonic() < guard and not (pathlib.Path({str(log)!r})"
+                    f".is_file() and pathlib.Path({str(log)!r}).read_text() == 'started'): "
+                    f"time.sleep(0.02)\nos.kill({os.getpid()}, 15)")
     killer = subprocess.Popen([sys.executable, "-c", wait_started])
-    began = time.monotonic()
     runner.run()
-    killer.wait(timeout=30)
-    assert time.monotonic() - began < 30
-    assert (tmp_path / "0.log").read_text() == "started stopped"
+    killer.wait(timeout=HANG_S)
+    assert log.read_text() == "started stopped"
     assert runner.failed == ["job 0 (j0) exited with status 143"] and runner.not_started == 1
     assert signal.getsignal(signal.SIGTERM) is before, "the runner puts the handler back"
 

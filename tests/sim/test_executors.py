@@ -25,6 +25,10 @@ from codesign.sim.executors import ProcessExecutor, SerialExecutor, TrialJob
 from codesign.sim.scene import hand_file
 
 FAST = get_protocol("fast")
+#: Seconds after which a test waiting on a worker or a thread counts it as hung: a guard far
+#: above any real duration, never a verdict on speed (slowness is injected: a trial that
+#: blocks until it is killed).
+HANG_S = 900.0
 
 
 def _children() -> set[int]:
@@ -39,20 +43,31 @@ def test_executors_agree(smoke) -> None:
     assert [e.trials for e in serial] == [e.trials for e in process]
 
 
+def _blocked(task, folder: Path):
+    """``task`` with its object files replaced by a named pipe that nobody writes: loading
+    the object blocks in PyBullet until the trial's worker is killed, on any machine."""
+    pipe = folder / "blocked.urdf"
+    os.mkfifo(pipe)
+    return replace(task, urdf_path=str(pipe), sim_urdf_path=str(pipe))
+
+
 @pytest.mark.xdist_group("ray")  # one local Ray at a time under pytest -n
-def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke) -> None:
-    """Ray gives the serial records; a paper trial under a 0.5 s deadline is cancelled (its
-    worker killed) and recorded as an infrastructure error; Ray then goes on as before.
-    (``rapid`` trials: the executors run any protocol the same way.)"""
+def test_ray_executor_agrees_and_cancels_a_trial_past_its_deadline(smoke, tmp_path) -> None:
+    """Ray gives the serial records; a trial that blocks (its object file a pipe nobody
+    writes) is cancelled at its 1 s deadline (its worker killed) and recorded as an
+    infrastructure error; Ray then goes on as before. (``rapid`` trials: the executors run
+    any protocol the same way.)"""
     thetas = [reference_theta(), random_feasible(1, 4)[0]]
     serial = evaluate(thetas, smoke.train, "rapid")
+    hurried = replace(get_protocol("rapid"), trial_deadline=1.0)
+    blocked = TrialJob(reference_theta(), None, _blocked(smoke.train[0], tmp_path), hurried, 0)
     with make_executor("ray", workers=2) as ray_executor:
         remote = evaluate(thetas, smoke.train, "rapid", executor=ray_executor)
-        hurried = replace(get_protocol("paper"), trial_deadline=0.5)
-        [late] = ray_executor.run([TrialJob(reference_theta(), None, smoke.train[0], hurried, 0)])
+        [late] = ray_executor.run([blocked])
         [again] = evaluate(thetas[:1], smoke.train, "rapid", executor=ray_executor)
     assert [e.trials for e in serial] == [e.trials for e in remote]
-    assert late.infra_error and late.failure.startswith("trial ran past protocol.trial_deadline")
+    assert late.infra_error and late.failure == ("trial ran past protocol.trial_deadline "
+                                                 "(1 s); its worker was killed")
     assert again.trials == serial[0].trials
 
 
@@ -110,25 +125,39 @@ def test_an_executor_passed_in_is_left_open(smoke) -> None:
     assert executor._worker is None and again.trials[0].success
 
 
-def test_worker_killed_mid_trial_is_recovered(smoke) -> None:
-    """SIGKILL a pool worker while it runs: the trial is re-run and nothing is lost."""
+def _block_first_trial(self, job):  # runs inside a forked worker
+    """The first trial of the pool writes its worker's pid to ``_KILL_PLAN["started"]`` and
+    blocks until that worker is killed; every later trial runs as usual."""
+    started = Path(_KILL_PLAN["started"])
+    try:
+        with started.open("x") as f:
+            f.write(str(os.getpid()))
+    except FileExistsError:
+        return _ORIGINAL_RUN(self, job)
+    time.sleep(HANG_S)  # killed by the test long before this ends
+    return _ORIGINAL_RUN(self, job)
+
+
+def test_worker_killed_mid_trial_is_recovered(smoke, monkeypatch, tmp_path) -> None:
+    """SIGKILL a pool worker while it runs a trial: the trial is re-run and nothing is lost."""
     thetas = [reference_theta()] * 2
     expected = evaluate(thetas, smoke.train, "paper")
+    started = tmp_path / "started"
+    monkeypatch.setattr(sys.modules[__name__], "_KILL_PLAN", {"started": str(started)})
+    monkeypatch.setattr(executors_module.TrialWorker, "run", _block_first_trial)
     results = {}
 
     def run() -> None:
         results["evals"] = evaluate(thetas, smoke.train, "paper", executor="process", workers=2,
                                     start_method="fork")
 
-    others = _children()  # earlier tests' (loky's)
     thread = threading.Thread(target=run)
     thread.start()
-    deadline = time.time() + 30
-    while not _children() - others and time.time() < deadline:
+    guard = time.monotonic() + HANG_S
+    while not (started.exists() and started.read_text()) and time.monotonic() < guard:
         time.sleep(0.05)
-    time.sleep(1.0)  # let the workers get into their first trials
-    os.kill(min(_children() - others), signal.SIGKILL)
-    thread.join(timeout=120)
+    os.kill(int(started.read_text()), signal.SIGKILL)
+    thread.join(timeout=HANG_S)
     assert [e.trials for e in results["evals"]] == [e.trials for e in expected]
 
 
@@ -145,14 +174,14 @@ def _kill_one_beside_another(self, job):  # runs inside a forked worker
         f.write(f"start {key} {os.getpid()}\n")
     if not killed.exists():
         if key == _KILL_PLAN["victim"]:
-            deadline = time.time() + 60
+            guard = time.monotonic() + HANG_S
             while f"start {_KILL_PLAN['innocent']} " not in log.read_text():
-                assert time.time() < deadline
+                assert time.monotonic() < guard
                 time.sleep(0.02)
             killed.touch()
             os.kill(os.getpid(), signal.SIGKILL)
         if key == _KILL_PLAN["innocent"]:
-            time.sleep(30)  # killed with the broken pool long before this ends
+            time.sleep(HANG_S)  # killed with the broken pool long before this ends
     record = _ORIGINAL_RUN(self, job)
     with log.open("a") as f:
         f.write(f"end {key} {os.getpid()}\n")
@@ -213,28 +242,32 @@ def test_trial_that_always_kills_its_worker_is_recorded(smoke, monkeypatch) -> N
 
 
 def _hang_on_lateral(self, job):  # runs inside a forked worker
+    """A lateral trial blocks until its deadline stops it (a hung trial); the others run."""
     if job.task.grasp_type == "lateral":
-        time.sleep(3600)
+        time.sleep(HANG_S)
     return _ORIGINAL_RUN(self, job)
 
 
 def test_a_trial_past_its_deadline_is_an_infra_error_and_the_pool_goes_on(smoke,
                                                                            monkeypatch) -> None:
-    """A hung trial: its worker is killed at the deadline, the trial recorded as an
-    infrastructure error, the others as usual, and the executor keeps working."""
+    """A hung trial: its worker is killed at its 2 s deadline, the trial recorded as an
+    infrastructure error, the others (under the default deadline, so a loaded machine
+    cannot make them late) as usual, and the executor keeps working. Had the deadline not
+    stopped it, the hung trial would have ended with a real record."""
     monkeypatch.setattr(executors_module.TrialWorker, "run", _hang_on_lateral)
-    protocol = replace(get_protocol("rapid"), trial_deadline=12.0)
-    jobs = [TrialJob(reference_theta(), None, task, protocol, 0) for task in smoke.train]
+    rapid = get_protocol("rapid")
+    hurried = replace(rapid, trial_deadline=2.0)
+    jobs = [TrialJob(reference_theta(), None, task,
+                     hurried if task.grasp_type == "lateral" else rapid, 0)
+            for task in smoke.train]
     with ProcessExecutor(2, start_method="fork") as executor:
-        started = time.monotonic()
         records = executor.run(jobs)
-        took = time.monotonic() - started
         again = executor.run(jobs[:1])
-    assert took < 60, "not stalled by the hung trial"
     for job, rec in zip(jobs, records, strict=True):
         if job.task.grasp_type == "lateral":
             assert rec.infra_error and not rec.success
-            assert rec.failure.startswith("trial ran past protocol.trial_deadline (12 s)")
+            assert rec.failure == ("trial ran past protocol.trial_deadline (2 s); its worker "
+                                   "was killed")
         else:
             assert not rec.infra_error and rec.steps > 0
     assert again == records[:1]
@@ -251,7 +284,7 @@ def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
                      hurried if task.grasp_type == "lateral" else rapid, 0)
             for task in smoke.train]
     with SerialExecutor() as executor:
-        expected = executor.run(jobs)
+        expected = executor.run([replace(job, protocol=rapid) for job in jobs])
     workers = []
 
     def hang_on_lateral(worker, job):
@@ -261,11 +294,8 @@ def test_serial_enforces_the_deadline_with_an_alarm(smoke, monkeypatch) -> None:
     monkeypatch.setattr(executors_module.TrialWorker, "run", hang_on_lateral)
     handler = signal.getsignal(signal.SIGALRM)
     with SerialExecutor() as executor:
-        started = time.monotonic()
         records = executor.run(jobs)
-        took = time.monotonic() - started
         again = executor.run(jobs[:1])
-    assert took < 30, "not stalled by the hung trial"
     assert workers[-1] is not workers[0] and again == expected[:1]
     assert signal.getsignal(signal.SIGALRM) is handler
     assert signal.getitimer(signal.ITIMER_REAL) == (0.0, 0.0)
@@ -286,7 +316,7 @@ def test_serial_outside_the_main_thread_warns_that_the_deadline_is_not_enforced(
     with SerialExecutor() as executor, caplog.at_level("WARNING", logger=executors_module.__name__):
         thread = threading.Thread(target=lambda: out.extend(executor.run([job, job])))
         thread.start()
-        thread.join(timeout=120)
+        thread.join(timeout=HANG_S)
     assert len(out) == 2 and out[0] == out[1] and not out[0].infra_error
     warnings = [r.getMessage() for r in caplog.records]
     assert warnings == ["protocol.trial_deadline (600 s) is not enforced by the serial "
