@@ -92,7 +92,8 @@ def test_experiment_presets_sweep(hydra_ctx, preset: str, swept: set[str]) -> No
     assert seeds == sorted(seeds, key=lambda o: int(o.split("=")[1]))  # seed-major
     if preset == "table1":
         assert set(params.method.split(",")) == {"uniform", "cmaes_paper", "bo_paper",
-                                                 "labo_paper", "bo", "turbo", "labo"}
+                                                 "labo_paper", "bo", "turbo", "labo", "tpe",
+                                                 "ngopt"}
         assert cfg.fingers is None
     else:
         assert params.fingers.split(",") == ["2", "3", "4", "5", "6"] and cfg.method.name == "labo"

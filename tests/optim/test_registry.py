@@ -26,6 +26,8 @@ CHEAP = {
         "pretrain_steps": 100,
         "train_steps": 20,
     },
+    "tpe": {"n_init": 4},
+    "ngopt": {},
 }
 PROBLEM = make_problem("hartmann6", dim=DIM)
 
@@ -47,7 +49,7 @@ def _drive(opt, rounds: int, n: int = 3, rng_seed: int = 0) -> list[np.ndarray]:
 
 
 def test_registry_names_the_methods() -> None:
-    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "turbo", "labo")
+    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "turbo", "labo", "tpe", "ngopt")
     assert set(CHEAP) == set(OPTIMIZERS)
 
 
@@ -125,7 +127,7 @@ def test_state_from_another_config_is_refused() -> None:
 
 
 def test_unknown_method_or_option_is_named() -> None:
-    known = "uniform, cmaes, bo, turbo, labo"
+    known = "uniform, cmaes, bo, turbo, labo, tpe, ngopt"
     with pytest.raises(ValueError, match=f"unknown optimizer 'sgd'; known: {known}"):
         make_optimizer("sgd", DIM, 0)
     with pytest.raises(ValueError, match=r"unknown option\(s\) beta.*allowed: popsize"):

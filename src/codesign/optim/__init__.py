@@ -2,7 +2,8 @@
 
 ``make_optimizer(name, dim, seed, **options)`` builds one of ``OPTIMIZERS``: ``uniform``
 (random search), ``cmaes`` (pycma, separable by default), ``bo`` (a GP on the raw
-parameters, qLogNEI), ``turbo`` (TuRBO-1) and ``labo`` (BO in a learned latent space).
+parameters, qLogNEI), ``turbo`` (TuRBO-1), ``labo`` (BO in a learned latent space), and
+the peers from other libraries: ``tpe`` (Optuna's TPE) and ``ngopt`` (Nevergrad's NGOpt).
 ``PRESETS`` names their configurations (``bo``, ``bo_paper``, ...); ``StartFrom`` starts
 any of them from given designs. See ``docs/optimizers.md``.
 
@@ -23,6 +24,8 @@ from codesign.optim.configs import (
     CMAESConfig,
     Config,
     LABOConfig,
+    NGOptConfig,
+    TPEConfig,
     TuRBOConfig,
     UniformConfig,
 )
@@ -40,12 +43,16 @@ __all__ = [
     "LABOConfig",
     "LABOOptimizer",
     "LABO_PAPER",
+    "NGOptConfig",
+    "NGOptOptimizer",
     "OPTIMIZERS",
     "Optimizer",
     "PRESETS",
     "PROBLEMS",
     "StartFrom",
     "SyntheticProblem",
+    "TPEConfig",
+    "TPEOptimizer",
     "TuRBOConfig",
     "TuRBOOptimizer",
     "UniformConfig",
@@ -64,6 +71,8 @@ _LAZY = {
     "CMAESOptimizer": "codesign.optim.cmaes",
     "LABOOptimizer": "codesign.optim.labo",
     "TuRBOOptimizer": "codesign.optim.turbo",
+    "TPEOptimizer": "codesign.optim.tpe",
+    "NGOptOptimizer": "codesign.optim.ngopt",
     "UniformOptimizer": "codesign.optim.uniform",
     "StartFrom": "codesign.optim.start",
     "PROBLEMS": "codesign.optim.synthetic",

@@ -27,7 +27,10 @@ __all__ = [
     "KERNELS",
     "LABOConfig",
     "LABO_PAPER",
+    "NGOptConfig",
+    "OPTUNA_SAMPLERS",
     "REJECTED_RULES",
+    "TPEConfig",
     "TuRBOConfig",
     "UniformConfig",
     "initial_design_size",
@@ -302,3 +305,64 @@ LABO_PAPER: dict[str, Any] = {
 }
 
 
+#: Optuna samplers ``method=tpe`` runs (``TPEConfig.sampler``): ``tpe`` (TPESampler),
+#: ``gp`` (GPSampler), ``qmc`` (QMCSampler, scrambled Sobol) and ``random`` (RandomSampler).
+OPTUNA_SAMPLERS = ("tpe", "gp", "qmc", "random")
+
+
+@dataclass(frozen=True)
+class TPEConfig(Config):
+    """Settings of ``tpe``: an Optuna sampler behind the ask/tell interface.
+
+    Attributes:
+        sampler: One of ``OPTUNA_SAMPLERS``.
+        n_init: Random designs before the model (the sampler's ``n_startup_trials``;
+            ``tpe`` and ``gp`` only); sized like BO's by the app.
+        multivariate: TPE models the joint density (Optuna's ``multivariate=True``)
+            instead of one density per coordinate.
+        constant_liar: TPE counts asked, untold designs as bad ones so that a batch's
+            designs spread.
+        n_ei_candidates: Designs TPE draws from its good density to pick each ask from.
+        rejected: ``worst`` (told as the worst score told so far) or ``exclude`` (told as
+            a failed trial, which the samplers ignore).
+    """
+
+    sampler: str = "tpe"
+    n_init: int = initial_design_size(budget=200, batch=2)
+    multivariate: bool = True
+    constant_liar: bool = True
+    n_ei_candidates: int = 24
+    rejected: str = "worst"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_choice(self, "sampler", OPTUNA_SAMPLERS)
+        require_choice(self, "rejected", REJECTED_RULES)
+        require_positive(self, "n_init", "n_ei_candidates")
+
+
+@dataclass(frozen=True)
+class NGOptConfig(Config):
+    """Settings of ``ngopt``: a Nevergrad optimizer behind the ask/tell interface.
+
+    Attributes:
+        optimizer: A name of ``nevergrad.optimizers.registry`` (``NGOpt``, the
+            meta-optimizer that picks an algorithm from the dimension, budget and workers;
+            ``CMA``, ``TwoPointsDE``, ``PSO``, ...).
+        budget: Evaluations the optimizer plans for (NGOpt needs it); the app sets the run's.
+        num_workers: Designs evaluated at once; the app sets the run's batch.
+        rejected: ``worst`` (told as the worst score told so far) or ``exclude`` (never
+            told to Nevergrad).
+    """
+
+    optimizer: str = "NGOpt"
+    budget: int = 200
+    num_workers: int = 2
+    rejected: str = "worst"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_choice(self, "rejected", REJECTED_RULES)
+        require_positive(self, "budget", "num_workers")
+        if not self.optimizer:
+            raise ValueError("NGOptConfig.optimizer must name a Nevergrad optimizer")

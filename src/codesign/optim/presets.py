@@ -25,6 +25,8 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "turbo": ("turbo", {}),
     "labo": ("labo", {}),
     "labo_paper": ("labo", dict(LABO_PAPER)),
+    "tpe": ("tpe", {}),
+    "ngopt": ("ngopt", {}),
 }
 
 

@@ -10,6 +10,8 @@ from codesign.optim.configs import (
     CMAESConfig,
     Config,
     LABOConfig,
+    NGOptConfig,
+    TPEConfig,
     TuRBOConfig,
     UniformConfig,
 )
@@ -20,13 +22,15 @@ if TYPE_CHECKING:
 __all__ = ["OPTIMIZERS", "config_class", "make_optimizer", "optimizer_class"]
 
 #: Method name -> module and class, imported on first use (LABO's loads Lightning,
-#: which takes seconds).
+#: which takes seconds; the peers load Optuna and Nevergrad).
 _CLASSES = {
     "uniform": ("codesign.optim.uniform", "UniformOptimizer"),
     "cmaes": ("codesign.optim.cmaes", "CMAESOptimizer"),
     "bo": ("codesign.optim.bo", "BOOptimizer"),
     "turbo": ("codesign.optim.turbo", "TuRBOOptimizer"),
     "labo": ("codesign.optim.labo", "LABOOptimizer"),
+    "tpe": ("codesign.optim.tpe", "TPEOptimizer"),
+    "ngopt": ("codesign.optim.ngopt", "NGOptOptimizer"),
 }
 _CONFIGS: dict[str, type[Config]] = {
     "uniform": UniformConfig,
@@ -34,8 +38,11 @@ _CONFIGS: dict[str, type[Config]] = {
     "bo": BOConfig,
     "turbo": TuRBOConfig,
     "labo": LABOConfig,
+    "tpe": TPEConfig,
+    "ngopt": NGOptConfig,
 }
-#: The methods: the paper's baselines, TuRBO, then LABO.
+#: The methods: the paper's baselines, TuRBO, LABO, then the peers from other libraries
+#: (Optuna's TPE, Nevergrad's NGOpt).
 OPTIMIZERS: tuple[str, ...] = tuple(_CLASSES)
 
 
@@ -71,7 +78,8 @@ def make_optimizer(name: str, dim: int, seed: int, **options: Any) -> Optimizer:
         dim: Dimension of the design space.
         seed: Seed of all its random choices.
         **options: Fields of the method's config (``UniformConfig``, ``CMAESConfig``,
-            ``BOConfig``, ``TuRBOConfig``, ``LABOConfig``); LABO also takes ``logger``.
+            ``BOConfig``, ``TuRBOConfig``, ``LABOConfig``, ``TPEConfig``, ``NGOptConfig``); LABO
+            also takes ``logger``.
 
     Returns:
         The optimizer.

@@ -30,7 +30,8 @@ HEADERS = {"power": "Power", "pinch": "Pinch", "lateral": "Lateral", "overall": 
            "novel": "Novel success"}
 METHODS = {"uniform": "Uniform", "cmaes_paper": "CMA-ES (paper)", "cmaes": "CMA-ES",
            "bo_paper": "BO (paper)", "bo": "BO", "turbo": "TuRBO",
-           "labo_paper": "LABO (paper)", "labo": "LABO"}
+           "labo_paper": "LABO (paper)", "labo": "LABO",
+           "tpe": "TPE (Optuna)", "ngopt": "NGOpt (Nevergrad)"}
 
 Stat = tuple[float, float]  # mean, std
 
