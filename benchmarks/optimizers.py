@@ -376,7 +376,9 @@ def _versions() -> dict[str, str]:
     from importlib.metadata import PackageNotFoundError, version
 
     out = {"python": sys.version.split()[0]}
-    for package in ("numpy", "torch", "botorch", "gpytorch", "cma", "pytorch-lightning"):
+    packages = ("numpy", "torch", "botorch", "gpytorch", "cma", "pytorch-lightning", "optuna",
+                "nevergrad")
+    for package in packages:
         try:
             out[package] = version(package)
         except PackageNotFoundError:
