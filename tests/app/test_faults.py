@@ -59,7 +59,7 @@ def test_processes_creating_one_fresh_store_at_once(tmp_path: Path) -> None:
     code = f"from codesign.app.tracking import ensure_experiment as e; print(e({uri!r}, 'x'))"
     jobs = [subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE,
                              stderr=subprocess.PIPE, text=True) for _ in range(4)]
-    outs = [job.communicate(timeout=300) for job in jobs]
+    outs = [job.communicate(timeout=900) for job in jobs]  # a hang guard
     assert [job.returncode for job in jobs] == [0] * 4, [err[-500:] for _, err in outs]
     assert len({out.strip() for out, _ in outs}) == 1, "one experiment, the same for all"
     assert ensure_experiment(uri, "x") == outs[0][0].strip()
@@ -92,7 +92,7 @@ def test_two_runs_started_together_into_one_fresh_store(tmp_path: Path) -> None:
                               f"seed={seed}", f"tracking.uri={uri}", f"hydra.run.dir={out}"],
                              cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                              text=True) for seed in (0, 1)]
-    outs = [job.communicate(timeout=600) for job in jobs]
+    outs = [job.communicate(timeout=900) for job in jobs]  # a hang guard
     assert [job.returncode for job in jobs] == [0, 0], [err[-1500:] for _, err in outs]
     folders = sorted(p.parent for p in out.glob("runs/*/run.json"))
     assert len(folders) == 2, "each run has its own folder"

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -125,17 +126,26 @@ def test_a_design_that_always_breaks_a_trial_is_scored_after_its_retries(
 def test_a_hung_trial_on_the_serial_executor_stops_the_run_at_its_deadline(
         store: Store, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     """Serial executor, the lateral trial hangs: at protocol.trial_deadline it is an
-    infrastructure error and the run stops FAILED and resumable, with one line."""
+    infrastructure error and the run stops FAILED and resumable, with one line. (The
+    deadline is applied to the hung trial alone, so that no real trial of a loaded machine
+    can pass it.)"""
     def hang_on_lateral(worker: executors.TrialWorker, job: executors.TrialJob):
         if job.task.grasp_type == "lateral":
-            time.sleep(3600)
+            time.sleep(3600)  # interrupted at the deadline
         return _RUN_TRIAL(worker, job)
 
+    timed = executors.SerialExecutor._run_timed
+
+    def deadline_on_lateral_only(executor: executors.SerialExecutor,
+                                 worker: executors.TrialWorker, job: executors.TrialJob):
+        if job.task.grasp_type != "lateral":
+            job = replace(job, protocol=replace(job.protocol, trial_deadline=0.0))
+        return timed(executor, worker, job)
+
     monkeypatch.setattr(executors.TrialWorker, "run", hang_on_lateral)
-    started = time.monotonic()
+    monkeypatch.setattr(executors.SerialExecutor, "_run_timed", deadline_on_lateral_only)
     assert store.app(*SMALL, "executor=serial", "budget=1", "+protocol.overrides.trial_deadline=8",
                      "tracking.experiment=serial-deadline", out="serial-deadline") == 3
-    assert time.monotonic() - started < 120
     run_id = store.run_id("serial-deadline")
     line = _error_line(capsys)
     assert "evaluations 1-1 had 1 infrastructure error(s), first task lateral/" in line

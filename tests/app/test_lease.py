@@ -28,6 +28,8 @@ from codesign.app.tracking import Run
 
 from .conftest import CHEAP_TRIALS, Store
 
+#: Seconds after which a test counts a process as hung: a guard, never a verdict on speed.
+HANG_S = 900
 FAST_UNIFORM = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "batch=1")
 
 
@@ -77,7 +79,7 @@ def test_a_finished_run_is_refused_unless_asked(store: Store, uniform_run: str,
 
 def test_a_run_held_by_a_live_process_is_refused(store: Store, uniform_run: str,
                                                  capsys: pytest.CaptureFixture) -> None:
-    other = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
+    other = subprocess.Popen([sys.executable, "-c", f"import time; time.sleep({HANG_S})"])
     run = Run(store.uri, uniform_run)
     try:
         run.set_tags({OWNER_TAG: f"{os.uname().nodename} {other.pid} abc",
@@ -106,36 +108,39 @@ def test_resume_finished_makes_the_final_artifacts_again_without_duplicates(
 
 @pytest.mark.slow
 def test_sigterm_stops_between_batches_and_marks_the_run(store: Store, tmp_path: Path) -> None:
+    """SIGTERM once the third batch is evaluated, before any of it is recorded (sent by the
+    run itself at that point, so whatever the machine's speed): the run stops there with
+    the two batches before it fully recorded, KILLED, and says how to continue."""
     out = tmp_path / "job"
-    command = [sys.executable, "-m", "codesign", *FAST_UNIFORM, "budget=50", "seed=6",
-               "tracking.experiment=lease", f"tracking.uri={store.uri}", f"hydra.run.dir={out}"]
-    job = subprocess.Popen(command, cwd=REPO_ROOT, stdout=subprocess.PIPE,
-                           stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 180
-        while not list(out.glob("runs/*/run.json")) and time.monotonic() < deadline:
-            time.sleep(0.2)
-        run_id = json.loads(next(out.glob("runs/*/run.json")).read_text())["run_id"]
-        while time.monotonic() < deadline and job.poll() is None and \
-                len(store.client.get_metric_history(run_id, "train/cost")) < 2:
-            time.sleep(0.1)
-        job.send_signal(signal.SIGTERM)
-        _, stderr = job.communicate(timeout=120)
-    finally:
-        job.kill()
-        job.wait()
-    assert job.returncode == 128 + signal.SIGTERM
-    last = stderr.strip().splitlines()[-1]
-    assert last.startswith(f"codesign: stopped by SIGTERM: run {run_id} keeps ")
-    assert last.endswith(f"continue it with: python -m codesign resume={run_id}")
+    command = [sys.executable, "-m", "codesign.run.faults", "evaluated:3:term", "--",
+               *FAST_UNIFORM, "budget=50", "seed=6", "tracking.experiment=lease",
+               f"tracking.uri={store.uri}", f"hydra.run.dir={out}"]
+    job = subprocess.run(command, cwd=REPO_ROOT, capture_output=True, text=True,
+                         timeout=HANG_S)
+    assert job.returncode == 128 + signal.SIGTERM, job.stderr[-2000:]
+    run_id = json.loads(next(out.glob("runs/*/run.json")).read_text())["run_id"]
+    last = job.stderr.strip().splitlines()[-1]
+    assert last == (f"codesign: stopped by SIGTERM: run {run_id} keeps 2 of 50 evaluations "
+                    "(a batch in progress is dropped); continue it with: "
+                    f"python -m codesign resume={run_id}")
     run = Run(store.uri, run_id)
     assert run.status == "KILLED" and OWNER_TAG not in run.tags
-    kept = int(last.split(" keeps ")[1].split()[0])
     steps = sorted(m.step for m in store.client.get_metric_history(run_id, "train/cost"))
-    assert kept >= 2 and steps == list(range(1, kept + 1)), "every kept batch fully recorded"
+    assert steps == [1, 2], "every kept batch fully recorded"
     state = json.loads(Path(store.client.download_artifacts(
         run_id, "optimizer/state.json", str(tmp_path))).read_text())
-    assert state["evaluations"] == kept, "the optimizer's state is that of the last batch"
+    assert state["evaluations"] == 2, "the optimizer's state is that of the last batch"
+
+
+def test_a_bad_fault_point_is_refused(capsys: pytest.CaptureFixture) -> None:
+    from codesign.run import faults
+
+    assert faults.main(["ledger-upload:1:term"]) == 2
+    assert faults.main(["told:1:kill"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == ("codesign.run.faults: error: ledger-upload:1:term: an upload point only "
+                      "kills; term works at step, evaluated, recorded, told")
+    assert err[1].startswith("usage: python -m codesign.run.faults POINT:N[:term] -- ")
 
 
 def test_signals_are_held_while_a_batch_is_recorded() -> None:

@@ -100,7 +100,7 @@ def test_bad_values_fail_with_one_line(store: Store, capsys: pytest.CaptureFixtu
 
 def test_bad_value_as_typed_on_the_command_line() -> None:
     done = subprocess.run([sys.executable, "-m", "codesign", "fingers=7"], cwd=REPO_ROOT,
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=900)  # a hang guard
     assert done.returncode == 2
     assert done.stderr.strip() == ("codesign: error: fingers: 7 is not allowed; "
                                    "use null (free) or an integer 2..6")

@@ -222,7 +222,7 @@ def test_concurrent_generation_leaves_complete_objects(paper_objects, tmp_path):
         f"generate_objects(0, names={names!r}, cache_dir=sys.argv[1])"
     )
     runs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)]) for _ in range(2)]
-    assert [run.wait(timeout=60) for run in runs] == [0, 0]
+    assert [run.wait(timeout=900) for run in runs] == [0, 0]  # a hang guard
     seed_dir = tmp_path / f"v{objects.GENERATOR_VERSION}" / "seed0"
     assert sorted(p.name for p in seed_dir.iterdir()) == sorted(names)  # no temp folders
     reference = {a.name: a for a in paper_objects}

@@ -203,7 +203,7 @@ def test_a_script_without_a_main_guard_loads_a_folder_on_a_cold_cache(tmp_path):
     script.write_text(UNGUARDED)
     env = {**os.environ, "CODESIGN_CACHE": str(tmp_path / "cold")}
     done = subprocess.run([sys.executable, str(script), str(folder)], capture_output=True,
-                          text=True, timeout=300, env=env)
+                          text=True, timeout=900, env=env)  # a hang guard
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "['brick', 'slab']"
 

@@ -1,8 +1,10 @@
-"""Kill points for the fault tests: ``python -m codesign.run.faults POINT:N -- OVERRIDES``.
+"""Kill points for the fault tests: ``python -m codesign.run.faults POINT:N[:term] -- OVERRIDES``.
 
 Runs ``python -m codesign OVERRIDES`` in this process and SIGKILLs it (no
 handler, no cleanup: as ``kill -9`` or a lost machine would) the ``N``-th time
-it reaches ``POINT`` (1-based, counted in this process):
+it reaches ``POINT`` (1-based, counted in this process); with ``:term`` it sends
+itself SIGTERM there instead (a stop the app handles, at a known point whatever
+the machine's speed):
 
 - ``step``: a physics step of a grasp trial (mid-trial);
 - ``evaluated``: a batch evaluated, before anything of it is recorded;
@@ -36,24 +38,26 @@ from urllib.parse import unquote, urlparse
 POINTS = ("step", "evaluated", "recorded", "told", "ledger-upload", "state-upload")
 
 
-def _die() -> None:
+def _die(signum: int = signal.SIGKILL) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
-    os.kill(os.getpid(), signal.SIGKILL)
+    os.kill(os.getpid(), signum)
 
 
-def _counting(n: int, original: Callable[..., Any], before: bool) -> Callable[..., Any]:
-    """``original`` that SIGKILLs the process at its ``n``-th call (before or after it)."""
+def _counting(n: int, original: Callable[..., Any], before: bool,
+              signum: int = signal.SIGKILL) -> Callable[..., Any]:
+    """``original`` that sends the process ``signum`` at its ``n``-th call (before or
+    after it)."""
     calls = 0
 
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         nonlocal calls
         calls += 1
         if calls == n and before:
-            _die()
+            _die(signum)
         result = original(*args, **kwargs)
         if calls == n:
-            _die()
+            _die(signum)
         return result
 
     return wrapper
@@ -82,26 +86,30 @@ def _half_upload(n: int, folder: str) -> None:
     Run.log_artifact = log_artifact  # type: ignore[method-assign]
 
 
-def install(point: str, n: int) -> None:
-    """Arrange the SIGKILL at the ``n``-th time this process reaches ``point``.
+def install(point: str, n: int, signum: int = signal.SIGKILL) -> None:
+    """Arrange ``signum`` (SIGKILL; SIGTERM at a point that is not an upload) at the
+    ``n``-th time this process reaches ``point``.
 
     Raises:
-        ValueError: an unknown point or a count below 1.
+        ValueError: an unknown point, a count below 1, or SIGTERM at an upload point.
     """
     if point not in POINTS or n < 1:
         raise ValueError(f"{point}:{n}: use one of {', '.join(POINTS)} with a count >= 1")
+    if signum != signal.SIGKILL and point.endswith("-upload"):
+        raise ValueError(f"{point}:{n}:term: an upload point only kills; term works at "
+                         f"{', '.join(p for p in POINTS if not p.endswith('-upload'))}")
     import pybullet
 
     from codesign.app import loop
 
     if point == "step":
-        pybullet.stepSimulation = _counting(n, pybullet.stepSimulation, before=True)
+        pybullet.stepSimulation = _counting(n, pybullet.stepSimulation, True, signum)
     elif point == "evaluated":
-        loop.to_records = _counting(n, loop.to_records, before=True)
+        loop.to_records = _counting(n, loop.to_records, True, signum)
     elif point == "recorded":
-        loop._tell = _counting(n, loop._tell, before=True)
+        loop._tell = _counting(n, loop._tell, True, signum)
     elif point == "told":
-        loop._tell = _counting(n, loop._tell, before=False)
+        loop._tell = _counting(n, loop._tell, False, signum)
     elif point == "ledger-upload":
         _half_upload(n, loop.ARTIFACT_DIR)
     else:
@@ -234,14 +242,15 @@ def run_chain(overrides: Sequence[str], uri: str, kills: Sequence[str], root: Pa
 
 
 def main(argv: list[str]) -> int:
-    """``POINT:N [--] OVERRIDES...``: install the kill point, then run the app."""
-    if not argv or ":" not in argv[0]:
-        print(f"usage: python -m codesign.run.faults POINT:N -- OVERRIDES (POINT: "
+    """``POINT:N[:term] [--] OVERRIDES...``: install the kill point, then run the app."""
+    parts = argv[0].split(":") if argv else []
+    if len(parts) not in (2, 3) or parts[2:] not in ([], ["term"]):
+        print(f"usage: python -m codesign.run.faults POINT:N[:term] -- OVERRIDES (POINT: "
               f"{', '.join(POINTS)})", file=sys.stderr)
         return 2
-    point, _, count = argv[0].partition(":")
+    point, count = parts[:2]
     try:
-        install(point, int(count))
+        install(point, int(count), signal.SIGTERM if parts[2:] else signal.SIGKILL)
     except ValueError as err:
         print(f"codesign.run.faults: error: {err}", file=sys.stderr)
         return 2
