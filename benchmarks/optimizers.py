@@ -67,6 +67,8 @@ BUDGETS = (50, 100, 200)
 BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley")
 #: Optimizer names (named configurations resolved) that are not model-based: the baselines.
 BASELINES = ("uniform", "cmaes")
+#: Optimizer names of the peers from other libraries (Optuna, Nevergrad), listed last.
+PEERS = ("tpe", "ngopt")
 #: Bumped whenever the run protocol of this script changes (it is part of every run's tag).
 HARNESS_VERSION = 1
 #: Phase names of ``last_timings`` in report order, with their column titles.
@@ -498,7 +500,9 @@ def _median_iqr(values: Sequence[float]) -> str:
 def _ordered(methods: set[str]) -> list[str]:
     def key(m: str) -> tuple[int, str]:
         name = method_name(m)
-        return (BASELINES.index(name) if name in BASELINES else len(BASELINES), m)
+        if name in BASELINES:
+            return (BASELINES.index(name), m)
+        return (len(BASELINES) + (name in PEERS), m)
 
     return sorted(methods, key=key)
 
@@ -531,7 +535,7 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
     """
     problems = _problems(cells)
     methods = _ordered({m for _, m in cells})
-    model_based = [m for m in methods if method_name(m) not in BASELINES]
+    model_based = [m for m in methods if method_name(m) not in (*BASELINES, *PEERS)]
     lines = []
     for method in model_based:
         verdicts = {}
@@ -587,6 +591,44 @@ def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[st
         lines.append(f"  - overall for {method}: {both}")
     if len(problems) < len(BENCH_PROBLEMS):
         lines.append(f"- Only {len(problems)} of the {len(BENCH_PROBLEMS)} problems have runs.")
+    return lines
+
+
+def peer_lines(cells: dict[tuple[str, str], list[dict[str, Any]]], budget: int = 200) -> list[str]:
+    """Per problem, the project's leading method at ``budget`` against each peer (median
+    difference, paired wins), then whether one project method is ahead of every peer on
+    every problem."""
+    methods = _ordered({m for _, m in cells})
+    peers = [m for m in methods if method_name(m) in PEERS]
+    own = [m for m in methods if method_name(m) not in (*BASELINES, *PEERS)]
+    if not peers or not own:
+        return ["- No peer or no project method has runs."]
+
+    def median(problem: str, method: str) -> float | None:
+        runs = cells.get((problem, method))
+        return float(np.median([best_at(r, budget) for r in runs])) if runs else None
+
+    lines, ahead_everywhere = [], set(own)
+    for problem in _problems(cells):
+        mine = {m: v for m in own if (v := median(problem, m)) is not None}
+        if not mine:
+            continue
+        lead = max(mine, key=mine.__getitem__)
+        parts = []
+        for peer in peers:
+            theirs = median(problem, peer)
+            if theirs is None:
+                parts.append(f"{peer}: no runs")
+                continue
+            pairs = paired(cells[(problem, lead)], cells[(problem, peer)], budget)
+            gap = mine[lead] - theirs
+            parts.append(f"{peer} {theirs:.3f} ({'ahead' if gap > 0 else 'BEHIND'} by "
+                         f"{abs(gap):.3f}; {lead} wins {wins(pairs):g}/{len(pairs)} seeds)")
+            ahead_everywhere -= {m for m, v in mine.items() if v <= theirs}
+        lines.append(f"- {problem}: {lead} {mine[lead]:.3f} vs " + "; ".join(parts))
+    ahead_everywhere -= {m for m in own for p in _problems(cells) if median(p, m) is None}
+    names = ", ".join(m for m in own if m in ahead_everywhere) or "none"
+    lines.append(f"- Ahead of every peer in median on every problem at {budget}: {names}.")
     return lines
 
 
@@ -832,8 +874,9 @@ def aggregate(
         "coordinates mirrored, optimum 0 at u_i = 1/3 or 2/3 (off the cube's centre).",
         "- Initial designs: the same for every method of a seed: uniform's draws for that "
         "seed; a method with `n_init` in its config is told the first `n_init` of them "
-        "before its first ask. CMA-ES has none (its first population is sampled around "
-        "`x0`).",
+        "before its first ask (TPE's `n_init` is its `n_startup_trials`). CMA-ES and NGOpt "
+        "have none: their first population is sampled around the cube's centre (`x0`; "
+        "NGOpt's is Nevergrad's CMA-ES, which takes no initial design).",
         "- Seconds per iteration: wall seconds of `ask(2)` and `tell`, and the phases the "
         "optimizer reports in `last_timings` (`prepare` = LABO's network training, `fit` "
         "= encoding + GP fit, `acquisition`), averaged over the iterations that report "
@@ -852,6 +895,15 @@ def aggregate(
         "on at least three of the four problems.",
         "",
         *targets,
+        "",
+        "## Against the peers",
+        "",
+        "The peers are what a user would pick instead: Optuna's TPE (`tpe`) and Nevergrad's "
+        "NGOpt (`ngopt`). Per problem at 200 evaluations: the project's leading method (the "
+        "highest median among the methods that are neither baselines nor peers) against "
+        "each peer, and which project method leads every problem.",
+        "",
+        *peer_lines(cells),
         "",
         "## Which method leads (highest median best value)",
         "",

@@ -118,3 +118,16 @@ def test_method_and_seed_arguments() -> None:
         bench.parse_method("bo:beta")
     with pytest.raises(ValueError, match="seed 'x' must be"):
         bench.parse_seeds(["x"])
+
+
+def test_the_peers_section_compares_the_leading_project_method_with_each_peer() -> None:
+    problems = ["hartmann6", "branin"]
+    cells = _cells({"uniform": [0.5] * 3, "bo": [2.0] * 3, "labo": [1.5] * 3,
+                    "tpe": [1.0] * 3, "ngopt": [0.2] * 3}, problems)
+    cells[("branin", "tpe")] = [_record("tpe", s, 3.0, "branin") for s in range(3)]
+    lines = bench.peer_lines(cells)
+    assert lines[0] == ("- hartmann6: bo 2.000 vs ngopt 0.200 (ahead by 1.800; bo wins 3/3 "
+                        "seeds); tpe 1.000 (ahead by 1.000; bo wins 3/3 seeds)")
+    assert "tpe 3.000 (BEHIND by 1.000; bo wins 0/3 seeds)" in lines[1]
+    assert lines[-1] == "- Ahead of every peer in median on every problem at 200: none."
+    assert "tpe" not in " ".join(bench.check_targets(cells))  # the targets are the project's
