@@ -13,6 +13,7 @@ Examples::
     python benchmarks/optim_cost.py
     python benchmarks/optim_cost.py --methods bo bo_paper --told 200 --repeats 3
     python benchmarks/optim_cost.py --methods bo --threads 2
+    python benchmarks/optim_cost.py --methods labo "labo:surrogate=raw" --told 200
 """
 
 from __future__ import annotations
@@ -26,20 +27,26 @@ import numpy as np
 import torch
 
 from codesign.optim import make_optimizer
-from codesign.optim.presets import PRESETS
 from codesign.optim.synthetic import make_problem
+
+try:
+    from benchmarks.optimizers import resolve_method
+except ImportError:  # run as a script: benchmarks/ itself is on the path
+    from optimizers import resolve_method  # type: ignore[no-redef]
 
 DIM = 185
 
 
-def time_method(preset: str, told: int, q: int, repeats: int, seed: int) -> dict[str, Any]:
-    """Time ``repeats`` asks of ``q`` designs after ``told`` uniform designs.
+def time_method(spec: str, told: int, q: int, repeats: int, seed: int) -> dict[str, Any]:
+    """Time ``repeats`` asks of ``q`` designs after ``told`` uniform designs; ``spec`` is a
+    method config name, optionally with ``:key=value,...`` options (as in
+    ``benchmarks/optimizers.py``).
 
     Returns:
         Median seconds per phase (``prepare``, ``fit``, ``acquisition``, ``total``) and
         the one-off seconds of the first ask (LABO's pretraining included).
     """
-    method, options = PRESETS[preset]
+    method, options = resolve_method(spec)
     if method == "labo":
         options = {**options, "cache": False}
     problem = make_problem("hartmann6", DIM)
@@ -65,8 +72,7 @@ def time_method(preset: str, told: int, q: int, repeats: int, seed: int) -> dict
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--methods", nargs="+", default=["bo", "turbo", "labo"],
-                        choices=sorted(PRESETS), metavar="NAME",
-                        help=f"method configs (one of {', '.join(sorted(PRESETS))})")
+                        metavar="SPEC", help="method configs, e.g. bo or labo:surrogate=raw")
     parser.add_argument("--told", type=int, default=200, help="designs told before timing")
     parser.add_argument("--q", type=int, default=2, help="designs per ask")
     parser.add_argument("--repeats", type=int, default=3, help="timed asks per method")

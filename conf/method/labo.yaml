@@ -31,4 +31,8 @@ options:
   cache: true
   cache_dir: null
   log_every: 50
+  rank_weight_k: null   # weighted retraining (Tripp et al. 2020): off
+  metric_weight: 0.0    # metric-learning term (Grosnit et al. 2021): off
+  surrogate: latent     # the GP models the score over latents (raw: over designs)
+  candidates: 2048      # decoded latents per proposal (surrogate=raw)
 start: []   # designs asked first: reference and/or theta JSON files

@@ -26,11 +26,13 @@ __all__ = [
     "Config",
     "KERNELS",
     "LABOConfig",
+    "LABO_ADDED",
     "LABO_PAPER",
     "NGOptConfig",
     "OPTUNA_SAMPLERS",
     "REJECTED_RULES",
     "TPEConfig",
+    "SURROGATES",
     "TuRBOConfig",
     "UniformConfig",
     "initial_design_size",
@@ -48,6 +50,10 @@ ACQUISITIONS = ("qlognei", "qucb")
 #: ``worst``: a rejected design enters the GP with the worst score observed so far.
 #: ``exclude``: it is kept in the record but left out of the GP.
 REJECTED_RULES = ("worst", "exclude")
+#: What LABO's GP models: ``latent``: the score over the latents of the told designs (the
+#: paper's); ``raw``: the score over the designs themselves, its acquisition maximized over
+#: decoded latents of the trust region.
+SURROGATES = ("latent", "raw")
 #: Share of a run's budget spent on the uniform initial design of the GP methods.
 INITIAL_SHARE = 0.05
 
@@ -267,6 +273,15 @@ class LABOConfig(TuRBOConfig):
         cache: Whether to read and write the pretrained networks in ``cache_dir``.
         cache_dir: Folder of the cache; None for ``default_cache_dir()``.
         log_every: Steps between two loss records sent to a logger.
+        rank_weight_k: Weighted retraining (Tripp et al. 2020): told designs are drawn
+            for training with probability proportional to ``1 / (k N + rank)`` (rank 0 the
+            best of N, rejected designs last); None draws them uniformly.
+        metric_weight: Weight of a triplet term that makes the told designs' latent
+            distances rank like their score differences (Grosnit et al. 2021); 0: none.
+        surrogate: ``latent`` (the GP models the score over latents) or ``raw`` (over
+            designs; the acquisition picks among ``candidates`` decoded latents of the
+            region, so the GP's inputs never move when the networks retrain).
+        candidates: Decoded latents scored by the acquisition per proposal (``raw``).
     """
 
     trust_region: bool = True
@@ -281,14 +296,32 @@ class LABOConfig(TuRBOConfig):
     cache: bool = True
     cache_dir: str | None = None
     log_every: int = 50
+    rank_weight_k: float | None = None
+    metric_weight: float = 0.0
+    surrogate: str = "latent"
+    candidates: int = 2048
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        require_positive(self, "latent_dim", "pretrain_samples", "batch_size", "lr", "log_every")
+        require_positive(self, "latent_dim", "pretrain_samples", "batch_size", "lr", "log_every",
+                         "candidates")
+        require_choice(self, "surrogate", SURROGATES)
+        if self.rank_weight_k is not None and self.rank_weight_k <= 0:
+            raise ValueError("LABOConfig.rank_weight_k must be > 0 or None")
+        if self.metric_weight < 0:
+            raise ValueError("LABOConfig.metric_weight must be >= 0")
         if self.pretrain_steps < 0 or self.train_steps < 0:
             raise ValueError("LABOConfig.pretrain_steps and train_steps must be >= 0")
         if self.kl_weight < 0:
             raise ValueError("LABOConfig.kl_weight must be >= 0")
+
+
+#: LABO's options added after runs were recorded, with the values that compute what a
+#: state or a config without them did (``LABOOptimizer.load_state_dict`` and the record
+#: digests, ``codesign.results.record.LATER_KEYS``, fill them in).
+LABO_ADDED: dict[str, Any] = {
+    "rank_weight_k": None, "metric_weight": 0.0, "surrogate": "latent", "candidates": 2048,
+}
 
 
 #: The supplementary's LABO: its schedules, learning rate and plain KL, the paper's GP and

@@ -42,6 +42,7 @@ __all__ = [
     "ACQUISITIONS",
     "KERNELS",
     "REJECTED_RULES",
+    "acquisition_function",
     "fit_gp",
     "gp_targets",
     "hyperparameters",
@@ -185,18 +186,8 @@ def propose(
     with seeded_torch(seed), warnings.catch_warnings():
         warnings.simplefilter("ignore", OptimizationWarning)
         warnings.simplefilter("ignore", RuntimeWarning)
-        sampler = SobolQMCNormalSampler(sample_shape=torch.Size([MC_SAMPLES]), seed=seed)
-        if acquisition == "qucb":
-            acqf = qUpperConfidenceBound(model, beta=beta, sampler=sampler, X_pending=X_pending)
-        else:
-            acqf = qLogNoisyExpectedImprovement(
-                model,
-                X_baseline=model.train_inputs[0],
-                sampler=sampler,
-                X_pending=X_pending,
-                prune_baseline=True,
-                cache_root=True,
-            )
+        acqf = acquisition_function(model, acquisition, beta, seed, X_pending)
+        if acquisition != "qucb":
             # within a trust region the box already lies around the best
             options["sample_around_best"] = bounds is None
         starts = None
@@ -216,6 +207,25 @@ def propose(
             retry_on_optimization_warning=False,
         )
     return np.clip(candidates.detach().numpy(), box[0], box[1])
+
+
+def acquisition_function(
+    model: SingleTaskGP, acquisition: str, beta: float, seed: int,
+    X_pending: torch.Tensor | None = None,
+) -> qUpperConfidenceBound | qLogNoisyExpectedImprovement:
+    """The batch acquisition ``acquisition`` (see ``propose``) of a fitted GP, with
+    quasi-MC base samples seeded by ``seed`` and pending points ``X_pending`` (p, k)."""
+    sampler = SobolQMCNormalSampler(sample_shape=torch.Size([MC_SAMPLES]), seed=seed)
+    if acquisition == "qucb":
+        return qUpperConfidenceBound(model, beta=beta, sampler=sampler, X_pending=X_pending)
+    return qLogNoisyExpectedImprovement(
+        model,
+        X_baseline=model.train_inputs[0],
+        sampler=sampler,
+        X_pending=X_pending,
+        prune_baseline=True,
+        cache_root=True,
+    )
 
 
 def _perturbed(center: np.ndarray, box: np.ndarray, n: int, seed: int) -> torch.Tensor:

@@ -25,6 +25,11 @@ Schedule:
    round-trip error, ``best - decoder(encoder(best))``, so the box's centre is the best
    design itself (docs/optimizers.md, "the local optimum").
 
+Variants (options, off by default; docs/labo.md measures them): ``rank_weight_k``
+(weighted retraining, Tripp et al. 2020), ``metric_weight`` (a metric-learning term,
+Grosnit et al. 2021) and ``surrogate="raw"`` (the GP models the score over the designs
+themselves and the acquisition chooses among decoded latents of the region).
+
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
 the networks, their pretraining, training and state; LABO is ``bo`` over it.
 
@@ -41,22 +46,32 @@ from __future__ import annotations
 import copy
 import io
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from botorch.optim import optimize_acqf_discrete
 from pytorch_lightning.loggers import Logger
 
 from codesign import cache
 from codesign.optim.base import History
 from codesign.optim.bo import BOOptimizer
-from codesign.optim.configs import LABO_PAPER, LABOConfig
-from codesign.optim.gp import seeded_torch
+from codesign.optim.configs import LABO_ADDED, LABO_PAPER, LABOConfig
+from codesign.optim.gp import (
+    _perturbed,
+    acquisition_function,
+    fit_gp,
+    gp_targets,
+    hyperparameters,
+    seeded_torch,
+)
 from codesign.optim.space import TrustRegion
 from codesign.optim.vae import HIDDEN, RepresentationModel, Source, train
 
-__all__ = ["LABOConfig", "LABOOptimizer", "LABO_PAPER", "LatentSpace", "default_cache_dir"]
+__all__ = ["LABOConfig", "LABOOptimizer", "LABO_PAPER", "LatentSpace", "default_cache_dir",
+           "rank_weights"]
 
 log = logging.getLogger(__name__)
 _CACHE_KEYS = frozenset({"encoder", "decoder", "adam", "total_steps", "losses"})
@@ -94,7 +109,8 @@ class LatentSpace:
         self.dim = config.latent_dim
         with seeded_torch(self._stream("init")):
             self.model = RepresentationModel(
-                dim, config.latent_dim, config.lr, config.kl_weight, config.log_every
+                dim, config.latent_dim, config.lr, config.kl_weight, config.log_every,
+                config.metric_weight,
             )
         self.model.eval()
         self.last_losses: dict[str, float] = {}
@@ -198,12 +214,19 @@ class LatentSpace:
         torch.save(payload, buffer)
         cache.write_verified(path, buffer.getvalue())
 
-    @staticmethod
-    def _told_source(history: History) -> Source:
-        """The told designs as training data; labels count for simulated, labeled rows."""
+    def _told_source(self, history: History) -> Source:
+        """The told designs as training data; labels count for simulated, labeled rows;
+        with ``rank_weight_k`` rows are drawn by rank, with ``metric_weight`` they carry
+        their scores."""
+        cfg = self.config
         theta = torch.as_tensor(history.X, dtype=torch.float32)
+        weights = scores = None
+        if cfg.rank_weight_k is not None:
+            weights = torch.as_tensor(rank_weights(history.scores, cfg.rank_weight_k))
+        if cfg.metric_weight > 0:
+            scores = torch.as_tensor(history.scores, dtype=torch.float32)
         if history.labels is None:
-            return Source("rep", theta)
+            return Source("rep", theta, weights=weights, scores=scores)
         labels = history.labels
         mask = ~np.isnan(history.scores) & ~np.isnan(labels).any(axis=1)
         return Source(
@@ -211,6 +234,8 @@ class LatentSpace:
             theta,
             torch.as_tensor(np.nan_to_num(labels), dtype=torch.float32),
             torch.as_tensor(mask, dtype=torch.float32),
+            weights,
+            scores,
         )
 
     def fit(self, history: History, seed: int) -> None:
@@ -270,6 +295,16 @@ class LatentSpace:
         self.last_losses = dict(state["last_losses"])
 
 
+def rank_weights(scores: np.ndarray, k: float) -> np.ndarray:
+    """Weighted retraining's sampling probabilities (Tripp et al. 2020), shape (N,):
+    ``1 / (k N + rank)`` normalized, rank 0 the best score, NaN (rejected) ranked last."""
+    order = np.argsort(-np.where(np.isnan(scores), -np.inf, scores), kind="stable")
+    rank = np.empty(len(scores))
+    rank[order] = np.arange(len(scores))
+    w = 1.0 / (k * len(scores) + rank)
+    return w / w.sum()
+
+
 class LABOOptimizer(BOOptimizer):
     """``bo`` over a ``LatentSpace`` (see the module docstring).
 
@@ -302,3 +337,42 @@ class LABOOptimizer(BOOptimizer):
         options = dict(options)
         logger = options.pop("logger", None)
         return cls(dim, seed, LABOConfig.from_options(options), logger)  # type: ignore[arg-type]
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Resume from ``state_dict()``; a state written before the ``LABO_ADDED`` options
+        existed is read as holding their neutral values."""
+        super().load_state_dict({**state, "config": {**LABO_ADDED, **state["config"]}})
+
+    def _propose(self, n: int, seed: int) -> np.ndarray:
+        """``bo``'s proposal over the latents, or with ``surrogate="raw"``: train the
+        networks, fit the GP on the designs, decode ``candidates`` latents of the region
+        around the best design's (anchored, TuRBO's perturbation of the centre) and pick
+        ``n`` of them by the acquisition, greedily with the pending designs."""
+        config: LABOConfig = self.config  # type: ignore[assignment]
+        if config.surrogate == "latent":
+            return super()._propose(n, seed)
+        start = time.perf_counter()
+        self.space.fit(self.history, seed)
+        prepared = time.perf_counter()
+        X, scores = self.history.X[self._since :], self.history.scores[self._since :]
+        Xg, y = gp_targets(X, scores, config.rejected)
+        self.gp = fit_gp(Xg, y, config.kernel, seed, self._warm if config.warm_start else None)
+        self._warm = hyperparameters(self.gp)
+        fitted = time.perf_counter()
+        best = int(np.nanargmax(scores))
+        center = self.space.encode(X[best : best + 1])[0]
+        k = len(center)
+        box = (np.stack([np.zeros(k), np.ones(k)]) if self.region is None
+               else self.region.bounds(center, None))
+        latents = _perturbed(center, box, config.candidates, seed).numpy()
+        choices = torch.as_tensor(self.space.decode(latents, (center, X[best])))
+        pending = torch.as_tensor(self._pending) if len(self._pending) else None
+        with seeded_torch(seed):
+            acqf = acquisition_function(self.gp, config.acquisition, config.beta, seed, pending)
+            chosen, _ = optimize_acqf_discrete(acqf, q=n, choices=choices, unique=True)
+        self.last_timings = {
+            "prepare": prepared - start,
+            "fit": fitted - prepared,
+            "acquisition": time.perf_counter() - fitted,
+        }
+        return np.clip(chosen.detach().numpy(), 0.0, 1.0)

@@ -18,6 +18,16 @@ Loss of one batch (Eq. rep-loss; Eq. loss-pretrain is the same without labels), 
 The paper writes the KL the other way round, ``KL(N(0, I) || N(mu, sigma))``; this uses
 the usual VAE direction. ``kl_weight = 1`` is the paper's loss.
 
+Options beyond the paper (off by default): a source's rows can be drawn with given
+probabilities (``Source.weights``: weighted retraining, Tripp et al. 2020), and with
+``metric_weight > 0`` a batch of scored rows (``Source.scores``) adds a triplet term that
+makes latent distances rank like score differences (metric learning, Grosnit et al. 2021)::
+
+    + metric_weight * mean over triplets (a, p, n) with |y_a - y_p| < |y_a - y_n| of
+      softplus((||f_a - f_p|| - ||f_a - f_n||) / sqrt(latent_dim) / METRIC_TEMPERATURE)
+
+on the deterministic latents ``f = sigmoid(mu)`` the GP sees (rejected rows left out).
+
 Training is Lightning's: ``training_step`` returns the loss of one mini-batch and Lightning
 takes the Adam step ``configure_optimizers`` returns; the loss terms go through
 ``self.log`` to the Trainer's logger (every ``log_every`` steps, at the module's
@@ -44,10 +54,14 @@ from pytorch_lightning.utilities.warnings import PossibleUserWarning
 from torch import Tensor, nn
 from torch.utils.data import DataLoader, IterableDataset
 
-__all__ = ["HIDDEN", "PhaseLogger", "RepresentationModel", "Source", "train"]
+__all__ = ["HIDDEN", "METRIC_TEMPERATURE", "PhaseLogger", "RepresentationModel", "Source",
+           "train"]
 
 #: Width of every hidden layer (paper: 100).
 HIDDEN = 100
+#: Scale of the latent-distance gaps in the metric term (latent distances per coordinate
+#: lie around 0.1 to 0.3): a gap of this size costs about a third of the term's ln 2.
+METRIC_TEMPERATURE = 0.05
 _LIGHTNING_LOGGERS = ("pytorch_lightning", "lightning.pytorch", "lightning_fabric")
 
 
@@ -70,12 +84,17 @@ class Source:
         theta: Designs, shape (N, dim), float32.
         labels: 0/1 labels, shape (N, n_tasks), float32, or None (no prediction loss).
         mask: 1 for rows whose labels count, shape (N,), float32, or None.
+        weights: Probabilities of drawing each row, shape (N,), or None for uniform.
+        scores: Scores of the rows, shape (N,), float32, NaN for rejected ones, or None
+            (no metric term).
     """
 
     name: str
     theta: Tensor
     labels: Tensor | None = None
     mask: Tensor | None = None
+    weights: Tensor | None = None
+    scores: Tensor | None = None
 
 
 class _Batches(IterableDataset):
@@ -88,10 +107,16 @@ class _Batches(IterableDataset):
         generator = torch.Generator().manual_seed(self.seed)
         for step in range(self.steps):
             source = self.sources[step % len(self.sources)]
-            idx = torch.randint(len(source.theta), (self.batch_size,), generator=generator)
+            if source.weights is None:
+                idx = torch.randint(len(source.theta), (self.batch_size,), generator=generator)
+            else:
+                idx = torch.multinomial(source.weights, self.batch_size, replacement=True,
+                                        generator=generator)
             batch: dict[str, Any] = {"source": source.name, "theta": source.theta[idx]}
             if source.labels is not None and source.mask is not None:
                 batch["labels"], batch["mask"] = source.labels[idx], source.mask[idx]
+            if source.scores is not None:
+                batch["scores"] = source.scores[idx]
             yield batch
 
 
@@ -137,13 +162,15 @@ class RepresentationModel(pl.LightningModule):
         lr: Adam's learning rate.
         kl_weight: Weight of the KL term (1 is the paper's loss).
         log_every: Steps between two writes to the Trainer's logger.
+        metric_weight: Weight of the metric term on scored batches (0: none).
 
     Attributes:
         total_steps: Adam steps taken over all phases (the step of the logged losses).
     """
 
     def __init__(
-        self, dim: int, latent_dim: int, lr: float, kl_weight: float, log_every: int = 50
+        self, dim: int, latent_dim: int, lr: float, kl_weight: float, log_every: int = 50,
+        metric_weight: float = 0.0,
     ) -> None:
         super().__init__()
         self.dim, self.latent_dim, self.kl_weight, self.log_every = (
@@ -152,6 +179,7 @@ class RepresentationModel(pl.LightningModule):
             kl_weight,
             log_every,
         )
+        self.metric_weight = metric_weight
         self.encoder = _mlp([dim, HIDDEN, HIDDEN, HIDDEN, 2 * latent_dim])
         self.decoder = nn.Sequential(_mlp([latent_dim, HIDDEN, HIDDEN, dim]), nn.Sigmoid())
         self.predictor: nn.Sequential | None = None
@@ -193,7 +221,8 @@ class RepresentationModel(pl.LightningModule):
         return self.predictor(f)
 
     def losses(
-        self, theta: Tensor, labels: Tensor | None = None, mask: Tensor | None = None
+        self, theta: Tensor, labels: Tensor | None = None, mask: Tensor | None = None,
+        scores: Tensor | None = None,
     ) -> dict[str, Tensor]:
         """The loss terms of one batch (see the module docstring); samples ``eps``.
 
@@ -201,9 +230,11 @@ class RepresentationModel(pl.LightningModule):
             theta: Designs, shape (B, dim).
             labels: 0/1 labels, shape (B, n_tasks), or None.
             mask: Which rows' labels count, shape (B,), or None.
+            scores: Scores, shape (B,), NaN for rejected rows, or None.
 
         Returns:
-            Scalars ``recon``, ``kl``, ``bce`` (present only with labels) and ``loss``.
+            Scalars ``recon``, ``kl``, ``bce`` (present only with labels), ``metric``
+            (only with scores and ``metric_weight > 0``) and ``loss``.
         """
         mu, log_sigma = self.encode(theta)
         f = torch.sigmoid(mu + log_sigma.exp() * torch.randn_like(mu))
@@ -214,11 +245,29 @@ class RepresentationModel(pl.LightningModule):
             bce = nn.functional.binary_cross_entropy(self.predict(f), labels, reduction="none")
             out["bce"] = (bce.mean(-1) * mask).sum() / mask.sum().clamp(min=1.0)
             out["loss"] = out["loss"] + out["bce"]
+        if scores is not None and self.metric_weight > 0:
+            out["metric"] = self.metric_loss(torch.sigmoid(mu), scores)
+            out["loss"] = out["loss"] + self.metric_weight * out["metric"]
         return out
+
+    @staticmethod
+    def metric_loss(f: Tensor, scores: Tensor) -> Tensor:
+        """The triplet term (module docstring) of latents (B, k) and scores (B,); 0 when
+        no triplet has distinct score gaps among the rows with a finite score."""
+        keep = torch.isfinite(scores)
+        f, y = f[keep], scores[keep]
+        dist = torch.cdist(f, f) / f.shape[-1] ** 0.5
+        gap = (y[:, None] - y[None, :]).abs()
+        # triplet (a, p, n): p nearer to a in score than n
+        valid = gap[:, :, None] < gap[:, None, :]
+        margin = (dist[:, :, None] - dist[:, None, :]) / METRIC_TEMPERATURE
+        terms = nn.functional.softplus(margin)[valid]
+        return terms.mean() if len(terms) else f.sum() * 0.0
 
     def training_step(self, batch: dict[str, Any], batch_idx: int) -> Tensor:
         """The loss of one mini-batch; its terms go to ``self.log`` as ``source/term``."""
-        terms = self.losses(batch["theta"], batch.get("labels"), batch.get("mask"))
+        terms = self.losses(batch["theta"], batch.get("labels"), batch.get("mask"),
+                            batch.get("scores"))
         size = len(batch["theta"])
         for key, value in terms.items():
             self.log(f"{batch['source']}/{key}", value.detach(), on_step=True, on_epoch=True,
