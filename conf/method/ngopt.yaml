@@ -9,5 +9,6 @@ options:
   optimizer: NGOpt   # or any name of nevergrad.optimizers.registry (CMA, TwoPointsDE, ...)
   budget: ${budget}   # NGOpt picks its algorithm from the budget ...
   num_workers: ${batch}   # ... and the designs evaluated at once
+  sigma: 0.5   # the parametrization's step (null: Nevergrad's 1/6)
   rejected: worst
 start: []   # designs asked first: reference and/or theta JSON files

@@ -139,6 +139,16 @@ def test_ngopt_picks_cma_at_the_apps_dimension_budget_and_batch() -> None:
     assert "CMA" in type(opt.optimizer.optim._optim).__name__  # inside NGOpt's MetaModel
 
 
+def test_ngopt_sigma_sets_the_spread_of_the_first_population() -> None:
+    spread = {}
+    for sigma in (0.5, None):  # None: Nevergrad's 1/6, times 0.15 in its CMA-ES
+        X = make_optimizer("ngopt", 185, 0, sigma=sigma).ask(19)
+        spread[sigma] = X.std(0).mean()
+        assert np.abs(X.mean(0) - 0.5).max() < 6 * spread[sigma]  # around the centre
+    assert spread[0.5] == pytest.approx(0.075, rel=0.1)
+    assert spread[None] == pytest.approx(0.025, rel=0.1)
+
+
 def test_ngopt_tells_minus_the_score_and_rejected_designs_by_the_rule() -> None:
     opt = _make("ngopt")
     X = opt.ask(3)
@@ -166,6 +176,7 @@ def test_ngopt_runs_another_nevergrad_optimizer_and_names_unknown_ones() -> None
     ("tpe", {"n_init": 0}, "TPEConfig.n_init must be > 0"),
     ("ngopt", {"num_workers": 0}, "NGOptConfig.num_workers must be > 0"),
     ("ngopt", {"budget": None}, "NGOptConfig.budget must be int"),
+    ("ngopt", {"sigma": 0.0}, "NGOptConfig.sigma must be > 0 or None"),
 ])
 def test_bad_options_are_named(method: str, options: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):

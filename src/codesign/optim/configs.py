@@ -384,6 +384,10 @@ class NGOptConfig(Config):
             ``CMA``, ``TwoPointsDE``, ``PSO``, ...).
         budget: Evaluations the optimizer plans for (NGOpt needs it); the app sets the run's.
         num_workers: Designs evaluated at once; the app sets the run's batch.
+        sigma: The parametrization's step (``ng.p.Array.set_mutation(sigma=...)``), in
+            units of the cube's side; None keeps Nevergrad's 1/6, which its CMA-ES scales
+            by 0.15 in a bounded space of 18 or more dimensions (a first population of
+            spread 0.025 around the centre). 0.5 (spread 0.075) did best measured.
         rejected: ``worst`` (told as the worst score told so far) or ``exclude`` (never
             told to Nevergrad).
     """
@@ -391,11 +395,14 @@ class NGOptConfig(Config):
     optimizer: str = "NGOpt"
     budget: int = 200
     num_workers: int = 2
+    sigma: float | None = 0.5
     rejected: str = "worst"
 
     def __post_init__(self) -> None:
         super().__post_init__()
         require_choice(self, "rejected", REJECTED_RULES)
         require_positive(self, "budget", "num_workers")
+        if self.sigma is not None and self.sigma <= 0:
+            raise ValueError("NGOptConfig.sigma must be > 0 or None")
         if not self.optimizer:
             raise ValueError("NGOptConfig.optimizer must name a Nevergrad optimizer")

@@ -1,13 +1,15 @@
 """Nevergrad's optimizers (NGOpt by default) on ``[0, 1]^dim`` through Nevergrad's ask/tell.
 
 The parametrization is one ``ng.p.Array`` of shape (dim,) bounded to [0, 1], its random
-state seeded with the optimizer's seed; Nevergrad minimizes, so it is told ``-score``.
+state seeded with the optimizer's seed and its step set to ``sigma`` (0.5 of the cube's
+side by default, three times Nevergrad's 1/6: docs/optimizers.md); Nevergrad minimizes,
+so it is told ``-score``.
 ``NGOpt`` picks its algorithm from the dimension, ``budget`` and ``num_workers``: at
 d = 185, budget 200 and 2 workers it runs Nevergrad's CMA-ES (full covariance,
-population 19) inside its ``MetaModel``, whose quadratic surrogate needs more designs
-than the budget holds. A design Nevergrad did not ask (a start design) is told as a
-child of the parametrization with that value; an optimizer that refuses such designs
-(``TellNotAskedNotSupportedError``) does without them. A rejected design under
+population 19, first step 0.15 sigma) inside its ``MetaModel``, whose quadratic surrogate
+needs more designs than the budget holds. A design Nevergrad did not ask (a start design)
+is told as a child of the parametrization with that value; an optimizer that refuses such
+designs (``TellNotAskedNotSupportedError``) does without them. A rejected design under
 ``rejected=exclude`` and a dropped pending one are never told. Bookkeeping, rejected
 designs and the replayed state: ``codesign.optim.library``.
 """
@@ -57,6 +59,8 @@ class NGOptOptimizer(LibraryOptimizer):
         config: NGOptConfig = self.config  # type: ignore[assignment]
         space = ng.p.Array(shape=(self.dim,), lower=0.0, upper=1.0)
         space.random_state = np.random.RandomState(self.seed)
+        if config.sigma is not None:
+            space.set_mutation(sigma=config.sigma)
         cls = ng.optimizers.registry[config.optimizer]
         self.optimizer = cls(
             parametrization=space, budget=config.budget, num_workers=config.num_workers
