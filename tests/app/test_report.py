@@ -4,14 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 
 from codesign.app.tracking import ROLE_TAG, ensure_experiment
 from codesign.design import GRASP_TYPES
-from codesign.report.cli import NOTES_MARKER
+from codesign.optim.configs import LABO_ADDED
 from codesign.report.cli import main as report
-from codesign.report.collect import from_experiments
+from codesign.report.collect import RunResult, from_experiments, method_variants
 from codesign.report.tables import split_setups, table1
 
 from .conftest import Store
@@ -44,14 +45,16 @@ def test_report_of_an_experiment(store: Store, sweep: Path, tmp_path: Path,
 
 
 @pytest.mark.slow
-def test_report_keeps_the_notes_below_the_marker(store: Store, sweep: Path, tmp_path: Path) -> None:
+def test_report_writes_the_whole_page_its_command_first(store: Store, sweep: Path,
+                                                       tmp_path: Path) -> None:
     out = tmp_path / "results.md"
-    notes = f"{NOTES_MARKER}\n\n## What the numbers say\n\nUniform wins here.\n"
-    out.write_text("# stale tables\n\n" + notes)
-    assert report(["paper", "--tracking-uri", store.uri, "--out", str(out), "--no-mlflow"]) == 0
+    out.write_text("# stale tables\n\n## What the numbers say\n\nUniform wins here.\n")
+    args = ["paper", "--tracking-uri", store.uri, "--out", str(out), "--no-mlflow"]
+    assert report(args) == 0
     text = out.read_text()
-    assert "stale tables" not in text and "| Uniform | ours |" in text
-    assert text.endswith("\n" + notes) and text.count(NOTES_MARKER) == 1
+    assert "stale tables" not in text and "Uniform wins" not in text
+    assert text.splitlines()[0].startswith(f"Made by `python -m codesign.report {args[0]} ")
+    assert "| Uniform | ours |" in text and "\n## What the runs say\n" in text
 
 
 @pytest.mark.slow
@@ -113,17 +116,15 @@ def test_a_report_written_again_removes_the_pictures_it_no_longer_draws(
     assert report(args) == 0
     single = tmp_path / "results-table1.png"
     assert single.is_file(), "one setup: the tables keep their plain names"
-    other, noted = tmp_path / "results-v0-table1.png", tmp_path / "results-sketch.png"
-    for png in (other, noted):
-        png.write_bytes(single.read_bytes())
-    out.write_text(out.read_text() + f"{NOTES_MARKER}\n\n![a sketch]({noted.name})\n")
+    other = tmp_path / "results-v0-table1.png"
+    other.write_bytes(single.read_bytes())
     _finished_run(client, experiment_id, budget=3, seed=0, success=1.0)
     assert report(args) == 0
     text = out.read_text()
     assert not single.exists() and "(results-table1.png)" not in text
     assert (tmp_path / "results-table1-smoke-fast-b3.png").is_file()
     assert "(results-table1-smoke-fast-b3.png)" in text
-    assert other.is_file() and noted.is_file(), "another report's and the notes' pictures stay"
+    assert other.is_file(), "a picture the report did not link stays"
 
 
 def test_a_bad_filter_gives_one_line(store: Store, capsys: pytest.CaptureFixture) -> None:
@@ -143,3 +144,30 @@ def test_a_half_written_run_file_gives_one_line(tmp_path: Path,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(
         f"codesign.report: error: {job / 'run.json'} is not a complete run file (")
+
+
+def _meta(run_id: str, created: str, budget: int, **options: object) -> dict:
+    return {"id": run_id, "created": created,
+            "tags": {"method": "labo", "taskset": "quick", "protocol": "fast",
+                     "budget": str(budget)},
+            "params": {"method": {"name": "labo", "label": "labo", "options": options}}}
+
+
+def test_two_configurations_of_one_method_never_share_a_row() -> None:
+    metas = [_meta("a", "1", 200, surrogate="latent", k=1), _meta("b", "3", 200,
+             surrogate="latent", k=1), _meta("c", "2", 200, surrogate="raw", k=1, extra=2),
+             _meta("d", "4", 100, surrogate="raw", k=1),
+             _meta("e", "5", 200, k=1, **LABO_ADDED)]  # options added later, at old values
+    variants = method_variants(metas)
+    assert variants == {"a": "", "b": "", "c": "labo with extra=2, surrogate=raw", "d": "",
+                        "e": ""}
+    runs = [RunResult(m["id"], "0", "labo", None, seed, "quick", "fast", 200,
+                      dict.fromkeys(("power", "pinch", "lateral", "overall"), 0.5), 1.0,
+                      np.zeros(200), variant=variants[m["id"]])
+            for seed, m in enumerate(metas[:3])]
+    groups = split_setups(runs)
+    assert [(label, [r.run_id for r in group]) for label, group in groups] == [
+        ("task set quick, protocol fast, budget 200", ["a", "b"]),
+        ("task set quick, protocol fast, budget 200, labo with extra=2, surrogate=raw", ["c"])]
+    with pytest.raises(ValueError, match="would average runs of 2 setups"):
+        table1(runs)

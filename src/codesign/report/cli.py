@@ -6,11 +6,12 @@ an MLflow experiment name (``table1``) or a sweep folder
 class, a Welch t interval for each ordering the paper claims and the seeds each would
 need at the spread measured) are printed and written as markdown with a convergence PNG
 per table and a PNG per class table beside it, and a gallery of each row's best hand in
-``<out stem>-gallery/``; the table PNGs beside the markdown and the hands in the gallery
-that an earlier report left and this one no longer draws are removed. The runs of an
-MLflow store also get a report run in their experiment (records have no store: none is
-logged). Text below a ``NOTES_MARKER`` line in an existing markdown file (the reader's
-discussion of the numbers) is kept when the file is written again.
+``<out stem>-gallery/`` (the rows of each setup's largest budget); the table PNGs beside
+the markdown and the hands in the gallery that an earlier report left and this one no
+longer draws are removed. The report writes every line of the markdown file, its first
+line the command that made it, so the same command on the same records gives the same
+bytes. The runs of an MLflow store also get a report run in their experiment (records
+have no store: none is logged).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ROLE_TAG, default_uri
-from codesign.report import gallery, pace, stats
+from codesign.report import gallery, pace, stats, summary
 from codesign.report.collect import (
     Collection,
     LeftOut,
@@ -68,7 +69,7 @@ TRAINING_NOTE = ("What the search saw of the same best designs: the training sco
                  "and their success on those tasks, beside their success on novel objects. "
                  "The score is dense where success is binary (a trial shaken out partway keeps "
                  "the reward of the steps it held; self-collision costs reward in every grasp "
-                 "step, docs/sim.md), so a method can lead on score and trail on success.")
+                 "step, docs/world.md), so a method can lead on score and trail on success.")
 STATS_NOTE = (f"Each claim of the paper against our runs: the difference in means between "
               f"the runs of the side it says is better and the other (success on novel "
               f"objects; for cost, how much cheaper), with a {stats.LEVEL:.0%} Welch t "
@@ -112,10 +113,6 @@ LEFT_OUT_NOTE = ("Runs started and not finished (KILLED: stopped before their bu
                  "that tested nothing (every design rejected). `python -m codesign.campaign` "
                  "with the sweep's overrides continues them; `python -m codesign.results list` "
                  "gives each record's reason for stopping.")
-NOTES_MARKER = ("<!-- notes: the report keeps what follows this line "
-                "when it writes the file again -->")
-
-
 def _has_records(folder: Path) -> bool:
     return next(folder.rglob(RECORD_FILE), None) is not None
 
@@ -129,10 +126,7 @@ def collect(sources: list[str], uri: str, filter_string: str) -> Collection:
     if not folders:
         return from_experiments(sources, uri, filter_string)
     if all(_has_records(f) for f in folders):
-        parts = [from_records(f) for f in folders]
-        return Collection(tuple(r for p in parts for r in p.results),
-                          tuple(s for p in parts for s in p.left_out),
-                          ", ".join(p.uri for p in parts), records=True)
+        return from_records(folders)
     parts = [from_sweep(f) for f in folders]
     if len({p.uri for p in parts}) > 1:
         raise LookupError("the sweep folders used several tracking stores")
@@ -150,20 +144,14 @@ def default_out(sources: list[str]) -> Path:
 
 
 def stale_images(out: Path, earlier: str, written: Sequence[Path]) -> list[Path]:
-    """The PNGs beside ``out`` that its ``earlier`` text links above the notes marker,
-    named ``<out stem>-*.png``, that this report did not write again (a table renamed or
-    gone). Pictures linked only from the notes, or of other reports, are not stale."""
-    generated = earlier.split(NOTES_MARKER, 1)[0]
+    """The PNGs beside ``out`` that its ``earlier`` text links, named ``<out stem>-*.png``,
+    that this report did not write again (a table renamed or gone). Pictures of other
+    reports are not stale."""
+    generated = earlier
     pattern = re.compile(rf"\]\(({re.escape(out.stem)}-[^/()]+\.png)\)")
     kept = {p.name for p in written}
     return [out.with_name(name) for name in dict.fromkeys(pattern.findall(generated))
             if name not in kept and out.with_name(name).is_file()]
-
-
-def kept_notes(earlier: str) -> str:
-    """``NOTES_MARKER`` and the text after it in the ``earlier`` report, else ""."""
-    at = earlier.find(NOTES_MARKER)
-    return "" if at < 0 else earlier[at:]
 
 
 Claims = tuple[str, list[stats.Comparison], str]  # title, comparisons, seeds section or ""
@@ -175,16 +163,20 @@ def seeds_section(results: list[RunResult]) -> str:
     return stats.resolution_markdown(res, stats.paper_gaps(results)) if res else ""
 
 
-def markdown(tables: list[Table], class_tables: list[Table], training_tables: list[Table],
-             claims: list[Claims], choices: list[tuple[str, list[stats.Selection]]],
+def markdown(groups: list[tuple[str, list[RunResult]]], tables: list[Table],
+             class_tables: list[Table], training_tables: list[Table], claims: list[Claims],
+             choices: list[tuple[str, list[stats.Selection]]],
              costs: list[tuple[str, list[pace.Pace]]], collection: Collection,
              images: dict[str, Path], gallery_section: str, command: str) -> str:
-    """The report: the tables with their PNGs, the claims, the gallery (may be "")."""
+    """The report: the command, what the runs say, the tables with their PNGs, the claims,
+    the gallery (may be "")."""
     results = collection.results
-    where = "run records" if collection.records else "tracking store"
-    lines = ["# Results", "", f"Made by `{command}` from {len(results)} runs "
-             f"({where} `{collection.uri}`).", "",
-             f"Setup: {setup_line(results)}.", "", NOTE, ""]
+    where = "run records" if collection.records else f"runs of the tracking store " \
+                                                      f"`{collection.uri}`"
+    lines = [f"Made by `{command}` from {len(results) + len(collection.left_out)} {where}; "
+             "run it again rather than editing this page.", "", "# Results", "",
+             f"Setup: {setup_line(results)}.", "", NOTE, "",
+             summary.to_markdown(groups, [c for _, c, _ in claims]), ""]
     for table in tables:
         lines += [to_markdown(table), "", f"![{table.title}]({images[table.name].name})", ""]
     lines += ["## Per complexity class", "", CLASS_NOTE, ""]
@@ -244,6 +236,23 @@ def log_report(collection: Collection, tables: list[Table], files: list[Path], n
         client.log_artifacts(run_id, str(gallery_folder), "gallery")
     client.set_terminated(run_id)
     return run_id
+
+
+def largest_budgets(tables: list[Table], groups: list[tuple[str, list[RunResult]]]
+                    ) -> list[Table]:
+    """The tables of each setup's largest budget (the same task set, protocol, rule and
+    variant at a smaller budget is left out): what the gallery draws."""
+    if len(groups) == 1:
+        return tables
+    setup = {label: (r.taskset, r.protocol, r.best_by, r.variant)
+             for label, runs in groups for r in runs[:1]}
+    largest = {}
+    for label, runs in groups:
+        key = setup[label]
+        if key not in largest or runs[0].budget > largest[key][1]:
+            largest[key] = (label, runs[0].budget)
+    kept = {f"({label})" for label, _ in largest.values()}
+    return [t for t in tables if any(t.title.endswith(k) for k in kept)]
 
 
 def seed_list(text: str) -> frozenset[int]:
@@ -317,14 +326,13 @@ def main(argv: list[str] | None = None) -> int:
                for t in class_tables}
     gallery_folder = None if args.no_gallery else out.with_name(f"{out.stem}-gallery")
     entries = [] if gallery_folder is None else gallery.write_gallery(
-        tables, collection.uri, gallery_folder)
+        largest_budgets(tables, groups), collection.uri, gallery_folder)
     command = shlex.join(["python", "-m", "codesign.report", *(argv or sys.argv[1:])])
     section = gallery.to_markdown(entries, out) if entries else ""
     earlier = out.read_text() if out.is_file() else ""
     stale = stale_images(out, earlier, list(images.values()))
-    out.write_text(markdown(tables, class_tables, training_tables, claims, choices, costs,
-                            collection, images, section, command)
-                   + kept_notes(earlier))
+    out.write_text(markdown(groups, tables, class_tables, training_tables, claims, choices, costs,
+                            collection, images, section, command))
     for path in stale:
         path.unlink()
     print(f"Setup: {setup_line(collection.results)}\n")

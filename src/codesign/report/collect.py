@@ -3,10 +3,11 @@ sweep folder."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import tempfile
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,7 +21,7 @@ from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.loop import SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
-from codesign.results.record import RecordError, RunRecord, find
+from codesign.results.record import RecordError, RunRecord, find, without_later_keys
 from codesign.results.retest import RETESTS_FILE, RETESTS_TAG, retests
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
@@ -53,6 +54,9 @@ class RunResult:
         retested: the entries of ``codesign.results.retest`` by rule (the chosen design's
             evaluation, ``same_as_final``, ``test_success``...), from a record's
             ``retests.json`` or the copy ``results load`` gave its MLflow run; else empty.
+        variant: "" for the first configuration of its method label among the records
+            gathered, else what its ``method`` configuration changes (``labo with
+            surrogate=raw``): runs of two versions of one method never share a row.
     """
 
     run_id: str
@@ -74,6 +78,7 @@ class RunResult:
     seconds: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     best_by: str = PAPER_SELECTION
     retested: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
+    variant: str = ""
 
 
 def _retested(client: MlflowClient, run: MlflowRun) -> dict[str, dict[str, Any]]:
@@ -128,7 +133,8 @@ class LeftOut:
         evaluations: the designs it evaluated, of its ``budget``.
         status: MLflow's word (RUNNING, KILLED: stopped before its budget, FAILED, or
             FINISHED with every design rejected).
-        method, fingers, seed, taskset, protocol, best_by: its setup, as ``RunResult``'s.
+        method, fingers, seed, taskset, protocol, best_by, variant: its setup, as
+            ``RunResult``'s.
     """
 
     run_id: str
@@ -143,6 +149,7 @@ class LeftOut:
     taskset: str
     protocol: str
     best_by: str
+    variant: str = ""
 
 
 def _left_out(run_id: str, name: str, experiment: str, evaluations: int, status: str,
@@ -251,7 +258,7 @@ def from_sweep(folder: Path) -> Collection:
     return _gather(client, runs, uri)
 
 
-def _from_record(record: RunRecord) -> RunResult | None:
+def _from_record(record: RunRecord, variant: str) -> RunResult | None:
     """The result of a record, None when it is unfinished or tested nothing."""
     meta, final = record.meta, record.meta.get("final")
     if meta["status"] != "FINISHED" or not final:
@@ -269,32 +276,85 @@ def _from_record(record: RunRecord) -> RunResult | None:
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
         config=meta["params"], best_by=tags.get("best_by", PAPER_SELECTION),
         seconds=np.array([np.nan if r.seconds is None else r.seconds for r in record.records]),
-        retested=retests(record))
+        retested=retests(record), variant=variant)
 
 
-def from_records(folder: Path) -> Collection:
-    """The runs kept as records under ``folder`` (``results/``, an experiment's folder or
-    one record's).
+def _options(config: dict, prefix: str = "") -> dict[str, Any]:
+    """A method configuration's values by dotted key, ``options.`` dropped."""
+    flat = {}
+    for key, value in config.items():
+        name = f"{prefix}{key}" if prefix or key != "options" else ""
+        if isinstance(value, dict):
+            flat |= _options(value, f"{name}." if name else "")
+        else:
+            flat[name] = value
+    return flat
+
+
+def _changes(first: dict, other: dict) -> str:
+    """What ``other`` sets differently from ``first`` (method configurations):
+    ``surrogate=raw, candidates=2048`` (at most 3 keys named)."""
+    a, b = _options(first), _options(other)
+    keys = sorted(k for k in a.keys() | b.keys() if a.get(k, KeyError) != b.get(k, KeyError))
+    named = [f"{k}={json.dumps(b[k]) if k in b else 'unset'}".replace('"', "") for k in keys[:3]]
+    return ", ".join(named) + (f" and {len(keys) - 3} more" if len(keys) > 3 else "")
+
+
+VARIANT_TAGS = ("method", "taskset", "protocol", "budget", "best_by")  # a variant's scope
+
+
+def method_variants(metas: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """Record id -> its variant (``RunResult.variant``): within a method label and setup
+    (``VARIANT_TAGS``; the options that follow from the budget differ between budgets),
+    the configurations (options added later read at their old behaviour, ``LATER_KEYS``)
+    in the order their first record was created; the first is ""."""
+    configs: dict[tuple[str, ...], dict[str, list[str]]] = {}
+    for meta in sorted(metas, key=lambda m: (m["created"], m["id"])):
+        method = without_later_keys({"method": meta["params"]["method"]})["method"]
+        text = json.dumps(method, sort_keys=True)
+        scope = tuple(str(meta["tags"].get(k, PAPER_SELECTION)) for k in VARIANT_TAGS)
+        configs.setdefault(scope, {}).setdefault(text, []).append(meta["id"])
+    variants = {}
+    for (label, *_), by_config in configs.items():
+        texts = list(by_config)
+        for k, text in enumerate(texts):
+            name = f"{label} with {_changes(json.loads(texts[0]), json.loads(text))}" if k else ""
+            if name and name in variants.values():  # the same first 3 changes: name it whole
+                name += f" ({hashlib.sha1(text.encode()).hexdigest()[:8]})"
+            variants |= dict.fromkeys(by_config[text], name)
+    return variants
+
+
+def from_records(folders: Path | Sequence[Path]) -> Collection:
+    """The runs kept as records under ``folders`` (``results/``, an experiment's folder or
+    one record's; one folder or several).
 
     Raises:
         LookupError: no record there, or one that cannot be read.
     """
-    try:
-        found = find(folder)
-    except RecordError as err:
-        raise LookupError(str(err)) from err
-    if not found:
-        raise LookupError(f"no run records under {folder}")
+    folders = [folders] if isinstance(folders, Path) else list(folders)
+    found = []
+    for folder in folders:
+        try:
+            records = find(folder)
+        except RecordError as err:
+            raise LookupError(str(err)) from err
+        if not records:
+            raise LookupError(f"no run records under {folder}")
+        found += records
+    variants = method_variants([record.meta for record in found])
     results, left_out = [], []
     for record in found:
-        result = _from_record(record)
+        result = _from_record(record, variants[record.id])
         if result is not None:
             results.append(result)
             continue
         meta = record.meta
-        left_out.append(_left_out(record.id, meta["name"], meta["experiment"],
-                                  len(record.records), meta["status"], meta["tags"]))
-    return Collection(tuple(results), _sorted(left_out), repo_relative(folder), records=True)
+        left_out.append(replace(_left_out(record.id, meta["name"], meta["experiment"],
+                                          len(record.records), meta["status"], meta["tags"]),
+                                variant=variants[record.id]))
+    return Collection(tuple(results), _sorted(left_out),
+                      ", ".join(repo_relative(f) for f in folders), records=True)
 
 
 def repo_relative(folder: Path) -> str:

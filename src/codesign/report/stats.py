@@ -7,11 +7,11 @@ The claims (Pan et al. 2021): on novel objects LABO > BO > CMA-ES > uniform samp
 (its text), and 3 or 4 fingers do best (Table 2). Each side of a comparison is the runs
 of one row (one run: one value, its best design's), a sample of its own variance.
 
-Why Welch's t and not the percentile bootstrap this module used until 2026-12-19: a
-side is 2 to 5 seeds, and at such sizes the bootstrap's interval is too narrow. Between
-two samples of one normal distribution (no difference), its 95% interval excluded 0 in
-34% of 2,000 trials with 2 runs a side, 20% with 3, 13% with 5 and 9% with 10; Welch's
-in 2.4%, 3.2%, 4.9% and 4.7% (``benchmarks/intervals.py``). Colas et al. 2018 ("How many
+Why Welch's t and not a percentile bootstrap: a side is 2 to 5 seeds, and at such sizes
+the bootstrap's interval is too narrow. Between two samples of one normal distribution
+(no difference), its 95% interval excluded 0 in 34% of 2,000 trials with 2 runs a side,
+20% with 3, 13% with 5 and 9% with 10; Welch's in 2.4%, 3.2%, 4.9% and 4.7%
+(``benchmarks/intervals.py`` at commit b243c86). Colas et al. 2018 ("How many
 random seeds?") found the bootstrap's excess for RL seeds too.
 
 Why pair by seed: a seed fixes every trial's perturbations (``(seed, task name)`` alone,

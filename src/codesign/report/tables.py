@@ -117,26 +117,28 @@ def _stats(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> di
     return out
 
 
-SETUP_FIELDS = ("taskset", "protocol", "budget", "best_by")
+SETUP_FIELDS = ("taskset", "protocol", "budget", "best_by", "variant")
 
 
 Run = TypeVar("Run", bound=RunResult | LeftOut)  # a finished run or one left out: a setup each
 
 
-def _setup(result: RunResult | LeftOut) -> tuple[str, str, int, str]:
-    return result.taskset, result.protocol, result.budget, result.best_by
+def _setup(result: RunResult | LeftOut) -> tuple[str, str, int, str, str]:
+    return result.taskset, result.protocol, result.budget, result.best_by, result.variant
 
 
 def split_setups(results: Sequence[Run]) -> list[tuple[str, list[Run]]]:
-    """The runs grouped by task set, protocol, budget and best-design rule, each group with
-    its label (``task set quick, protocol fast, budget 24``, then ``, best by success``
-    where the rule is not the paper's); a table cell never mixes groups."""
-    groups: dict[tuple[str, str, int, str], list[Run]] = {}
+    """The runs grouped by task set, protocol, budget, best-design rule and method variant,
+    each group with its label (``task set quick, protocol fast, budget 24``, then ``, best
+    by success`` where the rule is not the paper's and ``, labo with surrogate=raw`` for a
+    second configuration of a method); a table cell never mixes groups."""
+    groups: dict[tuple[str, str, int, str, str], list[Run]] = {}
     for r in results:
         groups.setdefault(_setup(r), []).append(r)
     return [(f"task set {t}, protocol {p}, budget {b}"
-             + ("" if rule == PAPER_SELECTION else f", best by {rule}"), groups[(t, p, b, rule)])
-            for t, p, b, rule in sorted(groups)]
+             + ("" if rule == PAPER_SELECTION else f", best by {rule}")
+             + (f", {variant}" if variant else ""), groups[(t, p, b, rule, variant)])
+            for t, p, b, rule, variant in sorted(groups)]
 
 
 def for_setup(table: Table, label: str) -> Table:
@@ -260,3 +262,17 @@ def to_csv(table: Table) -> str:
         writer.writerow([row.key, *(v for c in table.columns for v in row.ours[c]),
                          " ".join(map(str, row.seeds))])
     return buffer.getvalue()
+
+
+def to_summary_markdown(table: Table) -> str:
+    """Novel success and cost per row, the paper's figure beside each (markdown, no
+    heading): the README's form of a table."""
+    header = [table.key_header, "Power", "Pinch", "Lateral", "Overall", "Paper", "Cost",
+              "Paper", "Seeds"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(" --- " for _ in header) + "|"]
+    for row in table.rows:
+        cells = [row.label, *(_cell(row.ours[g]) for g in GRASP_TYPES),
+                 _cell(row.ours["overall"]), _cell(row.paper.get("overall")),
+                 _cell(row.ours["cost"]), _cell(row.paper.get("cost")), str(len(row.seeds))]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -71,13 +71,19 @@ def _without(tree: dict[str, Any], path: tuple[str, ...], neutral: Any) -> dict[
         if isinstance(section, dict) else tree
 
 
+def without_later_keys(config: dict[str, Any]) -> dict[str, Any]:
+    """``config`` (resolved) without the ``LATER_KEYS`` that hold their old behaviour: what
+    a run made before those keys existed recorded."""
+    for path, neutral in LATER_KEYS.items():
+        config = _without(config, path, neutral)
+    return config
+
+
 def config_digest(resolved: dict[str, Any]) -> str:
     """A digest of a resolved config without the keys that say where and how it runs (and
     without ``LATER_KEYS`` at their old behaviour)."""
-    kept = {k: v for k, v in resolved.items() if k not in RUNTIME_KEYS}
-    for path, neutral in LATER_KEYS.items():
-        kept = _without(kept, path, neutral)
-    return key_digest(kept, 16)
+    return key_digest(without_later_keys({k: v for k, v in resolved.items()
+                                          if k not in RUNTIME_KEYS}), 16)
 
 
 def lineage_digest(resolved: dict[str, Any]) -> str:

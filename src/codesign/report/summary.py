@@ -1,0 +1,76 @@
+""""What the runs say": a few sentences made from the tables' numbers and the claims'
+verdicts, per setup (nothing in it is written by hand)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from codesign.report.collect import RunResult
+from codesign.report.stats import LEVEL, Comparison
+from codesign.report.tables import Row, Table, table1, table2
+
+HEADING = "## What the runs say"
+
+
+def _stat(row: Row, column: str = "overall") -> str:
+    """``0.44 ± 0.16`` of ``row``'s runs (the mean alone for one run), then the paper's."""
+    mean, std = row.ours[column]
+    text = f"{mean:.2f}" if math.isnan(std) else f"{mean:.2f} ± {std:.2f}"
+    paper = row.paper.get(column)
+    return text + (f" (paper {paper[0]:.2f})" if paper else "")
+
+
+def _extremes(table: Table) -> tuple[Row, Row]:
+    """The rows of highest and lowest mean novel success (ties: the first in order)."""
+    rows = list(table.rows)
+    best = max(rows, key=lambda r: r.ours["overall"][0])
+    worst = min(rows, key=lambda r: r.ours["overall"][0])
+    return best, worst
+
+
+def _table1(table: Table) -> str:
+    best, worst = _extremes(table)
+    seeds = sorted({len(r.seeds) for r in table.rows})
+    span = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
+    labo = [r for r in table.rows if r.key == "labo" and r not in (best, worst)]
+    also = f"; LABO {_stat(labo[0])}" if labo else ""
+    return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
+            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}.")
+
+
+def _table2(table: Table) -> str:
+    best, worst = _extremes(table)
+    return (f"Table 2: LABO does best with {best.label} fingers at {_stat(best)} and worst "
+            f"with {worst.label} at {_stat(worst)}.")
+
+
+def _claims(comparisons: Sequence[Comparison]) -> str:
+    tested = [c for c in comparisons if c.paired_verdict in ("holds", "reversed",
+                                                              "not resolved")]
+    if not tested:
+        return ""
+    held = [c.claim for c in tested if c.paired_verdict == "holds"]
+    reversed_ = [c.claim for c in tested if c.paired_verdict == "reversed"]
+    unresolved = len(tested) - len(held) - len(reversed_)
+    def named(claims: list[str]) -> str:
+        return f" ({'; '.join(claims)})" if claims else ""
+
+    return (f"Of the paper's orderings, {len(tested)} have paired seeds; by their "
+            f"{LEVEL:.0%} paired t intervals {len(held)} hold{named(held)}, "
+            f"{len(reversed_)} are reversed{named(reversed_)} and {unresolved} are not "
+            "resolved.")
+
+
+def to_markdown(groups: Sequence[tuple[str, list[RunResult]]],
+                claims: Sequence[Sequence[Comparison]]) -> str:
+    """The section: per setup (``groups``, each with its claims), a line per table and
+    one for the claims."""
+    lines = [HEADING, ""]
+    for (label, runs), comparisons in zip(groups, claims, strict=True):
+        first, second = table1(runs), table2(runs)
+        sentences = [_table1(first) if first else "", _table2(second) if second else "",
+                     _claims(comparisons)]
+        sentences = [s for s in sentences if s]
+        lines += [f"- **{label[0].upper()}{label[1:]}.** " + " ".join(sentences)]
+    return "\n".join(lines)
