@@ -12,6 +12,8 @@ import pytest
 
 from codesign.app.config import REPO_ROOT
 from codesign.report.cli import main as report
+from codesign.report.collect import from_records
+from codesign.report.tables import split_setups, table1, table2, to_summary_markdown
 from codesign.results.record import find
 
 from .conftest import SMOKE, Store
@@ -82,3 +84,17 @@ def test_a_users_run_in_results_leaves_the_page_unchanged(
     everything = tables(checkout, monkeypatch, "results", "--out", "everything.md")
     assert "protocol rapid" in everything, "the whole folder reports the user's run"
 
+
+README_SETUP = "task set quick, protocol fast, budget 200"  # the README's tables
+
+
+def test_the_readme_tables_are_the_records_at_budget_200(checkout: Path) -> None:
+    readme = (REPO_ROOT / "README.md").read_text()
+    collection = from_records([checkout / s for s in documented_command()
+                               if s.startswith("results/")])
+    (runs,) = [group for label, group in split_setups(collection.results)
+               if label == README_SETUP]
+    for name, table in (("table1", table1(runs)), ("table2", table2(runs))):
+        block = readme.split(f"<!-- {name} -->\n", 1)[1].split(f"\n<!-- /{name} -->", 1)[0]
+        assert table is not None and block == to_summary_markdown(table), \
+            f"README.md's {name} is not what the records give (tables.to_summary_markdown)"
