@@ -1,5 +1,5 @@
 # @package _global_
-# Table 1 (issue 15): the paper's four methods with the paper's settings, and the best of
+# Table 1: the paper's four methods with the paper's settings, and the best of
 # the new line-up (bo, turbo, labo: docs/optimizers_benchmark.md) and the peers users would pick
 # instead (tpe: Optuna's TPE, ngopt: Nevergrad's NGOpt), over seeds, free finger count.
 # python -m codesign -m experiment=table1 [budget=200] [taskset=quick]

@@ -57,7 +57,7 @@ from codesign.results.record import (
 
 _DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
 # One core per run: the runs' own thread pools (torch's OpenMP, BLAS) get one thread each.
-# Two torch threads per run with two runs on two cores made LABO 6x slower (docs/usage.md).
+# Two torch threads per run with two runs on two cores made LABO 6x slower (docs/records.md).
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 # numpy picks its SIMD kernels by CPU. With AVX-512 its float64 kernels round a few
 # near-zero coordinates of a generated object (quick's pinched_01, seed 0) to +0 where AVX2

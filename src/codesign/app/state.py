@@ -10,7 +10,7 @@ base64), ``{"__ndarray__": ...}``, ``{"__tuple__": [...]}``,
 like a marker) and ``{"__float__": "nan" | "inf" | "-inf"}``. Decoding accepts
 only these, with dtypes from a fixed list, so a file from an untrusted
 artifact store can at worst be refused. The same encoding can sit inside a
-run record (issue 15): it is plain data.
+run record: it is plain data.
 """
 
 from __future__ import annotations

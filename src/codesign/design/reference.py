@@ -3,7 +3,7 @@
 Three fingers at 0/120/240 degrees with two segments each, strong joints and
 high friction; every grasp type curls all fingers inward at full speed. Its
 theta is ``reference_theta()``; ``docs/design.md`` documents it, and the
-calibration report (``docs/calibration.md``) shows how it does.
+calibration (``docs/world.md``, "Calibration") shows how it does.
 """
 
 from __future__ import annotations

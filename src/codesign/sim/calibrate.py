@@ -1,13 +1,13 @@
 """Calibration report: do good hands exist, and do random ones mostly fail, per grasp type?
 
     python -m codesign.sim.calibrate --taskset quick --protocol paper --designs 100 \
-        --workers 2 --out docs/calibration.md
+        --workers 2 --out benchmarks/results/calibration/quick-paper.md
 
 Evaluates the reference design and ``--designs`` uniform random feasible
 designs (rejection-sampled from a fixed seed) on the task set's training
 tasks, and reports per grasp type the reference's success and the random
 designs' mean success, spread, best and share with any success. The targets
-(issue "World v2", per grasp type): the reference succeeds on at least half of
+(per grasp type): the reference succeeds on at least half of
 the tasks; random designs' mean success lies in [0.02, 0.15]; at least 5% of
 them succeed at least once; the best of them stays below the reference. It
 also counts how the random designs' trials ended (held, out of the vicinity

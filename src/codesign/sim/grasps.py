@@ -141,7 +141,7 @@ class PowerGrasp(GraspTask):
     max_xy: ClassVar[float] = 3.0  # m
     max_dz: ClassVar[float] = 1.0  # m
 
-    # calibration constants (docs/calibration.md)
+    # calibration constants (docs/world.md)
     object_scale: float = 2.5
     nominal_gap: float = 0.95
     object_mass: float = 0.3
@@ -174,7 +174,7 @@ class PinchGrasp(GraspTask):
     max_xy: ClassVar[float] = 2.0  # m
     min_lift: ClassVar[float] = 0.05  # m
 
-    # calibration constants (docs/calibration.md)
+    # calibration constants (docs/world.md)
     object_scale: float = 3.2
     nominal_gap: float = 0.9
     object_mass: float = 1.0
@@ -235,7 +235,7 @@ class LateralGrasp(GraspTask):
     max_dz: ClassVar[float] = 0.3  # m
     max_turn: ClassVar[float] = 2.5  # rad, d_orn
 
-    # calibration constants (docs/calibration.md)
+    # calibration constants (docs/world.md)
     object_scale: float = 3.0
     nominal_gap: float = 1.0
     object_mass: float = 1.0

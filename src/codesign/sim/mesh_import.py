@@ -1,5 +1,5 @@
 """A user's folder of meshes and URDFs turned into grasp objects (normalised, decomposed
-by V-HACD, cached by content); see ``docs/objects.md``.
+by V-HACD, cached by content); see ``docs/world.md``.
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ iterations, 2,000 grasp steps, then 8 perturbation directions x 100 steps with
 magnitudes uniform in [500, 1000] N at the object's centre of mass.
 
 ``fast`` keeps the paper's physics and cuts only steps whose outcome is
-already known (``docs/sim.md``; validated against ``paper`` in
+already known (``docs/world.md``; validated against ``paper`` in
 ``docs/fidelity.md``): a phase in which nothing is scheduled to change ends
 once the hand and the object have come to rest; a trial stops once its failure is
 certain (the object left the vicinity under perturbation, or it is out of the
@@ -23,7 +23,7 @@ has its speed.
 A protocol says how long and how finely a trial runs, and when it may end early
 (its termination rule, :mod:`codesign.sim.termination`); the world it runs in (object
 scale, mass, friction, the hand's start gap, the pinch lift) belongs to the grasp tasks
-(:mod:`codesign.sim.grasps`), what calibration tunes (``docs/calibration.md``).
+(:mod:`codesign.sim.grasps`), what calibration tunes (``docs/world.md``).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ after each sample of the grasp phase, whether the trial has certainly failed or 
 phase may end; and, in the perturbations, whether to stop at the first step out of the
 vicinity. ``FullSchedule`` (the ``paper`` protocol) never ends anything early;
 ``EarlyStopping`` (``fast``, ``rapid``) cuts only steps whose outcome is already known
-(``docs/sim.md``, "Protocols").
+(``docs/world.md``, "Protocols").
 """
 
 from __future__ import annotations
