@@ -1,6 +1,6 @@
 """Evaluator throughput: trials/s per core, designs/hour, overhead, parallel speed-up.
 
-    .venv/bin/python benchmarks/throughput.py [--designs 6] [--out docs/throughput.md]
+    .venv/bin/python benchmarks/throughput.py --designs 4 --out docs/throughput.md
     .venv/bin/python benchmarks/throughput.py --only overhead parallel --designs 4
 
 Prints (and writes as markdown with ``--out``):
@@ -203,14 +203,15 @@ SECTIONS = {"trials": trials_section, "designs": designs_section,
             "overhead": overhead_section, "parallel": parallel_section, "size": size_section}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    """Measure the sections asked for; print them and (``--out``) write them as a page."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--designs", type=int, default=6, help="designs per measurement")
     parser.add_argument("--only", nargs="+", choices=list(SECTIONS), default=list(SECTIONS),
                         help="sections to measure (default: all); each draws its designs "
                              "from its own seed, so a section measures the same alone")
     parser.add_argument("--out", help="also write the tables as markdown here")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     lines: list[str] = []
     for seed, (name, section) in enumerate(SECTIONS.items()):
         if name in args.only:

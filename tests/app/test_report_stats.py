@@ -110,8 +110,8 @@ def test_welch_difference_has_the_known_answer() -> None:
 
 def test_welch_difference_resolves_no_difference_about_as_often_as_it_should() -> None:
     """Of 1,000 pairs of 3-run sides drawn from one distribution, the 95% interval
-    excludes 0 in about 5% (the percentile bootstrap it replaced: 20%,
-    benchmarks/intervals.py)."""
+    excludes 0 in about 5% (a percentile bootstrap: 20%, benchmarks/intervals.py at commit
+    b243c86)."""
     rng = np.random.default_rng(0)
     resolved = 0
     for _ in range(1000):

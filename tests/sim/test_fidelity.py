@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import json
 
-from benchmarks import fidelity, late_failures
+from benchmarks import fidelity
 from codesign.sim.protocol import PAPER
 
 SAMPLE = ["--designs", "3", "--tasks-per-design", "1", "--workers", "1", "--seed", "0",
@@ -44,16 +44,3 @@ def _row(report: str, name: str) -> str:
     """The line of a report's first table whose first cell is ``name``."""
     return next(line for line in report.splitlines() if line.startswith(f"| {name} |"))
 
-
-def test_late_failures_explains_one_trial_per_grasp_type(tmp_path, capsys) -> None:
-    """One failing trial of each grasp type, rerun under fast with the step observer."""
-    out = tmp_path / "late.md"
-    late_failures.main(["--per-type", "1", "--out", str(out)])
-    rows = [line.split(" | ") for line in out.read_text().splitlines()
-            if line.startswith("| ") and line[2].isdigit()]
-    assert [row[1].split("/")[0] for row in rows] == ["power", "pinch", "lateral"]
-    for row in rows:
-        assert 0 < int(row[2]) <= PAPER.grasp_steps + 1  # out of the vicinity at step one
-        assert all(0 <= float(cell) <= 1 for cell in row[3:5])  # shares of closing steps
-        assert float(row[5]) >= 0 and row[6].strip(" |")  # a joint speed, what it touched
-    assert "3 trials (1 power, 1 pinch, 1 lateral)" in capsys.readouterr().out

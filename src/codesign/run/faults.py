@@ -17,8 +17,8 @@ the machine's speed):
 Upload points need a local artifact store (a ``sqlite:///`` tracking URI).
 ``run_chain`` starts a run killed at one point, resumes it killed at the next,
 and so on, then lets it finish; ``fingerprint`` is what must come out equal to
-the same run left alone. Used by ``tests/app/test_faults.py`` and
-``benchmarks/faults.py``; nothing here runs unless called.
+the same run left alone. Used by ``tests/app/test_faults.py``; nothing here runs
+unless called.
 """
 
 from __future__ import annotations
