@@ -15,9 +15,7 @@ job refused by a configuration or infrastructure error prints its one line and t
 job runs; the campaign lists the refused jobs at the end and exits with status 2). While
 it runs, and at the end, it prints each run's progress from the records. Calling it again
 continues where it stopped. Each run gets one core: its thread pools
-(``THREAD_VARIABLES``) get one thread unless set. Its numpy dispatches no AVX-512 kernel
-(``NUMPY_DISPATCH_CAP``, unless set), so that a run continued on another x86 machine
-finds the task set it was made with. SIGTERM stops the running jobs cleanly,
+(``THREAD_VARIABLES``) get one thread unless set. SIGTERM stops the running jobs cleanly,
 as Ctrl-C does. ``--plan`` prints the progress and the estimate of what is left
 (``time_left``) and runs nothing.
 """
@@ -59,16 +57,6 @@ _DURATION = re.compile(r"(\d+(?:\.\d+)?)([smhd])")
 # One core per run: the runs' own thread pools (torch's OpenMP, BLAS) get one thread each.
 # Two torch threads per run with two runs on two cores made LABO 6x slower (docs/records.md).
 THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
-# numpy picks its SIMD kernels by CPU. With AVX-512 its float64 kernels round a few
-# near-zero coordinates of a generated object (quick's pinched_01, seed 0) to +0 where AVX2
-# machines get -0, and the object file then reads "0.000000" for "-0.000000": the same
-# shape, another task-set digest, and each resume of a run made on AVX2 was refused
-# (2026-12-19). Capped at AVX2 (x86-64-v3), both kinds of machine write the same bytes.
-# Names of numpy >= 2.3 (X86_V4 and above) and of older numpy (AVX512*); numpy ignores
-# names it does not dispatch.
-NUMPY_DISPATCH_CAP = ("NPY_DISABLE_CPU_FEATURES",
-                      "X86_V4 AVX512_ICL AVX512_SPR AVX512F AVX512CD AVX512_KNL AVX512_KNM "
-                      "AVX512_SKX AVX512_CLX AVX512_CNL")
 _UNIT_S = {"s": 1, "m": 60, "h": 3600, "d": 86400}
 
 
@@ -244,10 +232,8 @@ def command(job: Job, deadline: float | None, folder: Path, place: int) -> list[
 
 
 def child_environment(environ: dict[str, str]) -> dict[str, str]:
-    """``environ`` with each of ``THREAD_VARIABLES`` set to 1 and ``NUMPY_DISPATCH_CAP``
-    set where they are not set."""
-    return {**{name: "1" for name in THREAD_VARIABLES}, NUMPY_DISPATCH_CAP[0]:
-            NUMPY_DISPATCH_CAP[1], **environ}
+    """``environ`` with each of ``THREAD_VARIABLES`` set to 1 where it is not set."""
+    return {**{name: "1" for name in THREAD_VARIABLES}, **environ}
 
 
 def job_blas_threads() -> int:

@@ -212,12 +212,10 @@ def test_a_plan_prints_the_progress_and_the_time_left_and_runs_nothing(
     assert [path.parent.name for path in tmp_path.rglob("record.json")] == [first.name]
 
 
-def test_each_run_gets_one_thread_and_capped_numpy_unless_the_user_chose() -> None:
+def test_each_run_gets_one_thread_unless_the_user_chose() -> None:
     env = campaign.child_environment({"PATH": "/bin", "MKL_NUM_THREADS": "4"})
-    name, cap = campaign.NUMPY_DISPATCH_CAP
     assert env == {"PATH": "/bin", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "4",
-                   "OPENBLAS_NUM_THREADS": "1", name: cap}
-    assert campaign.child_environment({name: ""})[name] == ""
+                   "OPENBLAS_NUM_THREADS": "1"}
 
 
 def test_the_plan_loads_a_record_state_with_the_blas_threads_of_a_job(
@@ -238,21 +236,34 @@ _QUICK_MANIFEST = ("import json, sys; from codesign.app.inputs import taskset_ma
                    "cache_dir=sys.argv[1]))))")
 
 
-def test_a_job_makes_the_quick_set_the_committed_runs_were_made_with(tmp_path: Path) -> None:
-    """The quick task set, generated afresh in a campaign job's environment, has each
-    task's digest that the committed runs recorded (on machines without AVX-512): on an
-    AVX-512 machine, without ``NUMPY_DISPATCH_CAP``, pinched_01 differs."""
+#: numpy capped at AVX2 (x86-64-v3): the names of numpy >= 2.3 and of older numpy; numpy
+#: ignores names it does not dispatch, and on a CPU without AVX-512 the cap changes nothing.
+NO_AVX512 = ("X86_V4 AVX512_ICL AVX512_SPR AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX "
+             "AVX512_CLX AVX512_CNL")
+
+
+def test_the_quick_set_has_the_same_bytes_on_every_cpu_and_in_the_committed_runs(
+        tmp_path: Path) -> None:
+    """The quick task set generated afresh twice, once with numpy capped at AVX2 and once
+    with every kernel this CPU has (AVX-512 where it has it), has the same digest per task,
+    and it is the digest every committed run recorded: object files are written in a
+    canonical form (no negative zero), whatever kernels numpy picked."""
     from codesign.app.config import REPO_ROOT
     from codesign.results.record import find
 
     quick = {"name": "quick", "path": None, "seed": 0, "world": {}}
-    recorded = next(r.meta["inputs"]["taskset"] for r in find(REPO_ROOT / "results")
-                    if r.meta["params"]["taskset"] == quick)
-    environ = {k: v for k, v in os.environ.items() if k != campaign.NUMPY_DISPATCH_CAP[0]}
-    made = subprocess.run([sys.executable, "-c", _QUICK_MANIFEST, str(tmp_path)],
-                          env=campaign.child_environment(environ), capture_output=True,
-                          text=True, check=True)
-    assert json.loads(made.stdout.splitlines()[-1]) == recorded
+    recorded = [r.meta["inputs"]["taskset"] for r in find(REPO_ROOT / "results")
+                if r.meta["params"]["taskset"] == quick]
+    made = []
+    for cap, folder in ((NO_AVX512, "capped"), (None, "any")):
+        environ = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
+        if cap:
+            environ["NPY_DISABLE_CPU_FEATURES"] = cap
+        done = subprocess.run([sys.executable, "-c", _QUICK_MANIFEST, str(tmp_path / folder)],
+                              env=environ, capture_output=True, text=True, check=True)
+        made.append(json.loads(done.stdout.splitlines()[-1]))
+    assert made[0] == made[1]
+    assert recorded and all(r == made[0] for r in recorded)
 
 
 def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(

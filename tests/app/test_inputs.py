@@ -66,10 +66,9 @@ def test_a_resume_with_changed_inputs_is_refused(store: Store, recorded_run: tup
         said = f"taskset: smoke changed since run {run_id} was made: 1 added ({gone}); start"
     elif part == "regenerated":
         other = sorted(then["taskset"])[0]
-        then["taskset"][other] = "0" * 64  # an object whose files differ, as on another CPU
+        then["taskset"][other] = "0" * 64  # an object whose files differ
         said = (f"taskset: smoke changed since run {run_id} was made: 1 changed ({other}); "
-                "start a new run for the new tasks (or, on a machine of another CPU, cap "
-                "numpy at AVX2: docs/usage.md, \"No AVX-512 in numpy\")")
+                "start a new run for the new tasks")
     else:
         then["code"]["sim/trial.py"] = "0" * 64
         said = (f"resume_changed_code: the code changed since run {run_id} was made (at "

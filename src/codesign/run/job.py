@@ -167,10 +167,8 @@ def check_inputs(cfg: DictConfig, run: Run, now: dict[str, dict[str, str]], fold
                                     f"({err}); start a new run") from err
     what = inputs.changes(then_tasks, now["taskset"])
     if what:
-        hint = (" (or, on a machine of another CPU, cap numpy at AVX2: docs/usage.md, \"No "
-                "AVX-512 in numpy\")") if inputs.changed(then_tasks, now["taskset"]) else ""
         raise ConfigError("taskset", f"{cfg.taskset.name} changed since run {run.run_id} was "
-                                     f"made: {what}; start a new run for the new tasks{hint}")
+                                     f"made: {what}; start a new run for the new tasks")
     what = inputs.changes(then_code, now["code"])
     if what and not cfg.resume_changed_code:
         commit = run.tags.get("git_commit", "unknown")

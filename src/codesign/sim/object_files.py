@@ -2,7 +2,8 @@
 
 Written by both pipelines (:mod:`codesign.sim.shapes`, :mod:`codesign.sim.mesh_import`)
 and read back by :func:`codesign.sim.objects.load_asset`. Byte-identical for identical
-meshes (6 decimals), mesh filenames relative to the URDF.
+meshes on every CPU (6 decimals, no negative zero: ``fixed``), mesh filenames relative to
+the URDF.
 """
 
 from __future__ import annotations
@@ -84,13 +85,22 @@ def solidity(mesh: trimesh.Trimesh) -> float:
     return min(1.0, float(mesh.volume) / float(mesh.convex_hull.volume))
 
 
+def fixed(value: float) -> str:
+    """``value`` in the files' canonical form: 6 decimals, and zero without a sign. numpy
+    picks its SIMD kernels by CPU, and on some CPUs a coordinate that rounds to zero comes
+    out as ``-1e-17`` where others give ``+1e-17``: both are written ``0.000000``."""
+    text = f"{value:.6f}"
+    return "0.000000" if text == "-0.000000" else text
+
+
 def _obj_lines(mesh: trimesh.Trimesh, first: int) -> list[str]:
-    lines = [f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in mesh.vertices]
+    lines = [f"v {fixed(x)} {fixed(y)} {fixed(z)}\n" for x, y, z in mesh.vertices.tolist()]
     return lines + [f"f {a} {b} {c}\n" for a, b, c in mesh.faces + first]
 
 
 def write_obj(path: Path, mesh: trimesh.Trimesh) -> None:
-    """Write a minimal Wavefront OBJ (6 decimals), byte-identical for identical meshes."""
+    """Write a minimal Wavefront OBJ (``fixed`` coordinates), byte-identical for identical
+    meshes on every CPU."""
     path.write_text("".join(_obj_lines(mesh, 1)))
 
 

@@ -29,7 +29,7 @@ from codesign import cache
 
 log = logging.getLogger(__name__)
 
-GENERATOR_VERSION = 2
+GENERATOR_VERSION = 3  # 3: coordinates in canonical form (no negative zero)
 """Bump when a builder, the normalisation or a file format changes (it keys the cache)."""
 
 COMPLEXITY_CLASSES = ("low", "medium", "high")
