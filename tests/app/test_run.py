@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+from unittest.mock import patch
 
 import pytest
 from PIL import Image
@@ -18,6 +19,7 @@ from codesign.report.collect import from_records
 from codesign.report.tables import split_setups
 from codesign.results.cli import main as results_cli
 from codesign.results.record import find
+from codesign.run.main import cli
 from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.evaluator import COST_WEIGHT
 
@@ -96,6 +98,33 @@ def test_bad_values_fail_with_one_line(store: Store, capsys: pytest.CaptureFixtu
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"codesign: error: {key}")
     assert not (fresh.root / "mlflow.db").exists(), "failed before any work"
+
+
+@pytest.mark.parametrize("bad", ["key", "store"])
+def test_a_key_past_the_schema_or_a_store_under_a_file_is_refused_before_any_work(
+        tmp_path: Path, capsys: pytest.CaptureFixture, bad: str) -> None:
+    """``+foo=bar`` adds a key the schema does not have; a SQLite store whose folder is a
+    file cannot be made: one line naming the key or the path, exit status 2, and no store,
+    no record and no job folder."""
+    (tmp_path / "a-file").write_text("")
+    uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
+    extra = ["+foo=bar"]
+    if bad == "store":
+        uri, extra = f"sqlite:///{tmp_path / 'a-file' / 'mlflow.db'}", []
+    argv = ["codesign", *extra, "taskset=smoke", "budget=2", f"tracking.uri={uri}",
+            f"results_dir={tmp_path / 'results'}", f"hydra.run.dir={tmp_path / 'job'}"]
+    with patch.object(sys, "argv", argv):
+        assert cli() == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    if bad == "key":
+        assert err == ["codesign: error: foo: no such key; use one of batch, best_by, budget, "
+                       "deadline, executor, fingers, keep_going, method, protocol, results_dir, "
+                       "resume, resume_changed_code, resume_finished, seed, taskset, tracking"]
+    else:
+        assert err == [f"codesign: error: tracking.uri: {uri!r}: {tmp_path / 'a-file'} is a "
+                       "file, so the store cannot be made under it; use "
+                       "sqlite:////<folder>/<name>.db with a folder that is one or can be made"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a-file"]
 
 
 def test_bad_value_as_typed_on_the_command_line() -> None:

@@ -227,13 +227,39 @@ def register() -> None:
     OmegaConf.register_new_resolver("initial_design", initial_design_size, replace=True)
 
 
+SQLITE_PREFIX = "sqlite:///"
+
+
 def _require(cond: bool, key: str, message: str) -> None:
     if not cond:
         raise ConfigError(key, message)
 
 
+def unknown_key(node: DictConfig, path: str = "") -> ConfigError | None:
+    """The first key under ``node`` that its schema does not have (Hydra's ``+key=value``
+    adds one past the schema), as the error to raise; None when there is none. Nodes typed
+    as free dicts (``protocol.overrides``, ``taskset.world``) take any key; Hydra's own
+    ``hydra`` node is Hydra's to check."""
+    kind = OmegaConf.get_type(node)
+    fields = {f.name for f in dataclasses.fields(kind)} if dataclasses.is_dataclass(kind) \
+        else None
+    for key in node:
+        if not path and key == "hydra":
+            continue
+        where = f"{path}.{key}" if path else str(key)
+        if fields is not None and key not in fields:
+            return ConfigError(where, "no such key; use one of " + ", ".join(sorted(fields)))
+        child = node._get_node(key)
+        if isinstance(child, DictConfig):
+            found = unknown_key(child, where)
+            if found is not None:
+                return found
+    return None
+
+
 def validate(cfg: DictConfig) -> None:
-    """Check what the schema cannot: ranges, names and the ``folder`` task set's path.
+    """Check what the schema cannot: keys added past it, ranges, names and the ``folder``
+    task set's path.
 
     Args:
         cfg: the composed configuration (a ``Config``).
@@ -241,6 +267,9 @@ def validate(cfg: DictConfig) -> None:
     Raises:
         ConfigError: naming the first key at fault and what it allows.
     """
+    unknown = unknown_key(cfg)
+    if unknown is not None:
+        raise unknown
     lo, hi = FINGER_RANGE
     fingers = cfg.fingers
     _require(fingers is None or lo <= fingers <= hi, "fingers",
@@ -286,6 +315,15 @@ def validate(cfg: DictConfig) -> None:
     _require(cfg.resume is None or bool(str(cfg.resume).strip()), "resume",
              "must be an MLflow run id, a run record's folder, auto, or null for a new run")
     _require(bool(cfg.tracking.experiment), "tracking.experiment", "must not be empty")
+    uri = cfg.tracking.uri
+    if uri and str(uri).startswith(SQLITE_PREFIX):
+        db = Path(str(uri).removeprefix(SQLITE_PREFIX)).expanduser()
+        blocked = next((p for p in reversed(db.parents) if p.exists() and not p.is_dir()), None)
+        _require(blocked is None, "tracking.uri",
+                 f"{uri!r}: {blocked} is a file, so the store cannot be made under it; use "
+                 "sqlite:////<folder>/<name>.db with a folder that is one or can be made")
+        _require(not db.is_dir(), "tracking.uri",
+                 f"{uri!r}: {db} is a folder; name the SQLite file, e.g. {db / 'mlflow.db'}")
 
 
 def protocol_label(protocol: Any) -> str:
