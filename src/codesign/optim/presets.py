@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Any
 
 from codesign.optim.configs import BO_PAPER, CMAES_PAPER, LABO_PAPER
+from codesign.optim.registry import OPTIMIZERS
 
 __all__ = ["PRESETS", "preset"]
 
@@ -28,6 +29,8 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "tpe": ("tpe", {}),
     "ngopt": ("ngopt", {}),
 }
+#: A method without a named configuration (one the registry found) runs its defaults.
+PRESETS |= {name: (name, {}) for name in OPTIMIZERS if name not in PRESETS}
 
 
 def preset(name: str) -> tuple[str, dict[str, Any]]:

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import ast
 import importlib
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from codesign.optim.configs import (
@@ -41,8 +43,40 @@ _CONFIGS: dict[str, type[Config]] = {
     "tpe": TPEConfig,
     "ngopt": NGOptConfig,
 }
+
+
+def _declared(path: Path) -> tuple[str, str] | None:
+    """(method, class) of the optimizer a module of this package declares, read from its
+    source: a class whose body assigns ``name = "<method>"`` and ``config_class``."""
+    for node in ast.parse(path.read_text(), str(path)).body:
+        if isinstance(node, ast.ClassDef):
+            assigned = {target.id: statement.value for statement in node.body
+                        if isinstance(statement, ast.Assign) for target in statement.targets
+                        if isinstance(target, ast.Name)}
+            name = assigned.get("name")
+            if isinstance(name, ast.Constant) and isinstance(name.value, str) \
+                    and "config_class" in assigned:
+                return name.value, node.name
+    return None
+
+
+def _discover() -> None:
+    """Add the optimizer of each module of this package the tables above lack (a new
+    ``codesign/optim/<module>.py``). Its module is imported here, for its config class."""
+    listed = {module for module, _ in _CLASSES.values()}
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        module = f"{__package__}.{path.stem}"
+        if module in listed or (declared := _declared(path)) is None:
+            continue
+        name, cls = declared
+        _CLASSES[name] = (module, cls)
+        _CONFIGS[name] = getattr(importlib.import_module(module), cls).config_class
+
+
+_discover()
+
 #: The methods: the paper's baselines, TuRBO, LABO, then the peers from other libraries
-#: (Optuna's TPE, Nevergrad's NGOpt).
+#: (Optuna's TPE, Nevergrad's NGOpt), then any found by ``_discover``.
 OPTIMIZERS: tuple[str, ...] = tuple(_CLASSES)
 
 
