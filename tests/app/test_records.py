@@ -16,6 +16,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
 from codesign import campaign
+from codesign.app import machine
 from codesign.app import state as state_file
 from codesign.app.config import CONF_DIR, register
 from codesign.app.ledger import Record
@@ -27,6 +28,7 @@ from codesign.report.cli import main as report
 from codesign.report.collect import from_experiments, from_records
 from codesign.report.tables import split_setups, table1, table2, to_markdown
 from codesign.results.cli import main as results_cli
+from codesign.results.describe import of_record
 from codesign.results.record import (
     DIGEST_TAG,
     LEDGER_FILE,
@@ -132,8 +134,9 @@ class _Counting(Evaluator):
 def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
                                                   monkeypatch: pytest.MonkeyPatch) -> None:
     """A run stopped at its deadline after one batch (1 of 2) continues from its record on
-    a "new machine" (the records copied, an empty MLflow store): evaluation 1 is kept as
-    it was and only 1 more design (and the final test) is simulated; loading the record
+    a "new machine" (the records copied, an empty MLflow store; its CPU and numpy kernels
+    another's): evaluation 1 is kept as it was and only 1 more design (and the final test)
+    is simulated; the record notes both machines, from where on each; loading the record
     twice into another store makes one run."""
     store = Store(tmp_path)
     passed = iter([False, True])  # not at the job's start, then after the first batch
@@ -158,9 +161,17 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     folder = elsewhere.results / "codesign" / folder.name
 
     monkeypatch.setattr(job, "Evaluator", _Counting)
+    here = machine.segment
+    monkeypatch.setattr(machine, "segment", lambda first: {
+        **here(first), "cpu": "Another CPU", "numpy_kernels": ["X86_V3", "X86_V4"]})
     assert elsewhere.app(*SMOKE, "method=uniform", f"resume={folder}", out="again") == 0
     done = read(folder)
     assert done.meta["status"] == "FINISHED" and [r.evaluation for r in done.records] == [1, 2]
+    first, second = done.meta["machines"]
+    assert (first["from"], second["from"]) == (1, 2) and second["cpu"] == "Another CPU"
+    assert first["cpu"] == machine.cpu_model() and first["libraries"]["numpy"] == np.__version__
+    assert "| machine | evaluations 1-1 on " in of_record(done)
+    assert "; evaluations 2-2 on Another CPU (numpy X86_V3/X86_V4, torch " in of_record(done)
     assert done.records[:1] == stopped.records
     assert _Counting.designs == 1 + 1  # one new design on the training tasks, one test
     assert set(done.meta["final"]["test_tasks"]) == {t["name"] for t in done.meta["tasks"]["test"]}

@@ -4,12 +4,13 @@ record (finished or not)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from codesign.app.config import REPO_ROOT, protocol_label
 from codesign.app.ledger import PAPER_SELECTION
+from codesign.app.machine import same_machine
 from codesign.results.record import RunRecord
 from codesign.results.retest import retests
 
@@ -28,10 +29,26 @@ def _rates(rates: Mapping[str, float]) -> str:
     return ", ".join(f"{k} {v:.2f}" for k, v in rates.items())
 
 
+def machines(segments: Sequence[Mapping[str, Any]], evaluations: int) -> str:
+    """Where a run evaluated: its CPU and kernels, or each segment's where it moved."""
+    moved = [s for i, s in enumerate(segments) if i == 0 or not same_machine(s, segments[i - 1])]
+
+    def kind(s: Mapping[str, Any]) -> str:
+        return (f"{s['cpu']} (numpy {'/'.join(s['numpy_kernels']) or '?'}, torch "
+                f"{s['torch_kernels']}, {'; '.join(s['blas']) or 'no BLAS loaded'})")
+
+    if len(moved) == 1:
+        return kind(moved[0])
+    ends = [s["from"] - 1 for s in moved[1:]] + [evaluations]
+    return "; ".join(f"evaluations {s['from']}-{end} on {kind(s)}"
+                     for s, end in zip(moved, ends, strict=True))
+
+
 def description(params: Mapping[str, Any], status: str, evaluations: int,
                 n_tasks: tuple[int, int], best: Mapping[str, Any] | None,
                 final: Mapping[str, Any] | None, record: Path | None,
-                retested: Mapping[str, Mapping[str, Any]] | None = None) -> str:
+                retested: Mapping[str, Mapping[str, Any]] | None = None,
+                segments: Sequence[Mapping[str, Any]] = ()) -> str:
     """The summary of a run.
 
     Args:
@@ -44,6 +61,7 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
         final: the final evaluation as a record keeps it, None before the run finished.
         record: its record's folder, None without one.
         retested: its record's retests by rule (``codesign.results.retest``), if any.
+        segments: its record's machines (``codesign.app.machine.segment``), if any.
     """
     fingers = "free" if params["fingers"] is None else params["fingers"]
     method = params["method"]
@@ -80,6 +98,8 @@ def description(params: Mapping[str, Any], status: str, evaluations: int,
                   f"{entry['train_success']:.2f})")
         rows.append((f"retest, chosen by {rule}",
                      f"{chosen}: novel objects {entry['test_success']['overall']:.2f}"))
+    if segments:
+        rows.append(("machine", machines(segments, evaluations)))
     rows.append(("record", _where(record)))
     title = f"### {method['label']}, fingers {fingers}, seed {params['seed']}"
     return "\n".join([title, "", "| | |", "| --- | --- |",
@@ -92,4 +112,5 @@ def of_record(record: RunRecord) -> str:
     tasks = meta["tasks"]
     return description(meta["params"], meta["status"], meta["evaluations"],
                        (len(tasks["train"]), len(tasks["test"])), meta.get("best"),
-                       meta.get("final"), record.folder, retests(record))
+                       meta.get("final"), record.folder, retests(record),
+                       meta.get("machines", ()))

@@ -9,8 +9,10 @@ shorter one, ``RunRecord.extended``), holds three files, each rewritten atomical
   RUNNING, FINISHED, KILLED, FAILED) and why it stopped, its configuration (the YAML
   that ``resume`` merges, and resolved), its tags (``git_commit``, ``taskset_digest``,
   ``code_digest``, ``config_digest``...), its inputs' manifests (``inputs.json``), the
-  training and novel tasks, the best design so far and, once finished, the final
-  evaluation on the novel objects (per task, per grasp type, per complexity class).
+  training and novel tasks, the best design so far, once finished the final
+  evaluation on the novel objects (per task, per grasp type, per complexity class), and
+  ``machines``: one segment per process that made or continued the run, from which
+  evaluation on, with its CPU and float kernels (``codesign.app.machine.segment``).
 - ``ledger.jsonl.gz``: one JSON line per batch, ``{"batch": i, "records": [...]}``, each
   record ``dataclasses.asdict(Record)``, read back with ``Record.from_json`` (so fields
   added to ``Record`` pass through unchanged).
@@ -230,7 +232,8 @@ class RunRecord:
         saved = self.optimizer_state()
         if saved is None:
             raise state_file.StateError(f"record {self.id} has no optimizer state")
-        longer = RunRecord.new(folder, record_id, **{**meta, "status": "KILLED"})
+        longer = RunRecord.new(folder, record_id, **{**meta, "status": "KILLED",
+                                                     "machines": self.meta.get("machines", [])})
         batches = [tuple(replace(r, seconds=None) for r in batch) for batch in self.batches]
         longer.checkpoint(batches, state_file.dumps(record_id, *saved))
         return longer

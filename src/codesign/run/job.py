@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
-from codesign.app import artifacts, inputs
+from codesign.app import artifacts, inputs, machine
 from codesign.app import state as state_file
 from codesign.app.config import (
     ConfigError,
@@ -562,6 +562,8 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocols: tuple[Protocol, P
             Ledger(staging / "ledger", run.run_id)
         recorded = len(ledger)
         retries = infra_retries(cfg, run, staging, kept)
+        if kept is not None:
+            kept.meta.setdefault("machines", []).append(machine.segment(recorded + 1))
         checkpoint()
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
