@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 
 from codesign.optim import make_optimizer
 from codesign.optim.cmaes import population_fitness
@@ -66,3 +67,45 @@ def test_separable_is_the_default_and_the_paper_learns_a_full_covariance() -> No
     off_diagonal = full._es.sm.covariance_matrix - np.diag(np.diag(full._es.sm.covariance_matrix))
     assert np.abs(off_diagonal).max() > 1e-6
     assert not np.array_equal(diagonal.ask(4), full.ask(4))
+
+
+def _other_kernels(monkeypatch) -> None:
+    """From now on, pycma's samples differ from this machine's in the last digits, as they
+    do under another BLAS or thread count (its matrix products round differently)."""
+    import cma
+
+    ask_geno = cma.CMAEvolutionStrategy.ask_geno
+
+    def nudged(self, *args, **kwargs):
+        return [g * (1 + 1e-15) for g in ask_geno(self, *args, **kwargs)]
+
+    monkeypatch.setattr(cma.CMAEvolutionStrategy, "ask_geno", nudged)
+
+
+def _made(budget: int) -> tuple[dict, np.ndarray]:
+    """The paper's CMA-ES after ``budget`` evaluations in batches of 2 (a state saved
+    mid-population), and what it asks next."""
+    opt = make_optimizer("cmaes", 40, 0, popsize=7)
+    run(opt, make_problem("hartmann6", dim=40), budget=budget, batch=2)
+    return opt.state_dict(), opt.ask(2)
+
+
+def test_a_state_resumes_under_other_float_kernels(monkeypatch) -> None:
+    """Loaded where eigendecompositions differ in the last digit, a state continues from the
+    saved distribution: the replay ends within REPLAY_TOLERANCE of the saved mean and the
+    next asks are those of the run left alone, to 1e-9. Without the told designs'
+    genotypes (a state saved before they were kept), the replay would end far away, and
+    such a state is refused there."""
+    from codesign.optim.cmaes import REPLAY_TOLERANCE
+
+    state, then = _made(60)
+    _other_kernels(monkeypatch)
+    resumed = make_optimizer("cmaes", 40, 0, popsize=7)
+    resumed.load_state_dict(state)
+    assert np.abs(resumed._es.mean - state["es_mean"].numpy()).max() <= REPLAY_TOLERANCE
+    assert np.abs(resumed.ask(2) - then).max() < 1e-9
+
+    without = {k: v for k, v in state.items() if k not in ("queue_geno", "told_geno")}
+    without["log"] = [{k: v for k, v in e.items() if k != "geno"} for e in state["log"]]
+    with pytest.raises(ValueError, match="a state saved without genotypes replays exactly only"):
+        make_optimizer("cmaes", 40, 0, popsize=7).load_state_dict(without)

@@ -16,10 +16,18 @@ designs tie among themselves and keep their told order. A population made only o
 rejected designs gets equal fitness (zero), i.e. no selection pressure.
 
 State without pickle: pycma's object is not plain data, so the state dict records the
-populations told to pycma (with their fitness) and how many populations were sampled
-between updates. Loading replays that log into a fresh pycma object seeded alike, which
-reproduces it exactly (its random numbers come from our own numpy Generator), then
-checks that the replayed mean equals the saved one.
+populations told to pycma (with their fitness and pycma's genotype of each design) and how
+many populations were sampled between updates. Loading replays that log into a fresh
+pycma object seeded alike (its random numbers come from our own numpy Generator), giving
+it each told design's recorded genotype: pycma takes a design's genotype from the designs
+it sent, and a design its replay did not send bit for bit (another BLAS or thread count
+decomposes the covariance differently in the last digits) would otherwise be mapped back
+from its phenotype, which pycma's bound handling cannot invert, and the replay would end
+far from the saved distribution (0.18-0.36 in the mean, seen on committed runs). With the
+genotypes the replay ends where the saved run was, to the last digits on the same
+machine and within ``REPLAY_TOLERANCE`` on another; the saved queue and told designs get
+their genotypes too, so the run goes on from the designs it already handed out. A state
+saved without genotypes replays as before and must match exactly.
 """
 
 from __future__ import annotations
@@ -36,7 +44,13 @@ import torch
 from codesign.optim.base import Optimizer, check_tell, rng_state, set_rng_state
 from codesign.optim.configs import CMAES_PAPER, CMAESConfig
 
-__all__ = ["CMAESConfig", "CMAESOptimizer", "CMAES_PAPER", "population_fitness"]
+__all__ = ["CMAESConfig", "CMAESOptimizer", "CMAES_PAPER", "REPLAY_TOLERANCE",
+           "population_fitness"]
+
+#: Largest difference (in any coordinate) between the replayed mean and the saved one that
+#: a state with genotypes accepts: float kernels of another machine move the replay in the
+#: last digits, a changed pycma or a wrong log by far more.
+REPLAY_TOLERANCE = 1e-9
 
 
 def population_fitness(scores: np.ndarray) -> np.ndarray:
@@ -102,10 +116,29 @@ class CMAESOptimizer(Optimizer):
         self._queue = np.concatenate([self._queue, np.asarray(self._es.ask())])
         self._asks += 1
 
+    def _genotypes(self, X: np.ndarray) -> np.ndarray:
+        """pycma's genotype of each design of ``X`` it sent, shape (n, dim); NaN rows for
+        designs it did not send (or no longer remembers)."""
+        out = np.full(X.shape, np.nan)
+        for i, x in enumerate(X):
+            entry = self._es.sent_solutions.get(x)
+            if entry is not None and entry.get("geno") is not None:
+                out[i] = entry["geno"]
+        return out
+
+    def _adopt(self, X: np.ndarray, genotypes: np.ndarray) -> None:
+        """Make pycma take each design of ``X`` as one it sent with that genotype (rows
+        of NaN are left to pycma)."""
+        for x, geno in zip(X, genotypes, strict=True):
+            if not np.isnan(geno).any():
+                self._es.sent_solutions.insert(x.copy(), geno=geno.copy(),
+                                               iteration=self._es.countiter)
+
     def _update(self, X: np.ndarray, fitness: np.ndarray) -> None:
         """One pycma update with a full population (fitness is minimized)."""
         if self._asks == 0:  # pycma refuses a tell before any ask in an iteration
             self._sample()
+        genotypes = self._genotypes(X)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # pycma's notes on repaired points
             self._es.tell(list(X), list(fitness))
@@ -114,6 +147,7 @@ class CMAESOptimizer(Optimizer):
                 "asks": self._asks,
                 "X": torch.from_numpy(X.copy()),
                 "fitness": torch.from_numpy(fitness.copy()),
+                "geno": torch.from_numpy(genotypes),
             }
         )
         self._asks = 0
@@ -160,21 +194,34 @@ class CMAESOptimizer(Optimizer):
             "told_scores": torch.from_numpy(self._told_scores.copy()),
             "rng": rng_state(self._rng),
             "es_mean": torch.from_numpy(np.asarray(self._es.mean, dtype=np.float64).copy()),
+            "queue_geno": torch.from_numpy(self._genotypes(self._queue)),
+            "told_geno": torch.from_numpy(self._genotypes(self._told_X)),
         }
 
     def _load_extra_state(self, state: dict[str, Any]) -> None:
         self._rng = np.random.default_rng(self.seed)
         self._es = self._new_es()
         self._log, self._asks = [], 0
+        with_genotypes = "queue_geno" in state
         for entry in state["log"]:
             for _ in range(entry["asks"]):
                 self._sample()
+            if "geno" in entry:
+                self._adopt(entry["X"].numpy(), entry["geno"].numpy())
             self._update(entry["X"].numpy(), entry["fitness"].numpy())
         for _ in range(state["asks"]):
             self._sample()
-        if not np.array_equal(np.asarray(self._es.mean), state["es_mean"].numpy()):
-            raise ValueError("the CMA-ES log does not replay to the saved mean (pycma changed?)")
+        saved, replayed = state["es_mean"].numpy(), np.asarray(self._es.mean)
+        off = float(np.abs(replayed - saved).max()) if len(saved) == len(replayed) else np.inf
+        if off > (REPLAY_TOLERANCE if with_genotypes else 0.0):
+            raise ValueError(f"the CMA-ES log replays to a mean {off:.3g} from the saved one "
+                             + ("(pycma changed?)" if with_genotypes else
+                                "(a state saved without genotypes replays exactly only with "
+                                "the BLAS and thread count it was made with)"))
         self._queue = state["queue"].numpy().copy()
         self._told_X = state["told_X"].numpy().copy()
         self._told_scores = state["told_scores"].numpy().copy()
+        if with_genotypes:
+            self._adopt(self._queue, state["queue_geno"].numpy())
+            self._adopt(self._told_X, state["told_geno"].numpy())
         set_rng_state(self._rng, state["rng"])
