@@ -128,9 +128,15 @@ class CMAESOptimizer(Optimizer):
 
     def _adopt(self, X: np.ndarray, genotypes: np.ndarray) -> None:
         """Make pycma take each design of ``X`` as one it sent with that genotype (rows
-        of NaN are left to pycma)."""
+        of NaN are left to pycma). A design it sent already keeps its entry, its genotype
+        set (a second entry of one design would change what pycma's tell pops)."""
         for x, geno in zip(X, genotypes, strict=True):
-            if not np.isnan(geno).any():
+            if np.isnan(geno).any():
+                continue
+            entry = self._es.sent_solutions.get(x)
+            if entry is not None:
+                entry["geno"] = geno.copy()
+            else:
                 self._es.sent_solutions.insert(x.copy(), geno=geno.copy(),
                                                iteration=self._es.countiter)
 
