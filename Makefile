@@ -4,7 +4,9 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint ui bench calibrate clean
+.PHONY: run test lint ui bench calibrate clean results
+# The experiments docs/results.md reports: add one here, then `make results`.
+RESULTS := table1 fingers
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -24,6 +26,9 @@ lint: $(STAMP)
 
 ui: $(STAMP)
 	$(PY) -m codesign.tracking ui
+
+results: $(STAMP)
+	$(PY) -m codesign.report $(addprefix results/,$(RESULTS)) --out docs/results.md
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

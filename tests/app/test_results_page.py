@@ -66,6 +66,16 @@ def test_the_command_names_experiments_not_the_whole_results_folder() -> None:
     assert args[args.index("--out") + 1] == "docs/results.md"
 
 
+def test_make_results_runs_the_documented_command() -> None:
+    """``make results`` (its ``RESULTS`` line: the one line to change to report another
+    experiment) makes the page with the command on its first line."""
+    (line,) = [line for line in (REPO_ROOT / "Makefile").read_text().splitlines()
+               if line.startswith("RESULTS := ")]
+    experiments = line.removeprefix("RESULTS := ").split()
+    assert documented_command() == [*(f"results/{e}" for e in experiments),
+                                    "--out", "docs/results.md"]
+
+
 def test_the_committed_records_give_the_committed_page(
         checkout: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     made = tables(checkout, monkeypatch)
