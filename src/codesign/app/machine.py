@@ -40,11 +40,11 @@ def numpy_kernels() -> list[str]:
 
 
 def blas() -> list[str]:
-    """Each BLAS or OpenMP pool the process loaded: ``"openblas 0.3.31 Haswell, 1 thread"``."""
+    """Each BLAS or OpenMP pool the process loaded (numpy's and torch's may differ):
+    ``"openblas 0.3.31 Haswell, 1 thread(s)"``."""
     from threadpoolctl import threadpool_info
 
-    return [f"{p.get('internal_api')} {p.get('version')}"
-            + (f" {p['architecture']}" if p.get("architecture") else "")
+    return [" ".join(str(p[k]) for k in ("internal_api", "version", "architecture") if p.get(k))
             + f", {p.get('num_threads')} thread(s)" for p in threadpool_info()]
 
 

@@ -581,7 +581,8 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocols: tuple[Protocol, P
             run.set_tags({NOTE_TAG: description(
                 OmegaConf.to_container(cfg, resolve=True), "FINISHED", len(ledger),
                 (len(ts.train), len(ts.test)), None, outcome.final,
-                None if kept is None else kept.folder)})
+                None if kept is None else kept.folder,
+                segments=() if kept is None else kept.meta.get("machines", ()))})
             run.end("FINISHED")
     except PastDeadline:
         _stop(run, kept, "KILLED", "deadline")
