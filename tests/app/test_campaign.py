@@ -295,9 +295,10 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     sweeps: dict[tuple[str, ...], set[str]] = {}
     seeds: dict[tuple[str, ...], set[int]] = {}
     for record in records:
-        tags = record.meta["tags"]
+        tags, protocol = record.meta["tags"], record.meta["params"]["protocol"]
         sweep = (f"experiment={record.meta['experiment']}", f"budget={tags['budget']}",
-                 f"taskset={tags['taskset']}", f"protocol={tags['protocol']}")
+                 f"taskset={tags['taskset']}", f"protocol={protocol['name']}",
+                 *([f"protocol.test={protocol['test']}"] if protocol.get("test") else []))
         sweeps.setdefault(sweep, set()).add(record.id)
         seeds.setdefault(sweep, set()).add(int(tags["seed"]))
     for sweep, ids in sweeps.items():
