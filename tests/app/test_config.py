@@ -131,6 +131,28 @@ def test_out_of_range_values_are_refused(hydra_ctx, override: str, key: str) -> 
         assert f"{value} is not allowed; use an integer " in str(err.value)
 
 
+@pytest.mark.parametrize(("overrides", "message"), [
+    (["protocol.rescore=slow"], "'slow' is not a protocol; use one of paper, fast, rapid, or "
+                                "null (no re-scores)"),
+    (["protocol=fast", "protocol.rescore=fast"], "'fast' is the search's own protocol, so a "
+                                                 "re-score would repeat each trial"),
+    (["protocol.rescore=fast", "protocol.rescore_top=0", "budget=5"],
+     "0 is not allowed; use an integer 1..budget (5)")])
+def test_a_rescore_protocol_must_be_another_and_its_top_in_range(
+        hydra_ctx, overrides: list[str], message: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        validate(_compose(["protocol=rapid", *overrides]))
+    assert err.value.key.startswith("protocol.rescore") and message in str(err.value)
+
+
+def test_the_protocol_label_names_the_rescores(hydra_ctx) -> None:
+    cfg = _compose(["protocol=rapid", "protocol.rescore=fast", "protocol.test=fast"])
+    validate(cfg)
+    assert protocol_label(cfg.protocol) == "rapid, re-scored fast, tested fast"
+    cfg = _compose(["protocol=rapid", "protocol.rescore=fast", "protocol.rescore_top=3"])
+    assert protocol_label(cfg.protocol) == "rapid, re-scored fast (top 3)"
+
+
 def test_an_unknown_best_design_rule_is_refused(hydra_ctx) -> None:
     with pytest.raises(ConfigError) as err:
         validate(_compose(["best_by=best"]))

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from codesign.app.ledger import Ledger, Record, class_summary, success_summary
-from codesign.app.loop import metric_rows
+from codesign.app.ledger import Ledger, Record, Rescore, class_summary, select, success_summary
+from codesign.app.loop import Rescorer, metric_rows
+from codesign.sim.evaluator import Evaluation
+from codesign.sim.trial import TrialRecord
 
 TYPES = ("power", "power", "pinch", "lateral")
 RUN = "run-a"
@@ -61,3 +65,55 @@ def test_metric_rows_track_the_best_so_far() -> None:
     assert by_key[("train/success_power", 2)] == 0.5 and by_key[("train/success", 2)] == 0.25
     later = {(k, s): v for k, v, s in metric_rows([_record(3, 0.1, (0, 0, 0, 0))], first)}
     assert later[("train/best_score", 3)] == 0.3 and later[("train/best_success", 3)] == 0.25
+
+
+def _rescored(record: Record, score: float, successes: tuple[int, ...]) -> Record:
+    return replace(record, rescore=Rescore("fast", score, successes,
+                                           success_summary(successes, TYPES), (0.0,) * 4))
+
+
+def test_a_run_with_re_scores_chooses_among_them_on_the_re_scores(tmp_path: Path) -> None:
+    """The best design of a run that re-scored some is the best re-score, whatever the
+    search protocol gave the others; both rules choose on the re-scores."""
+    records = [_rescored(_record(1, 0.2), 0.1, (1, 0, 0, 0)), _record(2, 0.9),
+               _rescored(_record(3, 0.5), 0.4, (0, 0, 0, 0)), _record(4, None, (0, 0, 0, 0))]
+    assert select(records, "score").evaluation == 3
+    assert select(records, "success").evaluation == 1
+    assert select(records, "score").as_rescored().score == 0.4
+    ledger = Ledger(tmp_path, RUN)
+    ledger.append(records)
+    assert Ledger.load(tmp_path, RUN).records == records  # the re-scores survive the files
+    assert select([_record(1, 0.2), _record(2, 0.9)], "score").evaluation == 2
+
+
+def test_the_rescorer_takes_each_design_entering_the_top_once() -> None:
+    """``Rescorer.leaders``: the batch's designs among the run's ``top`` by score, a
+    re-scored one by its re-score, that have no re-score yet; ties go to the earlier
+    design, a rejected one never enters."""
+    before = [_rescored(_record(1, 0.9), 0.3, (1, 0, 0, 0)), _record(2, 0.1)]
+    top1, top2 = Rescorer(lambda X: [], "fast", 1), Rescorer(lambda X: [], "fast", 2)
+    batch = [_record(3, 0.3), _record(4, 0.7), _record(5, None, (0, 0, 0, 0))]
+    assert top1.leaders(batch, before) == [1]  # 0.7 beats design 1's re-score, not its 0.9
+    assert top2.leaders(batch, before) == [1]  # 3 ties with 1 and loses to the earlier
+    assert top2.leaders([_record(3, 0.6), _record(4, 0.7)], before) == [0, 1]
+    assert top1.leaders([_record(3, 0.2)], before) == []
+
+
+def test_a_re_score_that_demotes_a_leader_lets_the_next_design_of_its_batch_in() -> None:
+    """The rescorer evaluates again while a re-score lets another of the batch's designs
+    into the top: here design 4 leads, falls under fast, and design 3 is checked next."""
+    told: list[int] = []
+
+    def fast(X: np.ndarray) -> list[Evaluation]:
+        told.extend(len(X) * [0])
+        return [Evaluation(np.asarray(x), -1.0 if x[0] > 0.35 else 0.6, 1.0, 2, (2, 2), None,
+                           tuple(TrialRecord(f"power/o{j}", "power", f"o{j}", 0.0, j == 0)
+                                 for j in range(4)))
+                for x in X]
+
+    before = [_rescored(_record(1, 0.5), 0.4, (1, 0, 0, 0))]
+    out = Rescorer(fast, "fast", 1)([_record(3, 0.6), _record(4, 0.8)], before, TYPES,
+                                    lambda evals, what: 0)
+    assert [r.evaluation for r in out if r.rescore is not None] == [3, 4]
+    assert [r.rescore.score for r in out] == [0.6, -1.0] and len(told) == 2
+    assert select([*before, *out], "score").evaluation == 3

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 from unittest.mock import patch
 
+import numpy as np
 import pytest
 from PIL import Image
 
@@ -183,6 +184,41 @@ def test_the_novel_objects_are_tested_under_protocol_test(store: Store) -> None:
         "the two protocols must tell apart on these tasks for this test to mean anything"
     for grasp, trial in zip([t.grasp_type for t in smoke.test], fast.trials, strict=True):
         assert run.data.metrics[f"test/success_{grasp}"] == float(trial.success)
+
+
+@pytest.mark.slow
+def test_re_scores_under_fast_choose_the_best_design(store: Store) -> None:
+    """``protocol.rescore=fast``: each design whose cheap score beats the best score so far
+    (a re-scored design counting with its re-score) is evaluated again under ``fast``,
+    exactly as a ``fast`` evaluation of it gives; the best design is the best of those
+    re-scores, and its record, summary, tag, metrics and CPU seconds say so."""
+    assert store.app(*SMOKE, "method=uniform", "budget=6", "seed=3", "protocol.rescore=fast",
+                     "tracking.experiment=rescore", out="rescore") == 0
+    (record,) = find(store.results / "rescore")
+    records, final = record.records, record.meta["final"]
+    leaders, best = [], float("-inf")
+    for batch in record.batches:
+        for r in sorted([r for r in batch if r.score is not None],
+                        key=lambda r: (-r.score, r.evaluation)):
+            if r.score <= best:
+                break
+            leaders.append(r.evaluation)
+            best = max(best, r.rescore.score)
+    assert [r.evaluation for r in records if r.rescore is not None] == sorted(leaders)
+    assert len(leaders) >= 2, "a second leader must be checked for this test to mean anything"
+    smoke = load_taskset("smoke")
+    rescored = [r for r in records if r.rescore is not None]
+    fast = evaluate([np.array(r.theta) for r in rescored], smoke.train, "fast", seed=3)
+    assert [r.rescore.score for r in rescored] == [e.score for e in fast]
+    chosen = max(rescored, key=lambda r: (r.rescore.score, -r.evaluation))
+    assert final["evaluation"] == chosen.evaluation and final["score"] == chosen.rescore.score
+    assert final["search_score"] == chosen.score and final["rescore_protocol"] == "fast"
+    assert record.meta["tags"]["protocol"] == "rapid(solver_iterations=50), re-scored fast"
+    assert "re-scored under fast" in record.meta["summary"]
+    run = store.client.get_run(record.meta["mlflow"]["run_id"])
+    assert run.data.metrics["train/rescore"] == rescored[-1].rescore.score
+    assert all(r.cpu_seconds > 0 for r in records if r.score is not None)
+    assert all(r.rescore.cpu_seconds > 0 for r in rescored)
 
 
 def test_an_unknown_test_protocol_fails_with_one_line(store: Store,

@@ -142,11 +142,16 @@ class ProtocolConfig:
     """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides;
     ``test``: the protocol (a name, without the overrides) of the best design's final
     evaluation on the novel objects, e.g. search with ``rapid`` and report ``fast``
-    (null: this protocol, overrides included)."""
+    (null: this protocol, overrides included); ``rescore``: a reference protocol (a name)
+    under which each design that enters the run's ``rescore_top`` best by score is
+    evaluated again on the training tasks; its re-score is what the optimizer is told and
+    what the best design is chosen by (null: no re-scores)."""
 
     name: str = MISSING
     overrides: dict[str, Any] = field(default_factory=dict)
     test: str | None = None
+    rescore: str | None = None
+    rescore_top: int = 1
 
 
 @dataclass
@@ -300,6 +305,16 @@ def validate(cfg: DictConfig) -> None:
     _require(test is None or test in protocols, "protocol.test",
              f"{test!r} is not a protocol; use one of {', '.join(protocols)}, or null (the "
              "run's own)")
+    rescore = cfg.protocol.get("rescore")
+    _require(rescore is None or rescore in protocols, "protocol.rescore",
+             f"{rescore!r} is not a protocol; use one of {', '.join(protocols)}, or null (no "
+             "re-scores)")
+    _require(rescore is None or rescore != cfg.protocol.name or bool(cfg.protocol.overrides),
+             "protocol.rescore", f"{rescore!r} is the search's own protocol, so a re-score "
+             "would repeat each trial; name another protocol, or null")
+    top = cfg.protocol.get("rescore_top", 1)
+    _require(1 <= top <= cfg.budget, "protocol.rescore_top",
+             f"{top} is not allowed; use an integer 1..budget ({cfg.budget})")
     _require(cfg.executor.name in executors, "executor.name",
              f"{cfg.executor.name!r} is not an executor; use one of {', '.join(executors)}")
     _require(1 <= cfg.executor.workers <= MAX_WORKERS, "executor.workers",
@@ -329,12 +344,16 @@ def validate(cfg: DictConfig) -> None:
 def protocol_label(protocol: Any) -> str:
     """The protocol as runs are grouped and shown: its name, with its field overrides when
     it has any (``fast`` or ``fast(solver_iterations=100)``) and the protocol of the novel
-    objects when it is another (``rapid, tested fast``), so that runs of different physics
+    objects when it is another (``rapid, tested fast``), and the reference protocol of its
+    re-scores (``rapid, re-scored fast, tested fast``), so that runs of different physics
     never share a table cell; ``protocol`` is ``cfg.protocol`` or its resolved dict."""
     overrides = protocol["overrides"] or {}
     label = str(protocol["name"])
     if overrides:
         label += f"({','.join(f'{k}={overrides[k]}' for k in sorted(overrides))})"
+    rescore, top = protocol.get("rescore"), protocol.get("rescore_top", 1)
+    if rescore is not None:
+        label += f", re-scored {rescore}" + (f" (top {top})" if top != 1 else "")
     test = protocol.get("test")
     return label if test is None else f"{label}, tested {test}"
 
@@ -361,6 +380,16 @@ def build_test_protocol(cfg: DictConfig) -> Protocol | None:
     from codesign.sim import get_protocol  # imports PyBullet
 
     return get_protocol(cfg.protocol.test)
+
+
+def build_rescore_protocol(cfg: DictConfig) -> Protocol | None:
+    """The reference protocol of the re-scores, ``cfg.protocol.rescore`` by name; None
+    when that is null (no re-scores)."""
+    if cfg.protocol.get("rescore") is None:
+        return None
+    from codesign.sim import get_protocol  # imports PyBullet
+
+    return get_protocol(cfg.protocol.rescore)
 
 
 def build_taskset(cfg: DictConfig) -> TaskSet:

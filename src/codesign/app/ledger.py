@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -29,6 +29,36 @@ log = logging.getLogger(__name__)
 
 ARTIFACT_DIR = "ledger"
 _PATTERN = "batch-*.json"
+
+
+@dataclass(frozen=True)
+class Rescore:
+    """A design evaluated again on the training tasks under the run's reference protocol
+    (``protocol.rescore``), which then chooses the run's best design.
+
+    Attributes:
+        protocol: the reference protocol's name.
+        score: the objective under it.
+        successes: 0/1 per training task, in task order.
+        success: success rate per grasp type and ``overall``.
+        rewards: each training task's episodic reward, in task order.
+        cpu_seconds: CPU seconds of its trials; not part of equality.
+    """
+
+    protocol: str
+    score: float
+    successes: tuple[int, ...]
+    success: dict[str, float]
+    rewards: tuple[float, ...]
+    cpu_seconds: float | None = field(default=None, compare=False)
+
+    @classmethod
+    def from_json(cls, data: dict) -> Rescore:
+        return cls(protocol=str(data["protocol"]), score=float(data["score"]),
+                   successes=tuple(map(int, data["successes"])),
+                   success={k: float(v) for k, v in data["success"].items()},
+                   rewards=tuple(map(float, data["rewards"])),
+                   cpu_seconds=_optional_float(data.get("cpu_seconds")))
 
 
 @dataclass(frozen=True)
@@ -54,6 +84,13 @@ class Record:
             evaluation, divided by the batch's designs); None in batches written before it
             was kept, and in those a run took over from a shorter one (``resume=auto``).
             Not part of a record's equality: two runs of the same designs match.
+        cpu_seconds: CPU seconds of the design: its trials' (in whichever processes ran
+            them) plus its share of the optimizer's ask; independent of other load on the
+            machine, unlike ``seconds``. None in batches written before it was kept. Not
+            part of a record's equality.
+        rescore: its evaluation under the reference protocol, for a design the run
+            re-scored (``protocol.rescore``: it entered the top designs by ``score``);
+            None otherwise.
     """
 
     evaluation: int
@@ -67,6 +104,23 @@ class Record:
     infra_errors: tuple[int, ...] = ()
     rewards: tuple[float, ...] = ()
     seconds: float | None = field(default=None, compare=False)
+    cpu_seconds: float | None = field(default=None, compare=False)
+    rescore: Rescore | None = None
+
+    @property
+    def total_cpu_seconds(self) -> float | None:
+        """CPU seconds of the design with its re-score, None where not measured."""
+        if self.cpu_seconds is None:
+            return None
+        extra = self.rescore.cpu_seconds if self.rescore is not None else 0.0
+        return self.cpu_seconds + (extra or 0.0)
+
+    def as_rescored(self) -> Record:
+        """This record with the score and success of its re-score (itself if none)."""
+        if self.rescore is None:
+            return self
+        return replace(self, score=self.rescore.score, successes=self.rescore.successes,
+                       success=self.rescore.success, rewards=self.rescore.rewards)
 
     @classmethod
     def from_json(cls, data: dict) -> Record:
@@ -79,7 +133,14 @@ class Record:
                                   for f in data.get("failures", ())),
                    infra_errors=tuple(map(int, data.get("infra_errors", ()))),
                    rewards=tuple(map(float, data.get("rewards", ()))),
-                   seconds=None if data.get("seconds") is None else float(data["seconds"]))
+                   seconds=_optional_float(data.get("seconds")),
+                   cpu_seconds=_optional_float(data.get("cpu_seconds")),
+                   rescore=None if data.get("rescore") is None
+                   else Rescore.from_json(data["rescore"]))
+
+
+def _optional_float(value: object) -> float | None:
+    return None if value is None else float(value)
 
 
 def success_summary(successes: np.ndarray, grasp_types: Sequence[str]) -> dict[str, float]:
@@ -125,7 +186,9 @@ PAPER_SELECTION = "score"  # the paper's rule: the default, and that of runs mad
 
 
 def select(records: Sequence[Record], rule: str) -> Record | None:
-    """The record ``rule`` chooses among the scored ones (None: every design rejected).
+    """The record ``rule`` chooses among the scored ones (None: every design rejected);
+    in a run that re-scored designs (``protocol.rescore``), among the re-scored ones, by
+    their re-scores.
 
     Raises:
         ValueError: an unknown rule, naming the rules there are.
@@ -133,6 +196,10 @@ def select(records: Sequence[Record], rule: str) -> Record | None:
     if rule not in SELECTIONS:
         raise ValueError(f"selection {rule!r} is not one of {', '.join(SELECTIONS)}")
     scored = [r for r in records if r.score is not None]
+    rescored = [r for r in scored if r.rescore is not None]
+    if rescored:
+        key = SELECTIONS[rule]
+        return max(rescored, key=lambda r: key(r.as_rescored()))
     return max(scored, key=SELECTIONS[rule]) if scored else None
 
 

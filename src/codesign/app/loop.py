@@ -25,14 +25,15 @@ import logging
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import AbstractContextManager, contextmanager, nullcontext
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from codesign.app import state as state_file
-from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, success_summary
+from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record, Rescore, success_summary
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run
 from codesign.cache import key_digest, write_atomic
@@ -48,6 +49,8 @@ PICKLED_STATE = "optimizer/state.pkl"  # written before state.json; never loaded
 CHECK_METRIC = "train/cost"  # logged for every evaluation, rejected or not
 INFRA_METRIC = "train/infra_errors"  # per batch, at its last evaluation: those it scored (mostly 0)
 SECONDS_METRIC = "train/seconds"  # wall seconds of each timed design
+CPU_METRIC = "train/cpu_seconds"  # CPU seconds of each design (its trials, ask share, re-score)
+RESCORE_METRIC = "train/rescore"  # a re-scored design's score under the reference protocol
 ATTEMPTS_ARTIFACT = "infra/attempts.json"  # every infrastructure error of the run (InfraRetries)
 
 
@@ -153,7 +156,8 @@ Evaluator = Callable[[np.ndarray], "list[Evaluation]"]
 
 
 def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
-               task_types: Sequence[str], seconds: float | None = None) -> list[Record]:
+               task_types: Sequence[str], seconds: float | None = None,
+               ask_cpu_seconds: float | None = None) -> list[Record]:
     """Ledger records of a batch whose first evaluation is number ``first``.
 
     Args:
@@ -162,6 +166,8 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
         first: the number of the batch's first evaluation.
         task_types: the grasp type of each training task (a rejected design scores 0 on each).
         seconds: wall seconds per design of the batch (ask and evaluation), if timed.
+        ask_cpu_seconds: CPU seconds per design of the optimizer's ask, if timed: with
+            each design's trials, its ``cpu_seconds``.
     """
     records = []
     for i, (theta, ev) in enumerate(zip(X, evals, strict=True)):
@@ -174,11 +180,70 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
                               infra_errors=tuple(i for i, t in enumerate(ev.trials)
                                                  if t.infra_error),
                               rewards=tuple(float(t.reward) for t in ev.trials),
-                              seconds=seconds))
+                              seconds=seconds,
+                              cpu_seconds=None if ask_cpu_seconds is None
+                              else ask_cpu_seconds + ev.cpu_seconds))
     return records
 
 
+@dataclass
+class Rescorer:
+    """Re-scores, under the run's reference protocol (``protocol.rescore``), each design of
+    a batch that enters the run's ``top`` designs by score, a re-scored design counting
+    with its re-score: the run's best design is then chosen among these on their re-scores
+    (``ledger.select``), and the optimizer is told a re-scored design's re-score in place
+    of its search score, so that a search protocol's optimism about a region is corrected
+    where it matters (each new leader is checked, and loses its place if the reference
+    protocol disagrees).
+
+    Attributes:
+        evaluator: designs (n, DIM) -> one ``Evaluation`` each, on the training tasks under
+            the reference protocol.
+        protocol: the reference protocol's name.
+        top: how many of the best designs by score are re-scored as they enter.
+    """
+
+    evaluator: Evaluator
+    protocol: str
+    top: int = 1
+
+    def leaders(self, batch: Sequence[Record], before: Sequence[Record]) -> list[int]:
+        """Indices into ``batch`` of its designs among the run's ``top`` by score, a
+        re-scored design by its re-score (ties: the earlier), that have no re-score yet."""
+        scored = [r.as_rescored() for r in [*before, *batch] if r.score is not None]
+        best = sorted(scored, key=lambda r: (-r.score, r.evaluation))[:self.top]
+        numbers = {r.evaluation for r in best}
+        return [i for i, r in enumerate(batch) if r.evaluation in numbers and r.rescore is None]
+
+    def __call__(self, batch: list[Record], before: Sequence[Record], task_types: Sequence[str],
+                 screen: Callable[[Sequence[Evaluation], str], int]) -> list[Record]:
+        """``batch`` with its leaders re-scored, again while a re-score lets another of
+        its designs in; ``screen`` stops the run on their infrastructure errors as on a
+        batch's (``InfraRetries.screen``)."""
+        out = list(batch)
+        while picked := self.leaders(out, before):
+            evals = self.evaluator(np.array([out[i].theta for i in picked]))
+            screen(evals, f"re-scores under {self.protocol} of evaluations "
+                          f"{', '.join(str(out[i].evaluation) for i in picked)}")
+            for i, ev in zip(picked, evals, strict=True):
+                successes = ev.successes.astype(int)
+                out[i] = replace(out[i], rescore=Rescore(
+                    protocol=self.protocol, score=float(ev.score),
+                    successes=tuple(map(int, successes)),
+                    success=success_summary(successes, task_types),
+                    rewards=tuple(float(t.reward) for t in ev.trials),
+                    cpu_seconds=ev.cpu_seconds))
+        return out
+
+
+def _screen_at(retries: InfraRetries, run: Run, step: int, evals: Sequence[Evaluation],
+               what: str) -> int:
+    return retries.screen(run, evals, INFRA_METRIC, step, what)
+
+
 def _tell(optimizer: Optimizer, batch: Sequence[Record]) -> None:
+    """Tell the batch's scores and successes, a re-scored design's re-score."""
+    batch = [r.as_rescored() for r in batch]
     X = np.array([r.theta for r in batch])
     optimizer.tell(X, [r.score for r in batch], np.array([r.successes for r in batch]))
 
@@ -192,7 +257,9 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
     ``train/infra_errors`` at the batch's last evaluation counts its trials scored as
     failed after their infrastructure errors (``InfraRetries``; mostly 0);
     ``train/seconds`` is the wall time of the design (its batch's over its designs), where
-    it was timed.
+    it was timed, ``train/cpu_seconds`` its CPU time (``Record.total_cpu_seconds``);
+    ``train/rescore`` and ``train/rescore_success`` the score and success of
+    a design re-scored under the reference protocol.
     """
     history = list(before)
     rows: list[tuple[str, float, int]] = []
@@ -203,10 +270,15 @@ def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple
                  ("train/rejected", float(r.rejection is not None), step)]
         if r.seconds is not None:
             rows.append((SECONDS_METRIC, r.seconds, step))
+        if r.total_cpu_seconds is not None:
+            rows.append((CPU_METRIC, r.total_cpu_seconds, step))
         rows += [(f"train/success_{k}" if k != "overall" else "train/success", v, step)
                  for k, v in r.success.items()]
         if r.score is not None:
             rows.append(("train/score", r.score, step))
+        if r.rescore is not None:
+            rows += [(RESCORE_METRIC, r.rescore.score, step),
+                     (f"{RESCORE_METRIC}_success", r.rescore.success["overall"], step)]
         scores = [h.score for h in history if h.score is not None]
         if scores:
             rows.append(("train/best_score", max(scores), step))
@@ -298,7 +370,8 @@ def restore(run: Run, optimizer: Optimizer, staging: Path) -> Ledger:
 
 def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Run, budget: int,
              batch: int, task_types: Sequence[str], progress: Progress, retries: InfraRetries,
-             recording: Callable[[], AbstractContextManager[object]] = nullcontext) -> Ledger:
+             recording: Callable[[], AbstractContextManager[object]] = nullcontext,
+             rescorer: Rescorer | None = None) -> Ledger:
     """Ask, evaluate, record and tell until the ledger holds ``budget`` evaluations.
 
     Args:
@@ -314,6 +387,8 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
         recording: a context entered around the recording of each evaluated batch (the
             job's: check the run is still ours, and hold SIGTERM/SIGINT until the batch,
             the optimizer's tell and its state are all saved).
+        rescorer: re-scores the batch's designs that enter the run's top ones under the
+            reference protocol (``protocol.rescore``), None: no re-scores.
 
     Returns:
         The ledger, now of ``budget`` evaluations.
@@ -323,8 +398,9 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
             retries, or the executor was lost (the batch is not recorded).
     """
     while len(ledger) < budget:
-        started = time.perf_counter()
+        started, cpu_started = time.perf_counter(), time.process_time()
         X = np.asarray(optimizer.ask(min(batch, budget - len(ledger))), dtype=float)
+        ask_cpu = (time.process_time() - cpu_started) / len(X)
         before = ledger.records
         first, last = len(before) + 1, len(before) + len(X)
         what = f"evaluations {first}-{last}"
@@ -332,7 +408,12 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
             evals = evaluator(X)
         retries.screen(run, evals, INFRA_METRIC, last, what)
         records = to_records(X, evals, first, task_types,
-                             seconds=(time.perf_counter() - started) / len(X))
+                             seconds=(time.perf_counter() - started) / len(X),
+                             ask_cpu_seconds=ask_cpu)
+        if rescorer is not None:
+            with executor_lost_stops(run, f"the re-scores of {what}"):
+                records = rescorer(records, before, task_types,
+                                   partial(_screen_at, retries, run, last))
         with recording():
             run.log_artifact(ledger.append(records), ARTIFACT_DIR)
             run.log_metrics(metric_rows(records, before))

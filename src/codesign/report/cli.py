@@ -102,6 +102,14 @@ PACE_NOTE = ("Wall seconds per design as the runs measured them (the optimizer's
              "hands its search visits (bigger hands simulate slower), so it moves with the "
              "method and the seed. Rows without a timed design (runs made before designs "
              "were timed) are left out; All plans the sum of the rows shown.")
+SPEND_NOTE = ("Per row of the setups at the largest budget (free finger counts), each "
+              "run's core-hours (its training evaluations and re-scores, the final "
+              "novel-object trials not included) against its best design's success on novel "
+              "objects: the setup that reaches a good hand soonest is up and to the left. "
+              "CPU: every run measured its CPU time (unaffected by other load); wall: some "
+              "did not, and wall seconds are an upper bound on CPU seconds that grows with "
+              "the load the machine had (drawn hollow).")
+SPEND_IMAGE = "spend"
 STANDING_NOTE = ("Every run gathered, finished or not, per setup: the novel-object success "
                  "of each finished run's best design (in brackets, that of its design of "
                  "highest training success where `python -m codesign.results retest --select "
@@ -166,8 +174,9 @@ def seeds_section(results: list[RunResult]) -> str:
 def markdown(groups: list[tuple[str, list[RunResult]]], tables: list[Table],
              class_tables: list[Table], training_tables: list[Table], claims: list[Claims],
              choices: list[tuple[str, list[stats.Selection]]],
-             costs: list[tuple[str, list[pace.Pace]]], collection: Collection,
-             images: dict[str, Path], gallery_section: str, command: str) -> str:
+             costs: list[tuple[str, list[pace.Pace]]], spends: list[pace.Spend],
+             collection: Collection, images: dict[str, Path], gallery_section: str,
+             command: str) -> str:
     """The report: the command, what the runs say, the tables with their PNGs, the claims,
     the gallery (may be "")."""
     results = collection.results
@@ -199,6 +208,9 @@ def markdown(groups: list[tuple[str, list[RunResult]]], tables: list[Table],
         lines += ["## What the runs cost", "", PACE_NOTE, ""]
         for title, rows in costs:
             lines += [f"### {title}", "", pace.pace_markdown(rows), ""] if rows else []
+    if spends:
+        lines += ["### Cost against quality", "", SPEND_NOTE, "", pace.spend_markdown(spends), "",
+                  f"![Novel success against core-hours]({images[SPEND_IMAGE].name})", ""]
     if gallery_section:
         lines += [gallery_section]
     lines += ["## Where the runs stand", "", STANDING_NOTE, "",
@@ -318,12 +330,15 @@ def main(argv: list[str] | None = None) -> int:
                 stats.selections(group)) for label, group in groups]
     costs = [(f"Pace{'' if len(groups) == 1 else f' ({label})'}", pace.paces(group))
              for label, group in groups]
+    spends = pace.spends(groups)
     out = (args.out or default_out(args.sources)).resolve()
     out.parent.mkdir(parents=True, exist_ok=True)
     images = {t.name: write_convergence(t, out.with_name(f"{out.stem}-{t.name}.png"))
               for t in tables}
     images |= {t.name: write_classes(t, out.with_name(f"{out.stem}-{t.name}.png"))
                for t in class_tables}
+    if spends:
+        images[SPEND_IMAGE] = pace.write_spend(spends, out.with_name(f"{out.stem}-spend.png"))
     gallery_folder = None if args.no_gallery else out.with_name(f"{out.stem}-gallery")
     entries = [] if gallery_folder is None else gallery.write_gallery(
         largest_budgets(tables, groups), collection.uri, gallery_folder)
@@ -332,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
     earlier = out.read_text() if out.is_file() else ""
     stale = stale_images(out, earlier, list(images.values()))
     out.write_text(markdown(groups, tables, class_tables, training_tables, claims, choices, costs,
-                            collection, images, section, command))
+                            spends, collection, images, section, command))
     for path in stale:
         path.unlink()
     print(f"Setup: {setup_line(collection.results)}\n")
@@ -348,6 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     for title, rows in costs:
         if rows:
             print(f"{title}\n{pace.pace_markdown(rows)}", end="\n\n")
+    if spends:
+        print(f"Cost against quality\n{pace.spend_markdown(spends)}", end="\n\n")
     print(f"Where the runs stand\n{standing_markdown(collection.results, collection.left_out)}",
           end="\n\n")
     if collection.left_out:

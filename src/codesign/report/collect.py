@@ -18,7 +18,7 @@ from mlflow.tracking import MlflowClient
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import PAPER_SELECTION
-from codesign.app.loop import SECONDS_METRIC
+from codesign.app.loop import CPU_METRIC, SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find, without_later_keys
@@ -49,6 +49,8 @@ class RunResult:
         config: its resolved configuration where the source keeps it (records), else None.
         seconds: wall seconds of each evaluation (index 0: evaluation 1), NaN where it was
             not timed (runs made before timing, or evaluations a resume restored).
+        cpu_seconds: CPU seconds of each evaluation, its re-score included (index 0:
+            evaluation 1), NaN where it was not measured (runs made before CPU time was).
         best_by: the rule that chose the best design (``codesign.app.ledger.SELECTIONS``;
             runs made before the option: ``score``).
         retested: the entries of ``codesign.results.retest`` by rule (the chosen design's
@@ -76,6 +78,7 @@ class RunResult:
     theta: tuple[float, ...] | None = field(default=None, repr=False)
     config: dict | None = field(default=None, repr=False)
     seconds: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
+    cpu_seconds: np.ndarray = field(default_factory=lambda: np.empty(0), repr=False)
     best_by: str = PAPER_SELECTION
     retested: dict[str, dict[str, Any]] = field(default_factory=dict, repr=False)
     variant: str = ""
@@ -107,8 +110,8 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         return None
     if "test/success" not in metrics:  # every design was rejected: nothing was tested
         return None
-    curve, seconds = (_history(client, run.info.run_id, key, int(tags["budget"]))
-                      for key in (CURVE_METRIC, SECONDS_METRIC))
+    curve, seconds, cpu = (_history(client, run.info.run_id, key, int(tags["budget"]))
+                           for key in (CURVE_METRIC, SECONDS_METRIC, CPU_METRIC))
     return RunResult(
         run_id=run.info.run_id, experiment_id=run.info.experiment_id, method=tags["method"],
         fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
@@ -120,7 +123,8 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
                   if f"test/success_class_{c}" in metrics},
         score=metrics.get("best/score", np.nan),
         train_success=metrics.get("best/train_success", np.nan), seconds=seconds,
-        best_by=tags.get("best_by", PAPER_SELECTION), retested=_retested(client, run))
+        cpu_seconds=cpu, best_by=tags.get("best_by", PAPER_SELECTION),
+        retested=_retested(client, run))
 
 
 @dataclass(frozen=True)
@@ -276,6 +280,8 @@ def _from_record(record: RunRecord, variant: str) -> RunResult | None:
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
         config=meta["params"], best_by=tags.get("best_by", PAPER_SELECTION),
         seconds=np.array([np.nan if r.seconds is None else r.seconds for r in record.records]),
+        cpu_seconds=np.array([np.nan if r.total_cpu_seconds is None else r.total_cpu_seconds
+                              for r in record.records]),
         retested=retests(record), variant=variant)
 
 

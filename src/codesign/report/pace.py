@@ -1,12 +1,16 @@
 """What the runs cost to simulate: per row, the wall seconds per design they measured, the
-core-hours they spent, and what the campaign's next step would take at that pace."""
+core-hours they spent, and what the campaign's next step would take at that pace; and per
+row, the core-hours of a run against the novel success of its hand."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from codesign.report.collect import RunResult
 from codesign.report.stats import labelled_rows
@@ -64,3 +68,90 @@ def pace_markdown(rows: Sequence[Pace]) -> str:
         lines.append(f"| {r.label} | {r.runs} | {r.timed} | {r.median:.1f} | {r.spent:.1f} | "
                      f"{r.planned:.1f} |")
     return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class Spend:
+    """One row's cost per run against the quality of its hands.
+
+    Attributes:
+        row: the row's label (a method).
+        setup: its setup's label (task set, protocol, budget).
+        core_hours: per run, the core-hours of its evaluations (re-scores included, the
+            final novel-object trials not).
+        measure: ``CPU`` where every run measured CPU time, else ``wall`` (wall seconds: an
+            upper bound on CPU time that grows with the load on the machine).
+        novel: per run, the best design's success on novel objects.
+    """
+
+    row: str
+    setup: str
+    core_hours: tuple[float, ...]
+    measure: str
+    novel: tuple[float, ...]
+
+
+def _run_hours(run: RunResult) -> tuple[float, str] | None:
+    """The run's core-hours and their measure, None when some evaluation has neither."""
+    for values, measure in ((run.cpu_seconds, "CPU"), (run.seconds, "wall")):
+        if values.size and not np.isnan(values).any():
+            return float(values.sum()) / 3600, measure
+    return None
+
+
+def spends(groups: Sequence[tuple[str, Sequence[RunResult]]]) -> list[Spend]:
+    """The free-finger rows of the setups at the largest budget among ``groups``, each with
+    its runs' cost and novel success; a row with a run whose cost is unknown is left out."""
+    if not groups:
+        return []
+    budget = max(runs[0].budget for _, runs in groups)
+    out = []
+    for setup, runs in groups:
+        if runs[0].budget != budget:
+            continue
+        for label, row in labelled_rows([r for r in runs if r.fingers is None]):
+            hours = [_run_hours(r) for r in row]
+            if any(h is None for h in hours):
+                continue
+            measure = "CPU" if all(m == "CPU" for _, m in hours) else "wall"
+            out.append(Spend(label, setup, tuple(h for h, _ in hours), measure,
+                             tuple(r.test["overall"] for r in row)))
+    return out
+
+
+def _mean_sd(values: np.ndarray) -> str:
+    return f"{values.mean():.2f}" + (f" ± {values.std(ddof=1):.2f}" if values.size > 1 else "")
+
+
+def spend_markdown(rows: Sequence[Spend]) -> str:
+    """The rows as a markdown table: core-hours per run and novel success, mean and sd."""
+    lines = ["| Row | Setup | Runs | Core-hours per run | Measured | Novel success |",
+             "|" + " --- |" * 6]
+    for r in rows:
+        hours, novel = np.array(r.core_hours), np.array(r.novel)
+        lines.append(f"| {r.row} | {r.setup} | {len(r.novel)} | {_mean_sd(hours)} | "
+                     f"{r.measure} | {_mean_sd(novel)} |")
+    return "\n".join(lines)
+
+
+def write_spend(rows: Sequence[Spend], path: Path) -> Path:
+    """The PNG: per row, each run's novel success against its core-hours (small), and the
+    row's mean with one standard deviation each way (large; hollow: wall time)."""
+    figure = Figure(figsize=(8.5, 4.5), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.subplots()
+    for i, r in enumerate(rows):
+        hours, novel = np.array(r.core_hours), np.array(r.novel)
+        face = f"C{i % 10}" if r.measure == "CPU" else "none"
+        axes.scatter(hours, novel, s=14, color=f"C{i % 10}", alpha=0.5)
+        axes.errorbar(hours.mean(), novel.mean(),
+                      xerr=hours.std(ddof=1) if hours.size > 1 else None,
+                      yerr=novel.std(ddof=1) if novel.size > 1 else None,
+                      fmt="os"[i // 10 % 2], markersize=9, markerfacecolor=face,
+                      color=f"C{i % 10}", label=f"{r.row}: {r.setup} (n={novel.size}, "
+                                                f"{r.measure})")
+    axes.set(xlabel="core-hours per run", ylabel="success on novel objects", ylim=(-0.02, 1.02),
+             xlim=(0, None), title="Novel success against cost: runs (dots), mean ± sd")
+    axes.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="x-small")
+    figure.savefig(path, dpi=110)
+    return path

@@ -39,7 +39,7 @@ import numpy as np
 
 from codesign.app import state as state_file
 from codesign.app.config import RUNTIME_KEYS
-from codesign.app.ledger import PAPER_SELECTION, Record
+from codesign.app.ledger import PAPER_SELECTION, Record, select
 from codesign.cache import key_digest, write_atomic
 from codesign.optim.configs import LABO_ADDED
 
@@ -57,6 +57,8 @@ class RecordError(ValueError):
 # computes what a config without them did: left out of the digest while they hold it, so
 # that the records made before they existed keep their digests (``resume=auto`` finds them).
 LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): PAPER_SELECTION,
+                                          ("protocol", "rescore"): None,
+                                          ("protocol", "rescore_top"): 1,
                                           **{("method", "options", k): v
                                              for k, v in LABO_ADDED.items()}}
 
@@ -205,12 +207,12 @@ class RunRecord:
             self.state = state_text
             compact = _compact(json.loads(state_text), self.records)
             _write_gzip(self.folder / STATE_FILE, json.dumps(compact, separators=(",", ":")))
-        scored = [r for r in self.records if r.score is not None]
-        best = max(scored, key=lambda r: (r.score, -r.evaluation)) if scored else None
+        best = select(self.records, PAPER_SELECTION)
+        shown = None if best is None else best.as_rescored()
         self.meta["evaluations"] = len(self.records)
         self.meta["best"] = None if best is None else {
-            "evaluation": best.evaluation, "score": best.score, "cost": best.cost,
-            "success": best.success, "theta": list(best.theta)}
+            "evaluation": best.evaluation, "score": shown.score, "cost": best.cost,
+            "success": shown.success, "theta": list(best.theta)}
         self.save()
 
     def save(self, **changes: Any) -> None:

@@ -23,6 +23,7 @@ from codesign.app.config import (
     ConfigError,
     build_optimizer,
     build_protocol,
+    build_rescore_protocol,
     build_taskset,
     build_test_protocol,
     merge_resumed,
@@ -43,6 +44,7 @@ from codesign.app.loop import (
     REFUSED_STATE,
     InfraRetries,
     Optimizer,
+    Rescorer,
     executor_lost_stops,
     optimize,
     restore,
@@ -113,8 +115,10 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
 
 
 def run_name(cfg: DictConfig) -> str:
+    """``turbo-free-s0``; ``turbo-free-s0-rescored-fast`` for a run with re-scores."""
     fingers = "free" if cfg.fingers is None else f"{cfg.fingers}f"
-    return f"{cfg.method.label}-{fingers}-s{cfg.seed}"
+    rescore = cfg.protocol.get("rescore")
+    return f"{cfg.method.label}-{fingers}-s{cfg.seed}" + (f"-rescored-{rescore}" if rescore else "")
 
 
 def resumed_config(cfg: DictConfig, run: Run, explicit: Sequence[str], staging: Path) -> DictConfig:
@@ -222,11 +226,15 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
         test_success, by_class, test_tasks = (outcome[k] for k in
                                               ("test_success", "test_by_class", "test_tasks"))
     design = decode(theta, fingers=cfg.fingers)
-    final = {"evaluation": best.evaluation, "score": best.score,
-             "train_success": best.success["overall"], "cost": design.cost,
+    shown = best.as_rescored()
+    final = {"evaluation": best.evaluation, "score": shown.score,
+             "train_success": shown.success["overall"], "cost": design.cost,
              "fingers": design.n_fingers, "segments": list(design.segments),
              "n_segments": design.n_segments, "theta": list(best.theta),
              "test_success": test_success, "test_by_class": by_class, "test_tasks": test_tasks}
+    if best.rescore is not None:  # score and train_success are the reference protocol's
+        final |= {"rescore_protocol": best.rescore.protocol, "search_score": best.score,
+                  "search_success": best.success["overall"]}
     run.log_metrics([row for row in final_rows(final, step) if run.metric_at(row[0], step) is None])
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
     meta = {"fingers": design.n_fingers, "segments": list(design.segments),
@@ -258,8 +266,12 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
         design = decode(np.array(best.theta), fingers=cfg.fingers)
         per_type = "  ".join(f"{k} {v:.2f}" for k, v in outcome.test_success.items())
         chosen = "" if cfg.best_by == PAPER_SELECTION else f", chosen by {cfg.best_by}"
-        lines += [f"  best score      {best.score:.4f} (evaluation {best.evaluation}, "
-                  f"training success {best.success['overall']:.2f}{chosen})",
+        shown = best.as_rescored()
+        if best.rescore is not None:
+            chosen += (f"; re-scored under {best.rescore.protocol}, {cfg.protocol.name} gave "
+                       f"{best.score:.4f} and {best.success['overall']:.2f}")
+        lines += [f"  best score      {shown.score:.4f} (evaluation {best.evaluation}, "
+                  f"training success {shown.success['overall']:.2f}{chosen})",
                   f"  novel objects   {per_type} ({n_test} tasks)",
                   "  by complexity   " + "  ".join(f"{k} {v:.2f}"
                                                    for k, v in outcome.test_by_class.items()),
@@ -565,9 +577,13 @@ def _work(cfg: DictConfig, run: Run, staging: Path, protocols: tuple[Protocol, P
         if kept is not None:
             kept.meta.setdefault("machines", []).append(machine.segment(recorded + 1))
         checkpoint()
+        reference = build_rescore_protocol(cfg)
+        rescorer = None if reference is None else Rescorer(
+            Evaluator(ts.train, reference, evaluator.executor, seed=cfg.seed,
+                      fingers=cfg.fingers), cfg.protocol.rescore, cfg.protocol.rescore_top)
         with Progress(cfg.budget, done=len(ledger)) as progress:
             optimize(optimizer, evaluator, ledger, run, cfg.budget, cfg.batch,
-                     [t.grasp_type for t in ts.train], progress, retries, recording)
+                     [t.grasp_type for t in ts.train], progress, retries, recording, rescorer)
         tester = evaluator if test_protocol == protocol else Evaluator(
             ts.test, test_protocol, evaluator.executor, seed=cfg.seed, fingers=cfg.fingers)
         outcome = finalize(cfg, run, ledger, ts, protocol, staging, tester, retries)

@@ -60,6 +60,12 @@ class Evaluation:
         return float(np.mean(picked)) if picked else 0.0
 
     @property
+    def cpu_seconds(self) -> float:
+        """CPU seconds of its trials, summed over the processes that ran them (0 when
+        rejected)."""
+        return float(sum(t.cpu_seconds for t in self.trials))
+
+    @property
     def infra_errors(self) -> tuple[TrialRecord, ...]:
         """Its trials that failed for a reason outside the design (``TrialRecord.infra_error``)."""
         return tuple(t for t in self.trials if t.infra_error)

@@ -29,7 +29,7 @@ from collections import deque
 from collections.abc import Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -72,11 +72,13 @@ class TrialWorker:
     def run(self, job: TrialJob) -> TrialRecord:
         """The job's record; a trial that raises (a missing or broken object file, a
         PyBullet error) is recorded as an infrastructure error, with the reason."""
+        started = time.thread_time()
         design = decode(job.theta, fingers=job.fingers)
         try:
-            return self.sim.run(design, job.task, job.protocol, job.seed)
+            record = self.sim.run(design, job.task, job.protocol, job.seed)
         except Exception as err:
-            return _infra_record(job, f"trial raised {type(err).__name__}: {err}")
+            record = _infra_record(job, f"trial raised {type(err).__name__}: {err}")
+        return replace(record, cpu_seconds=time.thread_time() - started)
 
     def close(self) -> None:
         self.sim.close()

@@ -7,7 +7,7 @@ in it; nothing about the simulator lives at module level.
 from __future__ import annotations
 
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as pb
@@ -38,6 +38,8 @@ class TrialRecord:
             the protocol's ``trial_deadline``). Such a trial says nothing about the hand:
             the app stops the run rather than score it. A blowup of the simulation
             (``rollout.Blowup``) is the design's doing: a grasp failure, not this.
+        cpu_seconds: CPU seconds the trial took in the thread that ran it (0 where it
+            was not measured); not part of a record's equality.
     """
 
     task: str
@@ -48,6 +50,7 @@ class TrialRecord:
     failure: str | None = None
     steps: int = 0
     infra_error: bool = False
+    cpu_seconds: float = field(default=0.0, compare=False)
 
     @classmethod
     def failed(cls, task: Task, protocol: Protocol, reason: str, steps: int = 0,
