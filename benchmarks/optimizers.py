@@ -7,7 +7,7 @@ tell (budgets 50, 100 and 200 are read off this one trajectory), the seconds of 
 and tell with the phase times the optimizer reports (``last_timings``: training, GP fit,
 acquisition), what the GP learned (its lengthscales, when the optimizer exposes ``gp``),
 the method's resolved config, a fingerprint of the code it ran and the git commit. A file
-that exists is skipped, so runs can be split over sessions and resumed.
+that exists is skipped, so runs can be split over several calls and resumed.
 
 Initial designs: every method of a seed starts from the same designs. They are the first
 rows of ``numpy.random.default_rng(seed).random((n, 185))``, which is what ``uniform``
@@ -526,7 +526,7 @@ def wins(pairs: list[tuple[float, float]]) -> float:
 
 
 def check_targets(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
-    """Lines saying, per model-based method, whether it meets issue 12's targets.
+    """Lines saying, per model-based method, whether it meets the benchmark's targets.
 
     At 200 evaluations the method's median best must exceed uniform's and CMA-ES's (the
     better of the ``cmaes`` variants) on every problem, and it must beat uniform on at
@@ -888,7 +888,7 @@ def aggregate(
         "fingerprint (the optimizer's module and its `codesign` imports, the problems, "
         "the harness version), same budget and batch.",
         "",
-        "## Targets (issue 12)",
+        "## Targets",
         "",
         "At 200 evaluations the best model-based method beats uniform and CMA-ES in median "
         "on every problem and beats uniform on at least 8 of 10 seeds; at 100 evaluations "

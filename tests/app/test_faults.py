@@ -54,6 +54,26 @@ def test_killed_at_many_points_and_resumed_equals_left_alone(store: Store,
         "no metric step logged twice"
 
 
+@pytest.mark.slow
+def test_a_run_told_its_re_scores_resumes_as_left_alone(store: Store, tmp_path: Path) -> None:
+    """TuRBO told re-scores under ``fast`` (``protocol.rescore``), killed between a batch's
+    record and its tell: the resume tells that batch's re-scores again and goes on as the
+    run left alone, re-scoring nothing twice."""
+    args = ["taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=turbo",
+            "method.options.n_init=2", "method.options.num_restarts=2",
+            "method.options.raw_samples=64", "budget=6", "batch=2", "seed=1",
+            "protocol.rescore=fast", "tracking.experiment=faults-rescore"]
+    assert store.app(*args, out="rescore-alone") == 0
+    alone = fingerprint(store.uri, store.run_id("rescore-alone"), tmp_path / "alone")
+    assert sum(r["rescore"] is not None for r in alone["records"]) >= 2
+    chain = run_chain(args, store.uri, ["recorded:2"], tmp_path,
+                      finish=lambda a: _in_process(store, a))
+    assert chain.kills == [("recorded:2", True)] and (chain.lost, chain.recomputed) == (0, 0)
+    resumed = fingerprint(store.uri, chain.run_id, tmp_path / "resumed")
+    for key in ("status", "records", "best_theta", "best_score"):
+        assert resumed[key] == alone[key], key
+
+
 def test_processes_creating_one_fresh_store_at_once(tmp_path: Path) -> None:
     uri = f"sqlite:///{tmp_path / 'mlflow.db'}"
     code = f"from codesign.app.tracking import ensure_experiment as e; print(e({uri!r}, 'x'))"

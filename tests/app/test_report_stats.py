@@ -19,7 +19,15 @@ from codesign.design import reference_theta
 from codesign.report.cli import main as report
 from codesign.report.collect import LeftOut, RunResult, best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
-from codesign.report.pace import PLANNED_BUDGET, PLANNED_SEEDS, pace_markdown, paces
+from codesign.report.pace import (
+    PLANNED_BUDGET,
+    PLANNED_SEEDS,
+    pace_markdown,
+    paces,
+    spend_markdown,
+    spends,
+    write_spend,
+)
 from codesign.report.standing import standing_markdown
 from codesign.report.stats import (
     Resolution,
@@ -220,6 +228,36 @@ def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) 
     assert everything.planned == pytest.approx(labo.planned + bo.planned)
     assert "| LABO | 5 | 10 | 20.0 | 0.1 | 5.6 |" in pace_markdown([labo])
     assert paces([replace(r, seconds=np.full(2, np.nan)) for r in results]) == []
+
+
+def test_cost_against_quality_sums_each_run_and_says_how_it_was_measured(
+        records: Path, tmp_path: Path) -> None:
+    """A run's core-hours are its CPU seconds where every design measured them, else its
+    wall seconds (the row then says wall); a row with a run that has neither is left out,
+    and so are the setups below the largest budget."""
+    results = [r for r in from_records(records).results if r.fingers is None]
+    cpu = {"labo": [30.0, 6.0], "bo": [np.nan, 3.0]}
+    results = [replace(r, seconds=np.array([3600.0, 3600.0]) if r.method != "uniform" else
+                       np.array([np.nan, 1.0]), cpu_seconds=np.array(cpu.get(r.method,
+                                                                          [9.0, 9.0])))
+               for r in results]
+    results = [replace(r, budget=200) for r in results]
+    smaller = [replace(r, budget=100, run_id=f"{r.run_id}-100") for r in results]
+    groups = [("budget 100", smaller), ("budget 200", results)]
+    rows = {r.row: r for r in spends(groups)}
+    assert set(rows) == {"LABO", "BO", "Uniform", "CMA-ES"}
+    assert rows["LABO"].core_hours == (pytest.approx(36.0 / 3600),) * 5
+    assert rows["LABO"].measure == "CPU" and rows["LABO"].setup == "budget 200"
+    assert rows["BO"].measure == "wall" and rows["BO"].core_hours == (2.0,) * 5
+    assert rows["Uniform"].measure == "CPU"  # untimed wall, measured CPU
+    assert rows["LABO"].novel == tuple(r.test["overall"] for r in results if r.method == "labo")
+    unknown = [replace(r, cpu_seconds=np.full(2, np.nan)) if r.method == "uniform" else r
+               for r in results]
+    assert "Uniform" not in {r.row for r in spends([("budget 200", unknown)])}
+    table = spend_markdown([rows["BO"]])
+    assert table.splitlines()[2].startswith("| BO | budget 200 | 5 | 2.00 ± 0.00 | wall | ")
+    picture = write_spend(list(rows.values()), tmp_path / "spend.png")
+    assert Image.open(picture).size[0] > 0
 
 
 def test_where_the_runs_stand_puts_every_run_in_its_row_and_seed(records: Path) -> None:

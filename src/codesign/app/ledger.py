@@ -85,8 +85,8 @@ class Record:
             was kept, and in those a run took over from a shorter one (``resume=auto``).
             Not part of a record's equality: two runs of the same designs match.
         cpu_seconds: CPU seconds of the design: its trials' (in whichever processes ran
-            them) plus its share of the optimizer's ask; independent of other load on the
-            machine, unlike ``seconds``. None in batches written before it was kept. Not
+            them) plus its share of the optimizer's ask; other load on the machine inflates it
+            far less than ``seconds``. None in batches written before it was kept. Not
             part of a record's equality.
         rescore: its evaluation under the reference protocol, for a design the run
             re-scored (``protocol.rescore``: it entered the top designs by ``score``);

@@ -421,5 +421,6 @@ def optimize(optimizer: Optimizer, evaluator: Evaluator, ledger: Ledger, run: Ru
             run.log_metrics(_loss_rows(optimizer, len(ledger)))
             _save_state(run, optimizer, len(ledger), ledger.folder.parent)
         best = ledger.best()
-        progress.update(len(records), None if best is None else best.score, records[-1].score)
+        progress.update(len(records), None if best is None else best.as_rescored().score,
+                        records[-1].score)
     return ledger

@@ -79,8 +79,8 @@ class Spend:
         setup: its setup's label (task set, protocol, budget).
         core_hours: per run, the core-hours of its evaluations (re-scores included, the
             final novel-object trials not).
-        measure: ``CPU`` where every run measured CPU time, else ``wall`` (wall seconds: an
-            upper bound on CPU time that grows with the load on the machine).
+        measure: ``CPU`` where every run measured CPU time, else ``wall`` (wall seconds,
+            which grow with the load the machine had).
         novel: per run, the best design's success on novel objects.
     """
 

@@ -226,7 +226,8 @@ class RunRecord:
         """A new record ``record_id`` in ``folder`` holding this record's evaluations and
         optimizer state as the first of a longer run's (``meta``: that run's name, config,
         params, tags, inputs, tasks...), KILLED so that a resume continues it. Their
-        wall times are left out (``seconds`` None): the longer run did not spend them.
+        times are left out (``seconds`` and ``cpu_seconds`` None): the longer run did not
+        spend them.
 
         Raises:
             codesign.app.state.StateError: this record's optimizer state is broken.
@@ -236,7 +237,8 @@ class RunRecord:
             raise state_file.StateError(f"record {self.id} has no optimizer state")
         longer = RunRecord.new(folder, record_id, **{**meta, "status": "KILLED",
                                                      "machines": self.meta.get("machines", [])})
-        batches = [tuple(replace(r, seconds=None) for r in batch) for batch in self.batches]
+        batches = [tuple(replace(r, seconds=None, cpu_seconds=None) for r in batch)
+                   for batch in self.batches]
         longer.checkpoint(batches, state_file.dumps(record_id, *saved))
         return longer
 

@@ -116,14 +116,22 @@ def install(point: str, n: int, signum: int = signal.SIGKILL) -> None:
         _half_upload(n, str(Path(loop.STATE_ARTIFACT).parent))
 
 
+def _timeless(record: dict[str, Any]) -> dict[str, Any]:
+    """A ledger record's JSON without its times (they differ between two runs of it)."""
+    out = {k: v for k, v in record.items() if k not in ("seconds", "cpu_seconds")}
+    if out.get("rescore"):
+        out["rescore"] = {k: v for k, v in out["rescore"].items() if k != "cpu_seconds"}
+    return out
+
+
 def fingerprint(uri: str, run_id: str, scratch: Path) -> dict[str, Any]:
     """What a finished run must share with the same run left alone: its status, every
     ledger record (evaluation, theta, score, cost, rejection, per-task successes), every
-    metric's ``(step, value)`` history (a duplicated step shows; of ``train/seconds``, a
-    wall time, the steps alone) and the best design."""
+    metric's ``(step, value)`` history (a duplicated step shows; of ``train/seconds`` and
+    ``train/cpu_seconds``, times, the steps alone) and the best design."""
     from mlflow.tracking import MlflowClient
 
-    from codesign.app.loop import SECONDS_METRIC
+    from codesign.app.loop import CPU_METRIC, SECONDS_METRIC
 
     client = MlflowClient(tracking_uri=uri)
     run = client.get_run(run_id)
@@ -132,11 +140,10 @@ def fingerprint(uri: str, run_id: str, scratch: Path) -> dict[str, Any]:
     for path in sorted(folder.glob("batch-*.json")):
         payload = json.loads(path.read_text())
         owners.add(payload.get("run_id"))
-        records += [{k: v for k, v in r.items() if k != "seconds"}  # wall time differs
-                    for r in payload["records"]]
+        records += [_timeless(r) for r in payload["records"]]
     best = json.loads(Path(client.download_artifacts(run_id, "best/theta.json",
                                                      str(scratch / run_id))).read_text())
-    metrics = {key: sorted((m.step, None if key == SECONDS_METRIC else m.value)  # wall time
+    metrics = {key: sorted((m.step, None if key in (SECONDS_METRIC, CPU_METRIC) else m.value)
                            for m in client.get_metric_history(run_id, key))
                for key in run.data.metrics}
     return {"status": run.info.status, "records": records, "owners": sorted(map(str, owners)),
