@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test lint ui bench calibrate clean results
 # The experiments docs/results.md reports: add one here, then `make results`.
-RESULTS := table1 fingers
+RESULTS := table1 fingers fidelity
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

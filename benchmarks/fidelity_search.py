@@ -8,7 +8,9 @@ re-scored under it, else evaluated here on the record's training tasks), and the
 core-hours (CPU seconds where every design measured them, else wall seconds, marked).
 Then each setup against the reference setup (searched under ``--reference`` throughout),
 paired by seed: the mean difference in novel success with a 95% t interval, and the ratio
-of mean core-hours.
+of mean core-hours where both sides measured CPU time (wall seconds grow with the load the
+machine had, so a ratio of them says little; ``benchmarks/run_cost.py`` estimates such a
+run's CPU time).
 
 Example::
 
@@ -97,9 +99,11 @@ def main(argv: list[str] | None = None) -> int:
             interval = f"[{diff.mean() - half:+.2f}, {diff.mean() + half:+.2f}]"
         mine = np.mean([by_seed[s][2] for s in seeds])
         theirs = np.mean([base[s][2] for s in seeds])
+        both_cpu = all(by_seed[s][3] == base[s][3] == "CPU" for s in seeds)
+        ratio = f"{mine / theirs:.2f}" if both_cpu else "- (wall time on a side)"
         print(f"| {setup} | {', '.join(map(str, seeds))} | "
               f"{np.mean([by_seed[s][0] for s in seeds]):.2f} | {diff.mean():+.2f} "
-              f"{interval} | {mine:.2f} | {mine / theirs:.2f} |")
+              f"{interval} | {mine:.2f} | {ratio} |")
     return 0
 
 

@@ -41,6 +41,8 @@ def test_a_cheap_search_is_paired_with_the_reference_one_by_seed(
     assert paired.startswith("| rapid, tested fast | 0 | ")
     difference = novel - fast.meta["final"]["test_success"]["overall"]
     assert f"| {difference:+.2f} [one seed] |" in paired
+    fast_hours = sum(r.total_cpu_seconds for r in fast.records) / 3600
+    assert paired.endswith(f" | {hours:.2f} | {hours / fast_hours:.2f} |")  # both CPU
 
 
 @pytest.mark.slow
