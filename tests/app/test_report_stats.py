@@ -16,6 +16,7 @@ from scipy import stats
 
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
+from codesign.report import summary
 from codesign.report.cli import main as report
 from codesign.report.collect import LeftOut, RunResult, best_theta, from_records
 from codesign.report.gallery import best_run, write_gallery
@@ -525,3 +526,10 @@ def test_a_run_without_a_theta_is_left_out_of_the_gallery(store: Store, records:
     lonely = replace(table, rows=(replace(table.rows[0], results=(ghost,)),))
     assert write_gallery([lonely], store.uri, tmp_path) == []
     assert f"gallery: no hand for {table.rows[0].label}: run no-such-run" in caplog.text
+
+
+def test_a_table_of_one_row_is_summed_up_as_that_row(records: Path) -> None:
+    bo = [r for r in from_records(records).results if r.fingers is None and r.method == "bo"]
+    text = summary.to_markdown([("one setup", bo)], [[]])
+    assert text.splitlines()[-1] == "- **One setup.** Table 1 (5 seeds): BO at 0.15 ± 0.05 " \
+                                    "(paper 0.37) on novel objects."
