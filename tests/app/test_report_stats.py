@@ -255,6 +255,9 @@ def test_cost_against_quality_sums_each_run_and_says_how_it_was_measured(
     unknown = [replace(r, cpu_seconds=np.full(2, np.nan)) if r.method == "uniform" else r
                for r in results]
     assert "Uniform" not in {r.row for r in spends([("budget 200", unknown)])}
+    mixed = [replace(r, cpu_seconds=np.full(2, np.nan)) if r.seed < 2 else r for r in results]
+    assert {r.row: r.measure for r in spends([("budget 200", mixed)])}["LABO"] == \
+        "CPU for 3, wall for 2"
     table = spend_markdown([rows["BO"]])
     assert table.splitlines()[2].startswith("| BO | budget 200 | 5 | 2.00 ± 0.00 | wall | ")
     picture = write_spend(list(rows.values()), tmp_path / "spend.png")

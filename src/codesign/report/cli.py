@@ -107,8 +107,8 @@ SPEND_NOTE = ("Per row of the setups at the largest budget (free finger counts),
               "novel-object trials not included) against its best design's success on novel "
               "objects: the setup that reaches a good hand soonest is up and to the left. "
               "CPU: every run measured its CPU time (which other load inflates far less than "
-              "wall time, though not to nothing); wall: some did not, and their wall "
-              "seconds grow with the load the machine had (drawn hollow).")
+              "wall time, though not to nothing); wall: none did, and wall seconds grow with "
+              "the load the machine had (a row with any wall time is drawn hollow).")
 SPEND_IMAGE = "spend"
 STANDING_NOTE = ("Every run gathered, finished or not, per setup: the novel-object success "
                  "of each finished run's best design (in brackets, that of its design of "

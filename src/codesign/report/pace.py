@@ -79,8 +79,8 @@ class Spend:
         setup: its setup's label (task set, protocol, budget).
         core_hours: per run, the core-hours of its evaluations (re-scores included, the
             final novel-object trials not).
-        measure: ``CPU`` where every run measured CPU time, else ``wall`` (wall seconds,
-            which grow with the load the machine had).
+        measure: ``CPU`` where every run measured CPU time, ``wall`` where none did (wall
+            seconds, which grow with the load the machine had), else how many did which.
         novel: per run, the best design's success on novel objects.
     """
 
@@ -113,7 +113,9 @@ def spends(groups: Sequence[tuple[str, Sequence[RunResult]]]) -> list[Spend]:
             hours = [_run_hours(r) for r in row]
             if any(h is None for h in hours):
                 continue
-            measure = "CPU" if all(m == "CPU" for _, m in hours) else "wall"
+            cpu = sum(m == "CPU" for _, m in hours)
+            measure = "CPU" if cpu == len(hours) else "wall" if not cpu else \
+                f"CPU for {cpu}, wall for {len(hours) - cpu}"
             out.append(Spend(label, setup, tuple(h for h, _ in hours), measure,
                              tuple(r.test["overall"] for r in row)))
     return out
