@@ -155,6 +155,15 @@ class Optimizer(Protocol):
 Evaluator = Callable[[np.ndarray], "list[Evaluation]"]
 
 
+def _outcome(ev: Evaluation, task_types: Sequence[str]) -> dict[str, Any]:
+    """An evaluation's 0/1 per task, success summary and rewards (a rejected design: 0 on
+    every task, no rewards), as ``Record`` and ``Rescore`` keep them."""
+    successes = ev.successes.astype(int) if ev.trials else np.zeros(len(task_types), int)
+    return {"successes": tuple(int(s) for s in successes),
+            "success": success_summary(successes, task_types),
+            "rewards": tuple(float(t.reward) for t in ev.trials)}
+
+
 def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
                task_types: Sequence[str], seconds: float | None = None,
                ask_cpu_seconds: float | None = None) -> list[Record]:
@@ -171,15 +180,12 @@ def to_records(X: np.ndarray, evals: Sequence[Evaluation], first: int,
     """
     records = []
     for i, (theta, ev) in enumerate(zip(X, evals, strict=True)):
-        successes = ev.successes.astype(int) if ev.trials else np.zeros(len(task_types), int)
         records.append(Record(evaluation=first + i, theta=tuple(float(v) for v in theta),
                               score=ev.score, cost=float(ev.cost), rejection=ev.rejection,
-                              successes=tuple(int(s) for s in successes),
-                              success=success_summary(successes, task_types),
+                              **_outcome(ev, task_types),
                               failures=tuple(t.failure for t in ev.trials),
                               infra_errors=tuple(i for i, t in enumerate(ev.trials)
                                                  if t.infra_error),
-                              rewards=tuple(float(t.reward) for t in ev.trials),
                               seconds=seconds,
                               cpu_seconds=None if ask_cpu_seconds is None
                               else ask_cpu_seconds + ev.cpu_seconds))
@@ -226,12 +232,8 @@ class Rescorer:
             screen(evals, f"re-scores under {self.protocol} of evaluations "
                           f"{', '.join(str(out[i].evaluation) for i in picked)}")
             for i, ev in zip(picked, evals, strict=True):
-                successes = ev.successes.astype(int)
                 out[i] = replace(out[i], rescore=Rescore(
-                    protocol=self.protocol, score=float(ev.score),
-                    successes=tuple(map(int, successes)),
-                    success=success_summary(successes, task_types),
-                    rewards=tuple(float(t.reward) for t in ev.trials),
+                    protocol=self.protocol, score=float(ev.score), **_outcome(ev, task_types),
                     cpu_seconds=ev.cpu_seconds))
         return out
 
