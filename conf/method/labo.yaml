@@ -35,4 +35,5 @@ options:
   metric_weight: 0.0    # metric-learning term (Grosnit et al. 2021): off
   surrogate: latent     # the GP models the score over latents (raw: over designs)
   candidates: 2048      # decoded latents per proposal (surrogate=raw)
+  restart: false        # a collapsed latent box is reset (true: restarted, as turbo's)
 start: []   # designs asked first: reference and/or theta JSON files

@@ -1,4 +1,4 @@
-"""LABO's variants (weighted retraining, the metric term, the raw surrogate) and the
+"""LABO's variants (weighted retraining, the metric term, the raw surrogate, restarts) and the
 reading of states and configs written before they existed."""
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ def test_the_metric_term_prefers_latents_that_rank_like_the_scores() -> None:
 
 
 @pytest.mark.parametrize("options", [{"rank_weight_k": 1e-3}, {"metric_weight": 0.1},
-                                     {"surrogate": "raw"}])
+                                     {"surrogate": "raw"}, {"restart": True}])
 def test_each_variant_proposes_deterministically_and_resumes(tmp_path, options) -> None:
     def fresh():
         return make_optimizer("labo", 185, 3, cache_dir=str(tmp_path), **TINY, **options)
@@ -77,6 +77,30 @@ def test_each_variant_proposes_deterministically_and_resumes(tmp_path, options) 
     np.testing.assert_array_equal(resumed.ask(2), opt.ask(2))
     inputs = opt.gp.train_inputs[0].shape[-1]
     assert inputs == (185 if options.get("surrogate") == "raw" else 32)
+
+
+@pytest.mark.parametrize("surrogate", ["latent", "raw"])
+def test_a_collapsed_latent_box_restarts_from_uniform_designs_only_with_restart(
+        tmp_path, surrogate) -> None:
+    collapsing = {"length_init": 0.8, "length_min": 0.5, "failure_tolerance": 1}
+
+    def after_a_failed_batch(restart: bool):
+        opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY, **collapsing,
+                             surrogate=surrogate, restart=restart)
+        _told(opt, 8)
+        X = opt.ask(2)
+        opt.tell(X, np.full(2, opt.history.scores.min() - 1.0), PROBLEM.labels(X))
+        return opt
+
+    restarted, reset = after_a_failed_batch(True), after_a_failed_batch(False)
+    assert (restarted.restarts, reset.restarts) == (1, 0)
+    assert restarted.region.length == reset.region.length == 0.8
+    assert restarted.in_initial_design and not reset.in_initial_design
+    resumed = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **TINY, **collapsing,
+                             surrogate=surrogate, restart=True)
+    resumed.load_state_dict(restarted.state_dict())
+    np.testing.assert_array_equal(resumed.ask(2), restarted.ask(2))
+    assert resumed.restarts == 1
 
 
 def test_a_state_from_before_the_variants_loads_and_another_config_does_not(tmp_path) -> None:
@@ -107,6 +131,7 @@ def test_configs_without_the_new_options_keep_their_digest() -> None:
     ({"rank_weight_k": 0.0}, "rank_weight_k must be > 0 or None"),
     ({"metric_weight": -1.0}, "metric_weight must be >= 0"),
     ({"candidates": 0}, "candidates must be > 0"),
+    ({"restart": True, "trust_region": False}, "restart needs trust_region=true"),
 ])
 def test_bad_variant_options_are_refused_in_one_line(options, message) -> None:
     with pytest.raises(ValueError, match=message):

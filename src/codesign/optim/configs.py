@@ -256,8 +256,9 @@ class LABOConfig(TuRBOConfig):
     values are ``LABO_PAPER``.
 
     Attributes:
-        trust_region: Propose in a TuRBO box around the best design's latent (reset, not
-            restarted, when it collapses) instead of the whole latent cube.
+        trust_region: Propose in a TuRBO box around the best design's latent instead of
+            the whole latent cube; a collapsed box is reset around the same best design
+            (or restarted, with ``restart``).
         anchored: In the trust region, shift the decoded proposals by the best design's
             round-trip error (``best - decoder(encoder(best))``), so that the region's
             centre decodes to the best design itself, not to a worse design near it.
@@ -282,6 +283,9 @@ class LABOConfig(TuRBOConfig):
             designs; the acquisition picks among ``candidates`` decoded latents of the
             region, so the GP's inputs never move when the networks retrain).
         candidates: Decoded latents scored by the acquisition per proposal (``raw``).
+        restart: When the latent box collapses, restart as ``turbo`` does: a new uniform
+            initial design and a GP on the designs told since (the networks keep
+            training on every told design); False resets the box around the same best.
     """
 
     trust_region: bool = True
@@ -300,6 +304,7 @@ class LABOConfig(TuRBOConfig):
     metric_weight: float = 0.0
     surrogate: str = "latent"
     candidates: int = 2048
+    restart: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -310,6 +315,9 @@ class LABOConfig(TuRBOConfig):
             raise ValueError("LABOConfig.rank_weight_k must be > 0 or None")
         if self.metric_weight < 0:
             raise ValueError("LABOConfig.metric_weight must be >= 0")
+        if self.restart and not self.trust_region:
+            raise ValueError("LABOConfig.restart needs trust_region=true (the whole latent "
+                             "cube has no region to restart)")
         if self.pretrain_steps < 0 or self.train_steps < 0:
             raise ValueError("LABOConfig.pretrain_steps and train_steps must be >= 0")
         if self.kl_weight < 0:
@@ -321,6 +329,7 @@ class LABOConfig(TuRBOConfig):
 #: digests, ``codesign.results.record.LATER_KEYS``, fill them in).
 LABO_ADDED: dict[str, Any] = {
     "rank_weight_k": None, "metric_weight": 0.0, "surrogate": "latent", "candidates": 2048,
+    "restart": False,
 }
 
 

@@ -27,8 +27,9 @@ Schedule:
 
 Variants (options, off by default; docs/labo.md measures them): ``rank_weight_k``
 (weighted retraining, Tripp et al. 2020), ``metric_weight`` (a metric-learning term,
-Grosnit et al. 2021) and ``surrogate="raw"`` (the GP models the score over the designs
-themselves and the acquisition chooses among decoded latents of the region).
+Grosnit et al. 2021), ``surrogate="raw"`` (the GP models the score over the designs
+themselves and the acquisition chooses among decoded latents of the region) and
+``restart`` (a collapsed latent box restarts from new uniform designs, as ``turbo``'s).
 
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
 the networks, their pretraining, training and state; LABO is ``bo`` over it.
@@ -325,7 +326,8 @@ class LABOOptimizer(BOOptimizer):
     ) -> None:
         config = config or LABOConfig()
         region = TrustRegion.from_config(config) if config.trust_region else None
-        super().__init__(dim, seed, config, LatentSpace(dim, seed, config, logger), region)
+        super().__init__(dim, seed, config, LatentSpace(dim, seed, config, logger), region,
+                         restart=config.restart)
 
     @classmethod
     def from_options(cls, dim: int, seed: int, options: dict[str, Any]) -> LABOOptimizer:
