@@ -73,15 +73,6 @@ PEERS = ("tpe", "ngopt")
 HARNESS_VERSION = 1
 #: Phase names of ``last_timings`` in report order, with their column titles.
 PHASES = {"prepare": "training (prepare)", "fit": "fit", "acquisition": "acquisition"}
-#: What the report this benchmark replaced measured (kept in the new report).
-PREVIOUS = (
-    "The report this one replaces (docs/optimizers_benchmark.md at commit 5b8b247) ran "
-    "Hartmann-6 on 6 fixed axes only, in batches of 10, 3 seeds: uniform 2.78, CMA-ES "
-    "2.92, BO 2.35, LABO (fast preset) 1.14 and LABO (tuned) 2.47 median best at 200 "
-    "evaluations, and timed one iteration at 200 told designs: BO 0.98 s (Matern, paper "
-    "acquisition) or 12.8 s (BoTorch's default kernel), LABO 5.9 s (paper) or 1.4 s "
-    "(fast preset)."
-)
 #: The report keeps whatever follows this line in the file it replaces (hand-written notes).
 NOTES_MARKER = "<!-- notes: kept by the aggregate command -->"
 #: Seeds a target needs per problem before it can be decided.
@@ -953,10 +944,6 @@ def aggregate(
         "methods' code must be the one these cells ran, or new cells start):",
         "",
         *(continue_commands(cells) or ["    (nothing left)"]),
-        "",
-        "## The previous report",
-        "",
-        PREVIOUS,
         "",
     ]
     return "\n".join(out), targets
