@@ -8,7 +8,12 @@ Reads run records (``codesign.results.record``: ``record.json``, ``ledger.jsonl.
    finger count of the best design and the share of the proposals (after the first
    ``--init`` designs) with that count, the share rejected, the step of each proposal
    from the best design told before its batch (mean absolute change per coordinate of
-   theta), the mean score of the proposals.
+   theta), the mean score of the proposals, and, for a method with a trust region (its
+   state says which), the evaluations at which the region collapsed: the run's designs
+   and scores told again to a fresh optimizer of its config (``tell`` alone: no network
+   is trained and no proposal made), counting the region's resets. ``turbo`` restarts
+   there (a new initial design); ``labo`` resets the box around the same best design
+   unless its ``restart`` is set.
 2. **Networks** (runs whose state holds LABO's networks, loaded with
    ``RunRecord.optimizer_state()``): round-trip error ``|theta - decoder(encoder(theta))|``
    (mean per coordinate) of the 10 best told designs, of all told designs and of 200
@@ -50,6 +55,8 @@ from codesign.design.layout import LAYOUT
 from codesign.optim.base import History, Told
 from codesign.optim.configs import LABOConfig
 from codesign.optim.labo import LABOOptimizer, LatentSpace
+from codesign.optim.registry import make_optimizer
+from codesign.optim.space import TrustRegion
 from codesign.results import record as records
 
 #: Sides of the latent box whose anchored step table 2 reports.
@@ -107,7 +114,44 @@ def proposal_row(run: records.RunRecord, budget: int, init: int, batch: int) -> 
         "fingers": int(count[best]), "same": float((count[later] == count[best]).mean()),
         "rejected": float(np.isnan(scores[later]).mean()), "step": float(np.median(steps)),
         "mean": float(np.nanmean(scores[later])),
+        "collapses": collapses(run, budget, batch),
     }
+
+
+class _CountedRegion(TrustRegion):
+    """A trust region that notes the number of designs told at each of its resets."""
+
+    told = 0
+    resets: list[int]
+
+    def reset(self) -> None:
+        self.resets.append(self.told)
+        super().reset()
+
+
+def collapses(run: records.RunRecord, budget: int, batch: int) -> list[int] | None:
+    """Evaluations (1-based counts of designs told) after which the run's trust region
+    collapsed, replayed from its first ``budget`` designs; None for a run whose state
+    holds no region (see the module docstring)."""
+    saved = run.optimizer_state()
+    state = None if saved is None else saved[1]
+    if state is None or "length_init" not in state.get("config", {}):
+        return None
+    config = {**state["config"], **({"cache": False} if state["method"] == "labo" else {})}
+    opt = make_optimizer(state["method"], state["dim"], state["seed"], **config)
+    region = getattr(opt, "region", None)
+    if region is None:
+        return None
+    counted = _CountedRegion(region.length_init, region.length_min, region.length_max,
+                             region.success_tolerance, region.failure_tolerance)
+    counted.resets = []
+    opt.region = counted
+    theta, scores, _ = arrays(run, budget)
+    for start in range(0, len(theta), batch):
+        rows = slice(start, start + batch)
+        counted.told = min(start + batch, len(theta))
+        opt.tell(theta[rows], [None if np.isnan(v) else float(v) for v in scores[rows]])
+    return counted.resets
 
 
 def labo_optimizer(run: records.RunRecord) -> LABOOptimizer | None:
@@ -203,11 +247,12 @@ def page(props: list[dict[str, Any]], nets: list[dict[str, Any]],
              f"Written by `{command}` (`benchmarks/labo_diagnosis.py` says what each "
              "column measures).", "", "## 1. Proposals", "",
              "| run | best | at | fingers of best | proposals with that count | rejected | "
-             "step to best so far (per coordinate) | mean score of proposals |",
-             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+             "step to best so far (per coordinate) | mean score of proposals | "
+             "region collapses (after evaluation) |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines += [f"| {r['run']} | {r['best']:.2f} | {r['at']} | {r['fingers']} | "
-              f"{r['same']:.2f} | {r['rejected']:.2f} | {r['step']:.3f} | {r['mean']:.2f} |"
-              for r in props]
+              f"{r['same']:.2f} | {r['rejected']:.2f} | {r['step']:.3f} | {r['mean']:.2f} | "
+              f"{_collapses(r['collapses'])} |" for r in props]
     if nets:
         sides = " | ".join(f"step, box {s}" for s in BOX_SIDES)
         lines += ["", "## 2. Networks (last state)", "",
@@ -236,6 +281,11 @@ def page(props: list[dict[str, Any]], nets: list[dict[str, Any]],
                   f"[{r['drift'][0]:.3f}, {r['drift'][2]:.3f}] | {r['next']:.3f} | "
                   f"{r['majority']:.3f} |" for r in drifts]
     return "\n".join(lines) + "\n"
+
+
+def _collapses(at: list[int] | None) -> str:
+    """A cell of table 1's last column: ``-`` without a region, else ``n (e1, e2, ...)``."""
+    return "-" if at is None else f"{len(at)} ({', '.join(map(str, at))})" if at else "0"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -43,10 +43,28 @@ def test_the_page_measures_a_labo_run_and_a_run_that_never_moves(tmp_path) -> No
                                 "still-x", "--budget", "10", "--init", "2",
                                 "--drift", "labo-x-s0", "--out", str(out)]) == 0
     text = out.read_text()
-    rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in text.splitlines()
+    proposals = text.split("## 2. Networks")[0]
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ") for line in proposals.splitlines()
             if line.startswith("| labo-x-s0") or line.startswith("| still-x-s0")}
     assert rows["still-x-s0"][6] == "0.000" and rows["still-x-s0"][4] == "1.00"
+    assert rows["still-x-s0"][8] == "- |" and rows["labo-x-s0"][8] == "0 |"
     assert "## 2. Networks" in text and "## 4. Drift (replayed)" in text
     drift = [line for line in text.splitlines()[text.splitlines().index("## 4. Drift (replayed)"):]
              if line.startswith("| labo-x-s0")]
     assert drift and drift[0].split(" | ")[1] == "2"  # phases after 4, 6 and 8 designs
+
+
+def test_region_collapses_replayed_from_a_record_match_the_live_restarts(tmp_path) -> None:
+    opt = make_optimizer("turbo", 185, 0, n_init=4, num_restarts=2, raw_samples=32,
+                         length_init=0.8, length_min=0.3, failure_tolerance=1)
+    score = 0.0
+    for _ in range(6):  # 2 initial batches, then 4 batches that never improve
+        X = opt.ask(2)
+        score -= 1.0
+        opt.tell(X, [score, score], PROBLEM.labels(X))
+    h = opt.history
+    assert opt.restarts == 1
+    _record(tmp_path / "runs" / "t", "turbo-x-s0", h.X, h.scores, h.labels, opt.state_dict())
+    (run,) = labo_diagnosis.load(tmp_path / "runs", ["turbo-x"], 12)
+    # told 4, then 0.8 -> 0.4 -> 0.2 < 0.3 after the second failing batch: 8 designs
+    assert labo_diagnosis.collapses(run, 12, 2) == [8]
