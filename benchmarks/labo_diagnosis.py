@@ -114,39 +114,37 @@ def proposal_row(run: records.RunRecord, budget: int, init: int, batch: int) -> 
         "fingers": int(count[best]), "same": float((count[later] == count[best]).mean()),
         "rejected": float(np.isnan(scores[later]).mean()), "step": float(np.median(steps)),
         "mean": float(np.nanmean(scores[later])),
-        "collapses": collapses(run, budget, batch),
+        "collapses": collapses(run, theta, scores, batch),
     }
 
 
 class _CountedRegion(TrustRegion):
     """A trust region that notes the number of designs told at each of its resets."""
 
-    told = 0
-    resets: list[int]
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.told = 0
+        self.resets: list[int] = []
 
     def reset(self) -> None:
         self.resets.append(self.told)
         super().reset()
 
 
-def collapses(run: records.RunRecord, budget: int, batch: int) -> list[int] | None:
-    """Evaluations (1-based counts of designs told) after which the run's trust region
-    collapsed, replayed from its first ``budget`` designs; None for a run whose state
-    holds no region (see the module docstring)."""
+def collapses(run: records.RunRecord, theta: np.ndarray, scores: np.ndarray,
+              batch: int) -> list[int] | None:
+    """Evaluations (counts of designs told) after which the run's trust region collapsed,
+    replayed from its designs ``theta`` (N, 185) and ``scores`` (N,; NaN: rejected); None
+    for a run whose state holds no region (see the module docstring)."""
     saved = run.optimizer_state()
     state = None if saved is None else saved[1]
     if state is None or "length_init" not in state.get("config", {}):
         return None
     config = {**state["config"], **({"cache": False} if state["method"] == "labo" else {})}
     opt = make_optimizer(state["method"], state["dim"], state["seed"], **config)
-    region = getattr(opt, "region", None)
-    if region is None:
+    if getattr(opt, "region", None) is None:
         return None
-    counted = _CountedRegion(region.length_init, region.length_min, region.length_max,
-                             region.success_tolerance, region.failure_tolerance)
-    counted.resets = []
-    opt.region = counted
-    theta, scores, _ = arrays(run, budget)
+    counted = opt.region = _CountedRegion.from_config(opt.config)
     for start in range(0, len(theta), batch):
         rows = slice(start, start + batch)
         counted.told = min(start + batch, len(theta))
@@ -285,7 +283,9 @@ def page(props: list[dict[str, Any]], nets: list[dict[str, Any]],
 
 def _collapses(at: list[int] | None) -> str:
     """A cell of table 1's last column: ``-`` without a region, else ``n (e1, e2, ...)``."""
-    return "-" if at is None else f"{len(at)} ({', '.join(map(str, at))})" if at else "0"
+    if at is None:
+        return "-"
+    return f"{len(at)} ({', '.join(map(str, at))})" if at else "0"
 
 
 def main(argv: Sequence[str] | None = None) -> int:

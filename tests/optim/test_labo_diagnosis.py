@@ -67,4 +67,5 @@ def test_region_collapses_replayed_from_a_record_match_the_live_restarts(tmp_pat
     _record(tmp_path / "runs" / "t", "turbo-x-s0", h.X, h.scores, h.labels, opt.state_dict())
     (run,) = labo_diagnosis.load(tmp_path / "runs", ["turbo-x"], 12)
     # told 4, then 0.8 -> 0.4 -> 0.2 < 0.3 after the second failing batch: 8 designs
-    assert labo_diagnosis.collapses(run, 12, 2) == [8]
+    theta, scores, _ = labo_diagnosis.arrays(run, 12)
+    assert labo_diagnosis.collapses(run, theta, scores, 2) == [8]

@@ -33,10 +33,10 @@ def _table1(table: Table) -> str:
     best, worst = _extremes(table)
     seeds = sorted({len(r.seeds) for r in table.rows})
     span = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
-    labo = [r for r in table.rows if r.key == "labo" and r not in (best, worst)]
-    also = f"; LABO {_stat(labo[0])}" if labo else ""
     if len(table.rows) == 1:
         return f"Table 1 ({span} seeds): {best.label} at {_stat(best)} on novel objects."
+    labo = [r for r in table.rows if r.key == "labo" and r not in (best, worst)]
+    also = f"; LABO {_stat(labo[0])}" if labo else ""
     return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
             f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}.")
 
