@@ -32,12 +32,14 @@ from codesign.report.pace import (
 from codesign.report.standing import standing_markdown
 from codesign.report.stats import (
     Resolution,
+    against_best,
     holm,
     mean_interval,
     paper_claims,
     paper_gaps,
     resolution,
     resolution_markdown,
+    rivals_markdown,
     t_test_p,
     welch_difference,
 )
@@ -392,6 +394,8 @@ def test_the_report_writes_claims_and_classes(records: Path, tmp_path: Path,
         in text
     assert "| LABO | ours | -3.00 ± 1.58 | 0.50 ± 0.00 | 0.62 ± 0.06 | 5 |" in text
     assert "Training score" in printed
+    assert "## Against the best method" in text and "Against the best method" in printed
+    assert "| BO | LABO | 5 | -0.47 |" in text  # LABO, the best row, is the reference
     for png in ("results-table1-classes.png", "results-table2-classes.png"):
         assert (tmp_path / png).stat().st_size > 0 and f"]({png})" in text
     assert "## Best hands" not in text and not (tmp_path / "results-gallery").exists()
@@ -536,3 +540,34 @@ def test_a_table_of_one_row_is_summed_up_as_that_row(records: Path) -> None:
     text = summary.to_markdown([("one setup", bo)], [[]])
     assert text.splitlines()[-1] == "- **One setup.** Table 1 (5 seeds): BO at 0.15 ± 0.05 " \
                                     "(paper 0.37) on novel objects."
+
+
+def test_each_row_is_paired_against_the_best_of_the_projects_methods() -> None:
+    """TuRBO tops the project's rows; TPE (a peer) is above it at every seed but is never
+    the reference; uniform trails TuRBO by 0.2 at each seed (no spread: the interval is
+    the point), BO by 0.03 on average with a spread that holds 0."""
+    turbo = [RunResult(run_id=f"t{s}", experiment_id="0", method="turbo", fingers=None, seed=s,
+                       taskset="smoke", protocol="fast", budget=2, cost=1.0,
+                       test={"overall": 0.5 + 0.1 * s}, curve=np.zeros(2), score=-float(s))
+             for s in range(3)]
+    others = {"tpe": (0.1, 0.1, 0.1), "uniform": (-0.2, -0.2, -0.2), "bo": (-0.2, 0.1, 0.01)}
+    runs = list(turbo)
+    for method, gaps in others.items():
+        runs += [replace(r, run_id=f"{method}{r.seed}", method=method,
+                         test={"overall": r.test["overall"] + gap}, score=r.score - 1.0)
+                 for r, gap in zip(turbo, gaps, strict=True)]
+    runs.append(replace(turbo[0], run_id="b9", method="bo", seed=9))  # no TuRBO run of seed 9
+    got = {r.label: r for r in against_best(runs)}
+    assert set(got) == {"Uniform", "BO", "TPE (Optuna)"}
+    assert {r.reference for r in got.values()} == {"TuRBO"}
+    assert got["Uniform"].novel == pytest.approx(-0.2)
+    assert (got["Uniform"].novel_low, got["Uniform"].novel_high) == pytest.approx((-0.2, -0.2))
+    assert got["Uniform"].verdict == "behind" and got["TPE (Optuna)"].verdict == "ahead"
+    assert got["BO"].seeds == 3 and got["BO"].novel == pytest.approx(-0.03)
+    assert got["BO"].verdict == "not resolved"
+    assert got["BO"].score == pytest.approx(-1.0)
+    assert against_best([r for r in runs if r.method == "tpe"]) == []
+    single = against_best([turbo[0], replace(turbo[0], run_id="u", method="uniform")])
+    assert single == [], "a row of one run is not a reference"
+    table = rivals_markdown(list(got.values()))
+    assert "| Uniform | TuRBO | 3 | -0.20 | [-0.20, -0.20] | behind | -1.00 |" in table

@@ -4,7 +4,8 @@ SOURCE is a folder of run records (``results/``, the default, or ``results/table
 an MLflow experiment name (``table1``) or a sweep folder
 (``multirun/2024-05-01/12-00-00``). The tables (Table 1 and 2, the same per complexity
 class, a Welch t interval for each ordering the paper claims and the seeds each would
-need at the spread measured) are printed and written as markdown with a convergence PNG
+need at the spread measured, each Table 1 row paired by seed against the best of the
+project's methods) are printed and written as markdown with a convergence PNG
 per table and a PNG per class table beside it, and a gallery of each row's best hand in
 ``<out stem>-gallery/`` (the rows of each setup's largest budget); the table PNGs beside
 the markdown and the hands in the gallery that an earlier report left and this one no
@@ -85,6 +86,14 @@ STATS_NOTE = (f"Each claim of the paper against our runs: the difference in mean
               f"paired t test's two-sided p and that p adjusted by Holm's step-down over "
               f"the claims of the table with 2 or more paired seeds, whose verdict keeps "
               f"the chance of any false verdict among them at {1 - stats.LEVEL:.0%}.")
+RIVALS_NOTE = ("Each Table 1 row against the best row of the project's own methods (the "
+               "highest mean novel success; TPE and NGOpt, the peers from Optuna and "
+               "Nevergrad, are never the reference), paired by seed: the mean over the seeds "
+               "both ran of the row's value minus the reference's, with a "
+               f"{stats.LEVEL:.0%} t interval (seeds - 1 degrees of freedom), for novel "
+               "success and for the training score the search maximized. \"ahead\" where "
+               "the novel-success interval is above 0, \"behind\" below, \"not resolved\" "
+               "where it contains 0.")
 SELECTION_NOTE = ("The tables above report the design of highest training score, as the paper "
                   "does (runs made with `best_by=success` have tables of their own and are "
                   "not paired here). `python -m codesign.results retest --select success` "
@@ -173,12 +182,13 @@ def seeds_section(results: list[RunResult]) -> str:
 
 def markdown(groups: list[tuple[str, list[RunResult]]], tables: list[Table],
              class_tables: list[Table], training_tables: list[Table], claims: list[Claims],
+             rivals: list[tuple[str, list[stats.Rival]]],
              choices: list[tuple[str, list[stats.Selection]]],
              costs: list[tuple[str, list[pace.Pace]]], spends: list[pace.Spend],
              collection: Collection, images: dict[str, Path], gallery_section: str,
              command: str) -> str:
     """The report: the command, what the runs say, the tables with their PNGs, the claims,
-    the gallery (may be "")."""
+    the rows against the best method, the gallery (may be "")."""
     results = collection.results
     where = "run records" if collection.records else f"runs of the tracking store " \
                                                       f"`{collection.uri}`"
@@ -199,6 +209,10 @@ def markdown(groups: list[tuple[str, list[RunResult]]], tables: list[Table],
         lines += [stats.to_markdown(comparisons, title) if comparisons
                   else f"### {title}\n\nNo claim has runs on both of its sides.", ""]
         lines += [seeds, ""] if seeds else []
+    if any(rows for _, rows in rivals):
+        lines += ["## Against the best method", "", RIVALS_NOTE, ""]
+        for title, rows in rivals:
+            lines += [f"### {title}", "", stats.rivals_markdown(rows), ""] if rows else []
     if any(rows for _, rows in choices):
         lines += ["## Choosing the best design: by score or by training success", "",
                   SELECTION_NOTE, ""]
@@ -326,6 +340,8 @@ def main(argv: list[str] | None = None) -> int:
     training_tables = [by_training(t) for t in tables]
     claims = [(f"Orderings{'' if len(groups) == 1 else f' ({label})'}", stats.paper_claims(group),
                seeds_section(group)) for label, group in groups]
+    rivals = [(f"Against the best method{'' if len(groups) == 1 else f' ({label})'}",
+               stats.against_best(group)) for label, group in groups]
     choices = [(f"Choice of the best design{'' if len(groups) == 1 else f' ({label})'}",
                 stats.selections(group)) for label, group in groups]
     costs = [(f"Pace{'' if len(groups) == 1 else f' ({label})'}", pace.paces(group))
@@ -346,8 +362,8 @@ def main(argv: list[str] | None = None) -> int:
     section = gallery.to_markdown(entries, out) if entries else ""
     earlier = out.read_text() if out.is_file() else ""
     stale = stale_images(out, earlier, list(images.values()))
-    out.write_text(markdown(groups, tables, class_tables, training_tables, claims, choices, costs,
-                            spends, collection, images, section, command))
+    out.write_text(markdown(groups, tables, class_tables, training_tables, claims, rivals,
+                            choices, costs, spends, collection, images, section, command))
     for path in stale:
         path.unlink()
     print(f"Setup: {setup_line(collection.results)}\n")
@@ -357,6 +373,9 @@ def main(argv: list[str] | None = None) -> int:
         print(stats.to_text(comparisons, title), end="\n\n")
         if seeds:
             print(seeds, end="\n\n")
+    for title, rows in rivals:
+        if rows:
+            print(f"{title}\n{stats.rivals_markdown(rows)}", end="\n\n")
     for title, rows in choices:
         if rows:
             print(f"{title}\n{stats.selection_markdown(rows)}", end="\n\n")

@@ -34,7 +34,7 @@ which stays the uncorrected paired interval.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -59,6 +59,7 @@ ORDERS = (("labo_paper", "bo_paper", "cmaes_paper", "uniform"), ("labo", "bo", "
 CHEAPEST = (("labo_paper", ("bo_paper", "cmaes_paper", "uniform")),
             ("labo", ("bo", "cmaes", "uniform")))
 BEST_FINGERS, OTHER_FINGERS = (3, 4), (2, 5, 6)
+PEERS = ("tpe", "ngopt")  # other libraries' methods: never the reference of ``against_best``
 POWER = 0.80  # the chance of resolving a true gap that ``Resolution.seeds_for`` plans for
 FIRM_DOF = 6  # degrees of freedom below which a pooled spread is flagged as a rough guess
 SHOWN_SEEDS = (3, 5, 10, 20)  # seeds a side at which ``resolution_markdown`` gives the width
@@ -494,25 +495,33 @@ def _compare(claim: str, measure: str, better: Sequence[RunResult],
     def value(r: RunResult) -> float:
         return -r.cost if measure == COST else r.test["overall"]
 
+    a, b = [value(r) for r in better], [value(r) for r in worse]
+    if min(len(a), len(b)) < MIN_RUNS:
+        difference, low, high = float(np.mean(a) - np.mean(b)), np.nan, np.nan
+    else:
+        difference, low, high = welch_difference(a, b)
+    seeds, paired, p = _paired(better, worse, value)
+    return Comparison(claim, measure, len(a), len(b), difference, low, high, seeds, *paired,
+                      paired_p=p)
+
+
+def _paired(a: Sequence[RunResult], b: Sequence[RunResult], value: Callable[[RunResult], float]
+            ) -> tuple[int, tuple[float, float, float], float]:
+    """``a - b`` paired by seed (a side's runs of one seed averaged): the seeds both ran,
+    the mean difference with its ``LEVEL`` t interval, and the paired t test's two-sided p
+    (interval and p NaN with fewer than ``MIN_RUNS`` seeds; the mean NaN with none)."""
+
     def by_seed(results: Sequence[RunResult]) -> dict[int, float]:
         seeds: dict[int, list[float]] = {}
         for r in results:
             seeds.setdefault(r.seed, []).append(value(r))
         return {seed: float(np.mean(v)) for seed, v in seeds.items()}
 
-    a, b = [value(r) for r in better], [value(r) for r in worse]
-    if min(len(a), len(b)) < MIN_RUNS:
-        difference, low, high = float(np.mean(a) - np.mean(b)), np.nan, np.nan
-    else:
-        difference, low, high = welch_difference(a, b)
-    seeds_a, seeds_b = by_seed(better), by_seed(worse)
+    seeds_a, seeds_b = by_seed(a), by_seed(b)
     diffs = [seeds_a[s] - seeds_b[s] for s in sorted(set(seeds_a) & set(seeds_b))]
     if len(diffs) >= MIN_RUNS:
-        paired, p = mean_interval(diffs), t_test_p(diffs)
-    else:
-        paired, p = (float(np.mean(diffs)) if diffs else np.nan, np.nan, np.nan), np.nan
-    return Comparison(claim, measure, len(a), len(b), difference, low, high, len(diffs), *paired,
-                      paired_p=p)
+        return len(diffs), mean_interval(diffs), t_test_p(diffs)
+    return len(diffs), (float(np.mean(diffs)) if diffs else np.nan, np.nan, np.nan), np.nan
 
 
 def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
@@ -540,6 +549,71 @@ def paper_claims(results: Sequence[RunResult]) -> list[Comparison]:
     for i, p in zip(tested, holm([claims[i].paired_p for i in tested]), strict=True):
         claims[i] = replace(claims[i], holm_p=p, family=len(tested))
     return claims
+
+
+@dataclass(frozen=True)
+class Rival:
+    """One Table 1 row against the reference: the best row of the project's own methods.
+
+    Attributes:
+        label, reference: the row and the reference (``TuRBO``).
+        seeds: the seeds both ran.
+        novel, novel_low, novel_high: the mean over those seeds of the row's novel success
+            minus the reference's, and its ``LEVEL`` t interval (NaN with fewer than
+            ``MIN_RUNS`` seeds).
+        score, score_low, score_high: the same of the training score.
+    """
+
+    label: str
+    reference: str
+    seeds: int
+    novel: float
+    novel_low: float
+    novel_high: float
+    score: float
+    score_low: float
+    score_high: float
+
+    @property
+    def verdict(self) -> str:
+        """On novel success: ``ahead`` (the interval above 0), ``behind`` (below), ``not
+        resolved``."""
+        held = _verdict(self.novel_low, self.novel_high,
+                        f"too few seeds (needs {MIN_RUNS} on both sides)")
+        return {"holds": "ahead", "reversed": "behind"}.get(held, held)
+
+
+def against_best(results: Sequence[RunResult]) -> list[Rival]:
+    """Each Table 1 row (free finger count) of one setup against the row of the project's
+    methods (not ``PEERS``) with the highest mean novel success over ``MIN_RUNS`` or more
+    runs, paired by seed; [] without such a row."""
+    free, _ = _groups(results)
+    own = [m for m in sorted(free, key=method_order)
+           if m not in PEERS and len(free[m]) >= MIN_RUNS]
+    if not own:
+        return []
+    best = max(own, key=lambda m: float(np.mean([r.test["overall"] for r in free[m]])))
+    rivals = []
+    for method in sorted(free, key=method_order):
+        if method == best:
+            continue
+        seeds, novel, _ = _paired(free[method], free[best], lambda r: r.test["overall"])
+        _, score, _ = _paired(free[method], free[best], lambda r: r.score)
+        rivals.append(Rival(METHODS.get(method, method), METHODS.get(best, best), seeds,
+                            *novel, *score))
+    return rivals
+
+
+def rivals_markdown(rivals: Sequence[Rival]) -> str:
+    """The rows against the reference as a markdown table."""
+    level = f"{LEVEL:.0%}"
+    lines = [f"| Row | Against | Seeds paired | Novel success, difference | {level} CI | "
+             f"Verdict | Training score, difference | {level} CI |", "|" + " --- |" * 8]
+    for r in rivals:
+        lines.append(f"| {r.label} | {r.reference} | {r.seeds} | {_signed(r.novel)} | "
+                     f"{_interval(r.novel_low, r.novel_high)} | {r.verdict} | "
+                     f"{_signed(r.score)} | {_interval(r.score_low, r.score_high)} |")
+    return "\n".join(lines)
 
 
 def to_markdown(comparisons: Sequence[Comparison], title: str) -> str:
