@@ -2,7 +2,7 @@
 # The schema (codesign.app.config.Config) comes first: unknown keys and wrong types fail.
 defaults:
   - codesign_schema
-  - method: labo
+  - method: turbo  # the best hands here (docs/results.md); make run names labo
   - taskset: quick
   - protocol: fast
   - executor: process   # 2 workers; executor=serial for one core (e.g. sweeps run side by side)
