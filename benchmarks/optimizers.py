@@ -623,6 +623,43 @@ def peer_lines(cells: dict[tuple[str, str], list[dict[str, Any]]], budget: int =
     return lines
 
 
+def bo_lines(cells: dict[tuple[str, str], list[dict[str, Any]]], budget: int = 200) -> list[str]:
+    """Per project method other than ``bo``: on how many problems its median at ``budget``
+    is at least ``bo``'s (over the seeds it ran), and on how many it beats uniform on at
+    least 8 of 10 paired seeds (LABO's targets, docs/labo.md); a problem short of
+    ``TARGET_SEEDS`` seeds says so."""
+    methods = _ordered({m for _, m in cells})
+    own = [m for m in methods if method_name(m) not in (*BASELINES, *PEERS) and m != "bo"]
+    problems = _problems(cells)
+    lines = []
+    for method in own:
+        at_least_bo = beats_uniform = 0
+        parts = []
+        for problem in problems:
+            runs, bo, uniform = (cells.get((problem, m)) for m in (method, "bo", "uniform"))
+            if not runs or not bo or not uniform:
+                parts.append(f"{problem}: missing runs")
+                continue
+            median = float(np.median([best_at(r, budget) for r in runs]))
+            seeds = {r["seed"] for r in runs}
+            bo_seeds = [best_at(r, budget) for r in bo if r["seed"] in seeds]
+            if not bo_seeds:
+                parts.append(f"{problem}: no `bo` run of its seeds")
+                continue
+            bo_median = float(np.median(bo_seeds))
+            pairs = paired(runs, uniform, budget)
+            won = wins(pairs)
+            at_least_bo += median >= bo_median
+            beats_uniform += len(pairs) >= TARGET_SEEDS and won / len(pairs) >= 0.8
+            short = "" if len(pairs) >= TARGET_SEEDS else f", {len(pairs)} of {TARGET_SEEDS} seeds"
+            parts.append(f"{problem}: {median:.3f} vs bo {bo_median:.3f}, beats uniform on "
+                         f"{won:g}/{len(pairs)}{short}")
+        lines.append(f"- **{method}**: median at least `bo`'s on {at_least_bo} of "
+                     f"{len(problems)} problems, ahead of uniform on 8 of 10 seeds or more on "
+                     f"{beats_uniform} of {len(problems)} ({'; '.join(parts)})")
+    return lines or ["- No project method other than `bo` has runs."]
+
+
 def quality_table(cells: dict[tuple[str, str], list[dict[str, Any]]]) -> list[str]:
     lines = [
         "| problem (optimum) | method | seeds | "
@@ -896,6 +933,14 @@ def aggregate(
         "",
         *peer_lines(cells),
         "",
+        "## Against `bo`",
+        "",
+        f"Per project method at {BUDGETS[-1]} evaluations: its median best against `bo`'s "
+        "over the same seeds (`bo` is the paper's baseline with this project's settings) "
+        "and its paired wins over uniform sampling.",
+        "",
+        *bo_lines(cells),
+        "",
         "## Which method leads (highest median best value)",
         "",
         *winners(cells),
@@ -960,7 +1005,9 @@ def main(argv: Sequence[str] | None = None) -> None:
     run.add_argument("--batch", type=int, default=BATCH)
     run.add_argument("--results", type=Path, default=RESULTS)
     agg = sub.add_parser("aggregate", help="write the report from all result files")
-    agg.add_argument("--results", type=Path, default=RESULTS)
+    agg.add_argument("--results", type=Path, nargs="+", default=[RESULTS],
+                     help="folders of result files, read together (e.g. the committed runs "
+                          "and an ablation's)")
     agg.add_argument("--out", type=Path, help="markdown file (default: print only)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
@@ -972,15 +1019,16 @@ def main(argv: Sequence[str] | None = None) -> None:
         seeds = parse_seeds(args.seeds)
         run_slice(args.problem, args.method, seeds, args.results, args.budget, args.batch)
         return
-    records = load_records(args.results)
+    records = [r for root in args.results for r in load_records(root)]
     if not records:
-        parser.error(f"no result files under {args.results}")
+        parser.error(f"no result files under {' or '.join(map(str, args.results))}")
     given = sys.argv[1:] if argv is None else list(argv)
-    results = args.results.resolve()
-    source = str(results.relative_to(REPO)) if results.is_relative_to(REPO) else str(results)
+    roots = [root.resolve() for root in args.results]
+    source = "/`, `".join(str(r.relative_to(REPO)) if r.is_relative_to(REPO) else str(r)
+                          for r in roots)
     command = "python benchmarks/optimizers.py " + shlex.join(given)
     report, targets = aggregate(records, command, source)
-    print("\n".join(targets))
+    print("\n".join(targets) if args.out else report)
     if args.out:
         old = args.out.read_text() if args.out.exists() else ""
         notes = old.split(NOTES_MARKER, 1)[1] if NOTES_MARKER in old else "\n"

@@ -81,6 +81,26 @@ def test_targets_need_medians_and_eight_wins_of_ten_on_every_problem() -> None:
     assert "  - overall for bo: not met (yet)" in undecided
 
 
+def test_against_bo_counts_problems_at_its_median_and_eight_wins_over_uniform() -> None:
+    """A LABO variant at bo's median on one problem, below on the other, and above uniform on
+    9 of 10 seeds of both; a second one with 5 seeds is counted on neither."""
+    runs = {"uniform": [0.5] * 10, "bo": [1.0] * 10, "labo:k=1": [1.0] * 9 + [0.0]}
+    cells = _cells(runs, ["p"]) | _cells({**runs, "labo:k=1": [0.9] * 9 + [0.0]}, ["q"])
+    cells |= _cells({"labo:k=5": [2.0] * 5}, ["p", "q"])
+    lines = bench.bo_lines(cells)
+    assert lines[0] == ("- **labo:k=1**: median at least `bo`'s on 1 of 2 problems, ahead of "
+                        "uniform on 8 of 10 seeds or more on 2 of 2 (p: 1.000 vs bo 1.000, "
+                        "beats uniform on 9/10; q: 0.900 vs bo 1.000, beats uniform on 9/10)")
+    assert lines[1].startswith("- **labo:k=5**: median at least `bo`'s on 2 of 2 problems, "
+                               "ahead of uniform on 8 of 10 seeds or more on 0 of 2")
+    assert "5/5, 5 of 10 seeds" in lines[1]
+    one_seed = _cells({"uniform": [0.5] * 2, "bo": [1.0, 0.0], "labo:k=1": [0.5, 0.9]}, ["p"])
+    one_seed[("p", "labo:k=1")] = one_seed[("p", "labo:k=1")][1:]  # seed 1 only: bo's 0.0
+    assert "p: 0.900 vs bo 0.000" in bench.bo_lines(one_seed)[0]
+    assert bench.bo_lines(_cells({"bo": [1.0], "uniform": [0.0]}, ["p"])) == [
+        "- No project method other than `bo` has runs."]
+
+
 def test_cells_never_mix_configs_or_code() -> None:
     def rec(tag: str, seed: int, started: str, problem: str = "p") -> dict:
         return {
