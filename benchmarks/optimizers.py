@@ -875,7 +875,9 @@ def _command(argv: list[str]) -> str:
 
 
 def aggregate(
-    records: list[dict[str, Any]], command: str, source: str = "benchmarks/results/optimizers"
+    records: list[dict[str, Any]],
+    command: str,
+    sources: Sequence[str] = ("benchmarks/results/optimizers",),
 ) -> tuple[str, list[str]]:
     """The markdown report of all runs, and the target lines (also in the report)."""
     cells, notes = select_cells(records)
@@ -887,7 +889,8 @@ def aggregate(
         "# Optimizer benchmark",
         "",
         "Written by `" + command + "` from the result files in "
-        f"`{source}/` (one JSON per problem, method and seed).",
+        + ", ".join(f"`{source}/`" for source in sources)
+        + " (one JSON per problem, method and seed).",
         "",
         "## Protocol",
         "",
@@ -1024,10 +1027,9 @@ def main(argv: Sequence[str] | None = None) -> None:
         parser.error(f"no result files under {' or '.join(map(str, args.results))}")
     given = sys.argv[1:] if argv is None else list(argv)
     roots = [root.resolve() for root in args.results]
-    source = "/`, `".join(str(r.relative_to(REPO)) if r.is_relative_to(REPO) else str(r)
-                          for r in roots)
+    sources = [str(r.relative_to(REPO)) if r.is_relative_to(REPO) else str(r) for r in roots]
     command = "python benchmarks/optimizers.py " + shlex.join(given)
-    report, targets = aggregate(records, command, source)
+    report, targets = aggregate(records, command, sources)
     print("\n".join(targets) if args.out else report)
     if args.out:
         old = args.out.read_text() if args.out.exists() else ""
