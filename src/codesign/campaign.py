@@ -344,6 +344,12 @@ def relay_refusals(stream: IO[str], refused: list[str] | None = None) -> \
     return thread, found
 
 
+# A job's exit status after SIGTERM or SIGINT: the app's clean stop (128 + the signal) or
+# the signal itself (Popen's -signal). Exiting so after a stop asked for is no failure.
+STOP_STATUSES = frozenset(status for signum in (signal.SIGTERM, signal.SIGINT)
+                          for status in (128 + signum, -signum))
+
+
 @dataclass
 class Running:
     """A started job: its place in the queue, its process and its stderr's relay."""
@@ -366,6 +372,7 @@ class Runner:
     every: float = 300.0  # s between progress reports
     refused: list[str] = field(default_factory=list)  # the refused jobs' lines
     failed: list[str] = field(default_factory=list)  # a line per job that exited non-zero
+    stopped: list[str] = field(default_factory=list)  # the jobs a stop asked for ended
     not_started: int = 0
     stopping: bool = False
     running: list[Running] = field(default_factory=list)
@@ -423,7 +430,9 @@ class Runner:
             self.running.remove(started)
             started.relay.join()
             status = started.process.returncode
-            if status:
+            if self.stopping and status in STOP_STATUSES:
+                self.stopped.append(f"job {started.place} ({started.job.name})")
+            elif status:
                 self.failed.append(f"job {started.place} ({started.job.name}) exited with "
                                    f"status {status}")
 
@@ -486,6 +495,9 @@ def report_end(runner: Runner) -> int:
         print(f"codesign.campaign: {len(runner.failed)} job(s) failed (their tracebacks are "
               "above):", flush=True)
         print("\n".join(f"  {line}" for line in runner.failed), flush=True)
+    if runner.stopped:
+        print(f"codesign.campaign: {len(runner.stopped)} job(s) stopped as asked, at a batch "
+              f"boundary: {', '.join(runner.stopped)}", flush=True)
     if runner.not_started:
         print(f"codesign.campaign: {runner.not_started} job(s) not started: "
               f"{'stopped' if runner.stopping else 'the deadline passed'}", flush=True)

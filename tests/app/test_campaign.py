@@ -365,7 +365,8 @@ def test_a_freed_core_takes_the_next_job_and_failures_are_kept(
 def test_after_the_deadline_or_a_sigterm_no_job_starts(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture) -> None:
     """A deadline already passed starts nothing. SIGTERM to the campaign reaches the
-    running job (which stops at once) and the queued one is not started."""
+    running job (which stops at once, status 143: a stop, not a failure) and the queued one
+    is not started."""
     monkeypatch.setattr(campaign, "command", _fake_command)
     late = campaign.Runner(_fake_jobs("pass", "pass"), 1, time.time() - 1, tmp_path)
     late.run()
@@ -390,8 +391,13 @@ def test_after_the_deadline_or_a_sigterm_no_job_starts(
     runner.run()
     killer.wait(timeout=HANG_S)
     assert log.read_text() == "started stopped"
-    assert runner.failed == ["job 0 (j0) exited with status 143"] and runner.not_started == 1
+    assert runner.failed == [] and runner.stopped == ["job 0 (j0)"]
+    assert runner.not_started == 1
     assert signal.getsignal(signal.SIGTERM) is before, "the runner puts the handler back"
+    assert campaign.report_end(runner) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert "codesign.campaign: 1 job(s) stopped as asked, at a batch boundary: job 0 (j0)" \
+        in out and "codesign.campaign: 1 job(s) not started: stopped" in out
 
 
 @pytest.mark.slow
