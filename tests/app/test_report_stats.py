@@ -542,6 +542,28 @@ def test_a_table_of_one_row_is_summed_up_as_that_row(records: Path) -> None:
                                     "(paper 0.37) on novel objects."
 
 
+def _grasps(success: float) -> dict[str, float]:
+    """A test result of ``success`` overall and on each grasp type."""
+    return {"overall": success, "power": success, "pinch": success, "lateral": success}
+
+
+def test_a_row_of_one_seed_is_named_apart_not_highest() -> None:
+    """TPE's one seed is above every TuRBO seed, but the highest and lowest are picked
+    from the rows of two seeds or more; TPE is named apart with its seed count."""
+    turbo = [RunResult(run_id=f"t{s}", experiment_id="0", method="turbo", fingers=None, seed=s,
+                       taskset="smoke", protocol="fast", budget=2, cost=1.0,
+                       test=_grasps(0.5 + 0.1 * s), curve=np.zeros(2), score=-float(s))
+             for s in range(3)]
+    uniform = [replace(r, run_id=f"u{r.seed}", method="uniform",
+                       test=_grasps(r.test["overall"] - 0.3)) for r in turbo]
+    tpe = replace(turbo[0], run_id="p0", method="tpe", test=_grasps(0.9))
+    text = summary.to_markdown([("one setup", [*turbo, *uniform, tpe])], [[]])
+    assert text.splitlines()[-1] == (
+        "- **One setup.** Table 1 (1-3 seeds a row): TuRBO is highest on novel objects at "
+        "0.60 ± 0.10, Uniform lowest at 0.30 ± 0.10 (paper 0.07); TPE (Optuna) 0.90 "
+        "(1 seed).")
+
+
 def test_each_row_is_paired_against_the_best_of_the_projects_methods() -> None:
     """TuRBO tops the project's rows; TPE (a peer) is above it at every seed but is never
     the reference; uniform trails TuRBO by 0.2 at each seed (no spread: the interval is

@@ -7,7 +7,7 @@ import math
 from collections.abc import Sequence
 
 from codesign.report.collect import RunResult
-from codesign.report.stats import LEVEL, Comparison
+from codesign.report.stats import LEVEL, MIN_RUNS, Comparison
 from codesign.report.tables import Row, Table, table1, table2
 
 HEADING = "## What the runs say"
@@ -21,30 +21,42 @@ def _stat(row: Row, column: str = "overall") -> str:
     return text + (f" (paper {paper[0]:.2f})" if paper else "")
 
 
-def _extremes(table: Table) -> tuple[Row, Row]:
+def _extremes(rows: Sequence[Row]) -> tuple[Row, Row]:
     """The rows of highest and lowest mean novel success (ties: the first in order)."""
-    rows = list(table.rows)
     best = max(rows, key=lambda r: r.ours["overall"][0])
     worst = min(rows, key=lambda r: r.ours["overall"][0])
     return best, worst
 
 
+def _complete(table: Table) -> tuple[list[Row], str]:
+    """The rows of at least ``MIN_RUNS`` seeds (those the highest and lowest are picked
+    from: a row of one seed has no spread to be compared by), or all rows where none has
+    that many, and a clause naming the others, or ''."""
+    compared = [r for r in table.rows if len(r.seeds) >= MIN_RUNS] or list(table.rows)
+    clause = "; ".join(f"{r.label} {_stat(r)} ({len(r.seeds)} seed{'s' * (len(r.seeds) > 1)})"
+                       for r in table.rows if r not in compared)
+    return compared, clause and f"; {clause}"
+
+
 def _table1(table: Table) -> str:
-    best, worst = _extremes(table)
     seeds = sorted({len(r.seeds) for r in table.rows})
     span = str(seeds[0]) if len(seeds) == 1 else f"{seeds[0]}-{seeds[-1]}"
     if len(table.rows) == 1:
-        return f"Table 1 ({span} seeds): {best.label} at {_stat(best)} on novel objects."
-    labo = [r for r in table.rows if r.key == "labo" and r not in (best, worst)]
+        return f"Table 1 ({span} seeds): {table.rows[0].label} at {_stat(table.rows[0])} " \
+               "on novel objects."
+    complete, partial = _complete(table)
+    best, worst = _extremes(complete)
+    labo = [r for r in complete if r.key == "labo" and r not in (best, worst)]
     also = f"; LABO {_stat(labo[0])}" if labo else ""
     return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
-            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}.")
+            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}{partial}.")
 
 
 def _table2(table: Table) -> str:
-    best, worst = _extremes(table)
+    complete, partial = _complete(table)
+    best, worst = _extremes(complete)
     return (f"Table 2: LABO does best with {best.label} fingers at {_stat(best)} and worst "
-            f"with {worst.label} at {_stat(worst)}.")
+            f"with {worst.label} at {_stat(worst)}{partial}.")
 
 
 def _claims(comparisons: Sequence[Comparison]) -> str:
