@@ -430,11 +430,11 @@ class Runner:
             self.running.remove(started)
             started.relay.join()
             status = started.process.returncode
+            job = f"job {started.place} ({started.job.name})"
             if self.stopping and status in STOP_STATUSES:
-                self.stopped.append(f"job {started.place} ({started.job.name})")
+                self.stopped.append(job)
             elif status:
-                self.failed.append(f"job {started.place} ({started.job.name}) exited with "
-                                   f"status {status}")
+                self.failed.append(f"{job} exited with status {status}")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

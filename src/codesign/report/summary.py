@@ -28,7 +28,7 @@ def _extremes(rows: Sequence[Row]) -> tuple[Row, Row]:
     return best, worst
 
 
-def _complete(table: Table) -> tuple[list[Row], str]:
+def _comparable(table: Table) -> tuple[list[Row], str]:
     """The rows of at least ``MIN_RUNS`` seeds (those the highest and lowest are picked
     from: a row of one seed has no spread to be compared by), or all rows where none has
     that many, and a clause naming the others, or ''."""
@@ -44,19 +44,19 @@ def _table1(table: Table) -> str:
     if len(table.rows) == 1:
         return f"Table 1 ({span} seeds): {table.rows[0].label} at {_stat(table.rows[0])} " \
                "on novel objects."
-    complete, partial = _complete(table)
-    best, worst = _extremes(complete)
-    labo = [r for r in complete if r.key == "labo" and r not in (best, worst)]
+    compared, apart = _comparable(table)
+    best, worst = _extremes(compared)
+    labo = [r for r in compared if r.key == "labo" and r not in (best, worst)]
     also = f"; LABO {_stat(labo[0])}" if labo else ""
     return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
-            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}{partial}.")
+            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}{apart}.")
 
 
 def _table2(table: Table) -> str:
-    complete, partial = _complete(table)
-    best, worst = _extremes(complete)
+    compared, apart = _comparable(table)
+    best, worst = _extremes(compared)
     return (f"Table 2: LABO does best with {best.label} fingers at {_stat(best)} and worst "
-            f"with {worst.label} at {_stat(worst)}{partial}.")
+            f"with {worst.label} at {_stat(worst)}{apart}.")
 
 
 def _claims(comparisons: Sequence[Comparison]) -> str:
