@@ -4,7 +4,17 @@ import numpy as np
 import torch
 from gpytorch.kernels import MaternKernel, RBFKernel, ScaleKernel
 
-from codesign.optim.gp import fit_gp, gp_targets, hyperparameters, propose, seeded_torch
+from botorch.acquisition.analytic import LogExpectedImprovement
+
+from codesign.optim.gp import (
+    expected_improvement_shortlist,
+    fit_gp,
+    gp_targets,
+    hyperparameters,
+    log_expected_improvement,
+    propose,
+    seeded_torch,
+)
 
 
 def test_rejected_designs_get_the_worst_score_or_are_excluded() -> None:
@@ -72,3 +82,22 @@ def test_a_warm_start_begins_from_the_given_hyperparameters() -> None:
     again = fit_gp(Z, y, "default", seed=0, warm=warm)
     for name, p in again.named_parameters():  # already at the optimum: it stays there
         torch.testing.assert_close(p.detach(), warm[name], atol=1e-3, rtol=1e-3)
+
+
+def test_the_ei_shortlist_ranks_and_scores_as_botorchs_log_ei_far_below_the_best() -> None:
+    rng = np.random.default_rng(0)
+    X = rng.random((30, 4))
+    y = -((X - 0.3) ** 2).sum(axis=1)
+    model = fit_gp(X, y, "default", 0)
+    choices = torch.as_tensor(rng.random((300, 4)))
+    for best_f in (float(y.max()), float(y.max()) + 5.0):  # u from about 0 to below -20
+        reference = LogExpectedImprovement(model, best_f=best_f)
+        with torch.no_grad():
+            expected = reference(choices.unsqueeze(1))
+            posterior = model.posterior(choices)
+            mine = log_expected_improvement(posterior.mean.squeeze(-1),
+                                            posterior.variance.squeeze(-1).sqrt(), best_f)
+        assert torch.allclose(mine, expected, rtol=1e-6, atol=1e-9)
+        top = expected_improvement_shortlist(model, choices, best_f, 10)
+        assert torch.equal(top, choices[torch.argsort(expected, descending=True)[:10]])
+    assert expected.max() < -210  # the second best_f: in the far tail (log h(-20) = -207)

@@ -58,7 +58,8 @@ def test_the_metric_term_prefers_latents_that_rank_like_the_scores() -> None:
 
 
 @pytest.mark.parametrize("options", [{"rank_weight_k": 1e-3}, {"metric_weight": 0.1},
-                                     {"surrogate": "raw"}, {"restart": True}])
+                                     {"surrogate": "raw"}, {"surrogate": "raw", "shortlist": 8},
+                                     {"restart": True}])
 def test_each_variant_proposes_deterministically_and_resumes(tmp_path, options) -> None:
     def fresh():
         return make_optimizer("labo", 185, 3, cache_dir=str(tmp_path), **TINY, **options)
@@ -103,6 +104,22 @@ def test_a_collapsed_latent_box_restarts_from_uniform_designs_only_with_restart(
     assert resumed.restarts == 1
 
 
+def test_a_shortlist_of_every_candidate_picks_as_scoring_them_all(tmp_path) -> None:
+    """The shortlist only drops candidates: one as long as the candidates reorders them,
+    and the batch acquisition picks the same designs."""
+    def asked(shortlist: int):
+        opt = make_optimizer("labo", 185, 1, cache_dir=str(tmp_path), **TINY,
+                             surrogate="raw", shortlist=shortlist)
+        _told(opt, 8)
+        return opt, opt.ask(2)
+
+    _, every = asked(0)
+    _, whole = asked(TINY["candidates"])
+    np.testing.assert_array_equal(whole, every)
+    _, short = asked(4)
+    assert short.shape == (2, 185) and len(np.unique(short, axis=0)) == 2
+
+
 def test_a_state_from_before_the_variants_loads_and_another_config_does_not(tmp_path) -> None:
     tiny = {k: v for k, v in TINY.items() if k != "candidates"}
     opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **tiny)
@@ -131,6 +148,7 @@ def test_configs_without_the_new_options_keep_their_digest() -> None:
     ({"rank_weight_k": 0.0}, "rank_weight_k must be > 0 or None"),
     ({"metric_weight": -1.0}, "metric_weight must be >= 0"),
     ({"candidates": 0}, "candidates must be > 0"),
+    ({"shortlist": -1}, r"shortlist must be >= 0 \(0: no shortlist\)"),
     ({"restart": True, "trust_region": False}, "restart needs trust_region=true"),
 ])
 def test_bad_variant_options_are_refused_in_one_line(options, message) -> None:

@@ -283,6 +283,9 @@ class LABOConfig(TuRBOConfig):
             designs; the acquisition picks among ``candidates`` decoded latents of the
             region, so the GP's inputs never move when the networks retrain).
         candidates: Decoded latents scored by the acquisition per proposal (``raw``).
+        shortlist: With ``raw``: the batch acquisition scores only the ``shortlist``
+            candidates of highest analytic expected improvement (one posterior over all of
+            them); 0 lets it score every candidate.
         restart: When the latent box collapses, restart as ``turbo`` does: a new uniform
             initial design and a GP on the designs told since (the networks keep
             training on every told design); False resets the box around the same best.
@@ -304,6 +307,7 @@ class LABOConfig(TuRBOConfig):
     metric_weight: float = 0.0
     surrogate: str = "latent"
     candidates: int = 2048
+    shortlist: int = 0
     restart: bool = False
 
     def __post_init__(self) -> None:
@@ -315,6 +319,8 @@ class LABOConfig(TuRBOConfig):
             raise ValueError("LABOConfig.rank_weight_k must be > 0 or None")
         if self.metric_weight < 0:
             raise ValueError("LABOConfig.metric_weight must be >= 0")
+        if self.shortlist < 0:
+            raise ValueError("LABOConfig.shortlist must be >= 0 (0: no shortlist)")
         if self.restart and not self.trust_region:
             raise ValueError("LABOConfig.restart needs trust_region=true (the whole latent "
                              "cube has no region to restart)")
@@ -329,7 +335,7 @@ class LABOConfig(TuRBOConfig):
 #: digests, ``codesign.results.record.LATER_KEYS``, fill them in).
 LABO_ADDED: dict[str, Any] = {
     "rank_weight_k": None, "metric_weight": 0.0, "surrogate": "latent", "candidates": 2048,
-    "restart": False,
+    "shortlist": 0, "restart": False,
 }
 
 

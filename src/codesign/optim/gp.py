@@ -44,8 +44,10 @@ __all__ = [
     "REJECTED_RULES",
     "acquisition_function",
     "fit_gp",
+    "expected_improvement_shortlist",
     "gp_targets",
     "hyperparameters",
+    "log_expected_improvement",
     "propose",
     "seeded_torch",
 ]
@@ -226,6 +228,40 @@ def acquisition_function(
         prune_baseline=True,
         cache_root=True,
     )
+
+
+def log_expected_improvement(mean: torch.Tensor, sigma: torch.Tensor, best_f: float
+                             ) -> torch.Tensor:
+    """Analytic log expected improvement over ``best_f`` of Gaussian marginals (any shape),
+    accurate far below the incumbent where EI itself underflows:
+    ``log sigma + log h(u)``, ``u = (mean - best_f) / sigma``, ``h(u) = phi(u) + u Phi(u)``."""
+    u = (mean - best_f) / sigma
+    log_phi = -0.5 * u**2 - 0.5 * np.log(2 * np.pi)
+    near = torch.log(torch.exp(log_phi) + u * torch.special.ndtr(u))  # u > -1
+    # -20 < u <= -1: h = phi (1 + u Phi / phi), the ratio from log-space terms
+    mid = log_phi + torch.log1p(u * torch.exp(torch.special.log_ndtr(u) - log_phi))
+    # u <= -20: the asymptotic series of 1 + u Phi / phi (relative error below 2e-6)
+    v = u.clamp(max=-20.0)
+    far = log_phi - 2 * torch.log(-v) + torch.log1p(-3 / v**2 + 15 / v**4)
+    log_h = torch.where(u > -1, near, torch.where(u > -20, mid, far))
+    return log_h + torch.log(sigma)
+
+
+def expected_improvement_shortlist(model: SingleTaskGP, choices: torch.Tensor, best_f: float,
+                                   size: int) -> torch.Tensor:
+    """The ``size`` rows of ``choices`` (n, k) of highest analytic log EI over ``best_f``,
+    in decreasing order, shape (min(size, n), k).
+
+    One posterior over all ``n`` points (marginal means and variances): a fraction of
+    the cost of scoring them as ``n`` one-point batches, which is what a batch
+    acquisition over a discrete set does (the GP's training inputs joined to each).
+    """
+    with torch.no_grad():
+        posterior = model.posterior(choices)
+        mean = posterior.mean.squeeze(-1)
+        sigma = posterior.variance.squeeze(-1).clamp_min(1e-18).sqrt()
+    order = torch.argsort(log_expected_improvement(mean, sigma, best_f), descending=True)
+    return choices[order[:size]]
 
 
 def _perturbed(center: np.ndarray, box: np.ndarray, n: int, seed: int) -> torch.Tensor:

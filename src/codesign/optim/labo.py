@@ -28,8 +28,9 @@ Schedule:
 Variants (options, off by default; docs/labo.md measures them): ``rank_weight_k``
 (weighted retraining, Tripp et al. 2020), ``metric_weight`` (a metric-learning term,
 Grosnit et al. 2021), ``surrogate="raw"`` (the GP models the score over the designs
-themselves and the acquisition chooses among decoded latents of the region) and
-``restart`` (a collapsed latent box restarts from new uniform designs, as ``turbo``'s).
+themselves and the acquisition chooses among decoded latents of the region, with
+``shortlist`` among the few of them of highest analytic EI) and ``restart`` (a
+collapsed latent box restarts from new uniform designs, as ``turbo``'s).
 
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
 the networks, their pretraining, training and state; LABO is ``bo`` over it.
@@ -63,6 +64,7 @@ from codesign.optim.configs import LABO_ADDED, LABO_PAPER, LABOConfig
 from codesign.optim.gp import (
     _perturbed,
     acquisition_function,
+    expected_improvement_shortlist,
     fit_gp,
     gp_targets,
     hyperparameters,
@@ -348,8 +350,9 @@ class LABOOptimizer(BOOptimizer):
     def _propose(self, n: int, seed: int) -> np.ndarray:
         """``bo``'s proposal over the latents, or with ``surrogate="raw"``: train the
         networks, fit the GP on the designs, decode ``candidates`` latents of the region
-        around the best design's (anchored, TuRBO's perturbation of the centre) and pick
-        ``n`` of them by the acquisition, greedily with the pending designs."""
+        around the best design's (anchored, TuRBO's perturbation of the centre), keep the
+        ``shortlist`` of highest analytic EI (if set) and pick ``n`` of them by the
+        acquisition, greedily with the pending designs."""
         config: LABOConfig = self.config  # type: ignore[assignment]
         if config.surrogate == "latent":
             return super()._propose(n, seed)
@@ -368,6 +371,9 @@ class LABOOptimizer(BOOptimizer):
                else self.region.bounds(center, None))
         latents = _perturbed(center, box, config.candidates, seed).numpy()
         choices = torch.as_tensor(self.space.decode(latents, (center, X[best])))
+        if config.shortlist:
+            choices = expected_improvement_shortlist(self.gp, choices, float(np.max(y)),
+                                                     config.shortlist)
         pending = torch.as_tensor(self._pending) if len(self._pending) else None
         with seeded_torch(seed):
             acqf = acquisition_function(self.gp, config.acquisition, config.beta, seed, pending)
