@@ -28,7 +28,7 @@ ui: $(STAMP)
 	$(PY) -m codesign.tracking ui
 
 results: $(STAMP)
-	$(PY) -m codesign.report $(addprefix results/,$(RESULTS)) --out docs/results.md
+	$(PY) -m codesign.report $(addprefix results/,$(RESULTS)) --out docs/results.md --readme README.md
 
 bench: $(STAMP)
 	$(PY) benchmarks/throughput.py

@@ -1,6 +1,6 @@
-"""docs/results.md is made by the command on its first line, from the experiments that
-command names: the committed records give the committed text, and a user's own run in
-``results/`` changes nothing of it."""
+"""docs/results.md and README's summary tables are made by the command on the page's first
+line, from the experiments that command names: the committed records give the committed
+text, and a user's own run in ``results/`` changes nothing of it."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pytest
 from codesign.app.config import REPO_ROOT
 from codesign.report.cli import main as report
 from codesign.report.collect import from_records
-from codesign.report.tables import split_setups, table1, table2, to_summary_markdown
+from codesign.report.tables import fill_summaries, split_setups
 from codesign.results.record import find
 
 from .conftest import SMOKE, Store
@@ -41,11 +41,13 @@ def without_gallery(text: str) -> str:
 
 @pytest.fixture(scope="module")
 def checkout(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A folder holding a copy of the experiments the command reports, as ``results/``."""
+    """A folder holding a copy of the experiments the command reports, as ``results/``,
+    and of the README whose tables it rewrites."""
     root = tmp_path_factory.mktemp("checkout")
     for source in documented_command():
         if not source.startswith("-") and (REPO_ROOT / source).is_dir():
             shutil.copytree(REPO_ROOT / source, root / source)
+    shutil.copy(REPO_ROOT / "README.md", root / "README.md")
     return root
 
 
@@ -61,9 +63,10 @@ def tables(root: Path, monkeypatch: pytest.MonkeyPatch, *args: str) -> str:
 
 def test_the_command_names_experiments_not_the_whole_results_folder() -> None:
     args = documented_command()
-    sources = [a for a in args if not a.startswith("-")][:-1]  # the last is --out's value
+    sources = [a for a in args if not a.startswith("-")][:-2]  # the last: --out's, --readme's
     assert sources and all(s.startswith("results/") and s != "results/" for s in sources)
     assert args[args.index("--out") + 1] == "docs/results.md"
+    assert args[args.index("--readme") + 1] == "README.md"
 
 
 def test_make_results_runs_the_documented_command() -> None:
@@ -73,7 +76,7 @@ def test_make_results_runs_the_documented_command() -> None:
                if line.startswith("RESULTS := ")]
     experiments = line.removeprefix("RESULTS := ").split()
     assert documented_command() == [*(f"results/{e}" for e in experiments),
-                                    "--out", "docs/results.md"]
+                                    "--out", "docs/results.md", "--readme", "README.md"]
 
 
 def test_the_committed_records_give_the_committed_page(
@@ -95,16 +98,42 @@ def test_a_users_run_in_results_leaves_the_page_unchanged(
     assert "protocol rapid" in everything, "the whole folder reports the user's run"
 
 
-README_SETUP = "task set quick, protocol fast, budget 200"  # the README's tables
+def test_the_committed_records_give_the_readme_tables(
+        checkout: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    tables(checkout, monkeypatch)
+    readme = (checkout / "README.md").read_text()
+    assert "<!-- table1: task set quick, protocol fast, budget 200 -->" in readme
+    assert readme == (REPO_ROOT / "README.md").read_text(), \
+        "README.md's tables are not what the records give: run make results"
 
 
-def test_the_readme_tables_are_the_records_at_budget_200(checkout: Path) -> None:
-    readme = (REPO_ROOT / "README.md").read_text()
-    collection = from_records([checkout / s for s in documented_command()
-                               if s.startswith("results/")])
-    (runs,) = [group for label, group in split_setups(collection.results)
-               if label == README_SETUP]
-    for name, table in (("table1", table1(runs)), ("table2", table2(runs))):
-        block = readme.split(f"<!-- {name} -->\n", 1)[1].split(f"\n<!-- /{name} -->", 1)[0]
-        assert table is not None and block == to_summary_markdown(table), \
-            f"README.md's {name} is not what the records give (tables.to_summary_markdown)"
+def test_a_summary_block_of_a_setup_the_runs_lack_is_named_in_one_line(
+        checkout: Path) -> None:
+    groups = split_setups(from_records(checkout / "results" / "table1").results)
+    stale = ("intro\n<!-- table1: task set quick, protocol fast, budget 200 -->\nold\n"
+             "<!-- /table1 -->\nend")
+    filled = fill_summaries(stale, groups)
+    assert filled.startswith("intro\n") and filled.endswith("\nend") and "\nold\n" not in filled
+    assert fill_summaries(filled, groups) == filled
+    with pytest.raises(LookupError, match=r"the table2 block names the setup 'task set huge, "
+                                          r"protocol fast, budget 9'; the runs have 'task set"):
+        fill_summaries("<!-- table2: task set huge, protocol fast, budget 9 -->\n\n"
+                       "<!-- /table2 -->", groups)
+    with pytest.raises(LookupError, match="no summary block"):
+        fill_summaries("no tables here", groups)
+
+
+def test_a_readme_without_blocks_fails_in_one_line_after_the_page_is_written(
+        checkout: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    readme = tmp_path / "notes.md"
+    readme.write_text("no tables here\n")
+    out = tmp_path / "page.md"
+    argv = [str(checkout / "results" / "table1"), "--out", str(out), "--readme", str(readme),
+            "--no-gallery", "--no-mlflow"]
+    assert report(argv) == 1
+    error = capsys.readouterr().err.strip()
+    assert error == (f"codesign.report: error: {readme}: no summary block (<!-- table1: "
+                     "<setup> -->, its table, <!-- /table1 -->; or table2) (the report is "
+                     "written)")
+    assert "## What the runs say" in out.read_text()
+    assert readme.read_text() == "no tables here\n"

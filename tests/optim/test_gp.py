@@ -2,9 +2,8 @@ from __future__ import annotations
 
 import numpy as np
 import torch
-from gpytorch.kernels import MaternKernel, RBFKernel, ScaleKernel
-
 from botorch.acquisition.analytic import LogExpectedImprovement
+from gpytorch.kernels import MaternKernel, RBFKernel, ScaleKernel
 
 from codesign.optim.gp import (
     expected_improvement_shortlist,

@@ -1,4 +1,4 @@
-"""``python -m codesign.report [SOURCE ...] [--seeds 0,1,2] [--out FILE.md]``.
+"""``python -m codesign.report [SOURCE ...] [--seeds 0,1,2] [--out FILE.md] [--readme FILE.md]``.
 
 SOURCE is a folder of run records (``results/``, the default, or ``results/table1``),
 an MLflow experiment name (``table1``) or a sweep folder
@@ -11,8 +11,10 @@ per table and a PNG per class table beside it, and a gallery of each row's best 
 the markdown and the hands in the gallery that an earlier report left and this one no
 longer draws are removed. The report writes every line of the markdown file, its first
 line the command that made it, so the same command on the same records gives the same
-bytes. The runs of an MLflow store also get a report run in their experiment (records
-have no store: none is logged).
+bytes. With ``--readme`` the summary blocks of that file (``tables.SUMMARY_BLOCK``:
+``<!-- table1: <setup> -->`` ... ``<!-- /table1 -->``, or ``table2``) are rewritten from the
+same runs and the rest of it is left as it is. The runs of an MLflow store also get a
+report run in their experiment (records have no store: none is logged).
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from codesign.report.tables import (
     Table,
     by_class,
     by_training,
+    fill_summaries,
     for_setup,
     setup_line,
     split_setups,
@@ -316,6 +319,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seeds", type=seed_list, default=None, metavar="0,1,2",
                         help="report only the runs of these seeds (default: every seed)")
     parser.add_argument("--out", type=Path, default=None, help="the markdown file to write")
+    parser.add_argument("--readme", type=Path, default=None, metavar="FILE.md",
+                        help="also rewrite the table1/table2 summary blocks of this file")
     parser.add_argument("--no-mlflow", action="store_true", help="do not log a report run")
     parser.add_argument("--no-gallery", action="store_true",
                         help="do not render the best hands (PyBullet: a still and a grasp of "
@@ -399,4 +404,13 @@ def main(argv: list[str] | None = None) -> int:
             run_id = log_report(collection, [*tables, *class_tables],
                                 [out, *images.values(), *csvs], name, gallery_folder)
         print(f"logged report run {run_id}")
+    if args.readme is not None:
+        try:
+            text = args.readme.read_text()
+            args.readme.write_text(fill_summaries(text, groups))
+        except (OSError, LookupError) as err:
+            print(f"codesign.report: error: {args.readme}: {err} (the report is written)",
+                  file=sys.stderr)
+            return 1
+        print(f"rewrote the summary blocks of {args.readme}")
     return 0

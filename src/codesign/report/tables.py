@@ -276,3 +276,36 @@ def to_summary_markdown(table: Table) -> str:
                  _cell(row.ours["cost"]), _cell(row.paper.get("cost")), str(len(row.seeds))]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+#: A README's block that ``fill_summaries`` keeps: ``<!-- table1: <setup label> -->``, the
+#: table's lines, ``<!-- /table1 -->`` (or ``table2``).
+SUMMARY_BLOCK = re.compile(r"<!-- (table1|table2): (.+?) -->\n(.*?)\n<!-- /\1 -->", re.S)
+
+
+def fill_summaries(text: str, groups: Sequence[tuple[str, Sequence[RunResult]]]) -> str:
+    """``text`` with each ``SUMMARY_BLOCK`` holding ``to_summary_markdown`` of its table
+    over the runs of the setup it names (``groups``: ``split_setups``'s); the rest of the
+    text unchanged.
+
+    Raises:
+        LookupError: The text has no block, or a block names a setup the runs lack or a
+            table its runs cannot make.
+    """
+    if not SUMMARY_BLOCK.search(text):
+        raise LookupError("no summary block (<!-- table1: <setup> -->, its table, "
+                          "<!-- /table1 -->; or table2)")
+    by_label = dict(groups)
+    makers = {"table1": table1, "table2": table2}
+
+    def fill(block: re.Match[str]) -> str:
+        name, label = block.group(1), block.group(2)
+        if label not in by_label:
+            raise LookupError(f"the {name} block names the setup {label!r}; the runs have "
+                              f"{', '.join(repr(k) for k in by_label) or 'none'}")
+        table = makers[name](list(by_label[label]))
+        if table is None:
+            raise LookupError(f"the runs of {label!r} make no {name} for its block")
+        return f"<!-- {name}: {label} -->\n{to_summary_markdown(table)}\n<!-- /{name} -->"
+
+    return SUMMARY_BLOCK.sub(fill, text)
