@@ -35,6 +35,7 @@ options:
   metric_weight: 0.0    # metric-learning term (Grosnit et al. 2021): off
   surrogate: latent     # the GP models the score over latents (raw: over designs)
   candidates: 2048      # decoded latents per proposal (surrogate=raw)
+  design_share: 0.0     # share of the candidates drawn in the design space (surrogate=raw)
   shortlist: 0          # candidates the batch acquisition scores, by analytic EI (0: all)
   restart: false        # a collapsed latent box is reset (true: restarted, as turbo's)
 start: []   # designs asked first: reference and/or theta JSON files

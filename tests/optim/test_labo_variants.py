@@ -59,6 +59,7 @@ def test_the_metric_term_prefers_latents_that_rank_like_the_scores() -> None:
 
 @pytest.mark.parametrize("options", [{"rank_weight_k": 1e-3}, {"metric_weight": 0.1},
                                      {"surrogate": "raw"}, {"surrogate": "raw", "shortlist": 8},
+                                     {"surrogate": "raw", "design_share": 0.5},
                                      {"restart": True}])
 def test_each_variant_proposes_deterministically_and_resumes(tmp_path, options) -> None:
     def fresh():
@@ -120,6 +121,20 @@ def test_a_shortlist_of_every_candidate_picks_as_scoring_them_all(tmp_path) -> N
     assert short.shape == (2, 185) and len(np.unique(short, axis=0)) == 2
 
 
+def test_candidates_drawn_in_the_design_space_perturb_the_best_design(tmp_path) -> None:
+    """With every candidate drawn in the design space, each proposal is the best design
+    told with a few coordinates redrawn (TuRBO's candidates); decoded ones move them all."""
+    def changed_coordinates(design_share: float) -> np.ndarray:
+        opt = make_optimizer("labo", 185, 2, cache_dir=str(tmp_path), **TINY,
+                             surrogate="raw", design_share=design_share)
+        _told(opt, 8)
+        best = opt.history.X[int(np.nanargmax(opt.history.scores))]
+        return (opt.ask(2) != best).sum(axis=1)
+
+    assert changed_coordinates(1.0).max() <= 60  # about 20 of 185 redrawn
+    assert changed_coordinates(0.0).min() > 100  # a decoded design differs everywhere
+
+
 def test_a_state_from_before_the_variants_loads_and_another_config_does_not(tmp_path) -> None:
     tiny = {k: v for k, v in TINY.items() if k != "candidates"}
     opt = make_optimizer("labo", 185, 0, cache_dir=str(tmp_path), **tiny)
@@ -149,6 +164,7 @@ def test_configs_without_the_new_options_keep_their_digest() -> None:
     ({"metric_weight": -1.0}, "metric_weight must be >= 0"),
     ({"candidates": 0}, "candidates must be > 0"),
     ({"shortlist": -1}, r"shortlist must be >= 0 \(0: no shortlist\)"),
+    ({"design_share": 1.5}, r"design_share must be in \[0, 1\]"),
     ({"restart": True, "trust_region": False}, "restart needs trust_region=true"),
 ])
 def test_bad_variant_options_are_refused_in_one_line(options, message) -> None:

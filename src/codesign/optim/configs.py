@@ -283,6 +283,10 @@ class LABOConfig(TuRBOConfig):
             designs; the acquisition picks among ``candidates`` decoded latents of the
             region, so the GP's inputs never move when the networks retrain).
         candidates: Decoded latents scored by the acquisition per proposal (``raw``).
+        design_share: With ``raw``: the share of the ``candidates`` drawn around the best
+            design in the design space (about 20 of its coordinates redrawn in the
+            region's box, sides scaled by the GP's lengthscales, as ``turbo``'s) instead of
+            decoded from latents; 0: all decoded, 1: none.
         shortlist: With ``raw``: the batch acquisition scores only the ``shortlist``
             candidates of highest analytic expected improvement (one posterior over all of
             them); 0 lets it score every candidate.
@@ -307,6 +311,7 @@ class LABOConfig(TuRBOConfig):
     metric_weight: float = 0.0
     surrogate: str = "latent"
     candidates: int = 2048
+    design_share: float = 0.0
     shortlist: int = 0
     restart: bool = False
 
@@ -319,6 +324,9 @@ class LABOConfig(TuRBOConfig):
             raise ValueError("LABOConfig.rank_weight_k must be > 0 or None")
         if self.metric_weight < 0:
             raise ValueError("LABOConfig.metric_weight must be >= 0")
+        if not 0.0 <= self.design_share <= 1.0:
+            raise ValueError("LABOConfig.design_share must be in [0, 1] (the share of the "
+                             "candidates drawn in the design space)")
         if self.shortlist < 0:
             raise ValueError("LABOConfig.shortlist must be >= 0 (0: no shortlist)")
         if self.restart and not self.trust_region:
@@ -335,7 +343,7 @@ class LABOConfig(TuRBOConfig):
 #: digests, ``codesign.results.record.LATER_KEYS``, fill them in).
 LABO_ADDED: dict[str, Any] = {
     "rank_weight_k": None, "metric_weight": 0.0, "surrogate": "latent", "candidates": 2048,
-    "shortlist": 0, "restart": False,
+    "design_share": 0.0, "shortlist": 0, "restart": False,
 }
 
 

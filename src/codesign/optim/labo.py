@@ -29,7 +29,8 @@ Variants (options, off by default; docs/labo.md measures them): ``rank_weight_k`
 (weighted retraining, Tripp et al. 2020), ``metric_weight`` (a metric-learning term,
 Grosnit et al. 2021), ``surrogate="raw"`` (the GP models the score over the designs
 themselves and the acquisition chooses among decoded latents of the region, with
-``shortlist`` among the few of them of highest analytic EI) and ``restart`` (a
+``design_share`` also among perturbations of the best design in the design space, and
+with ``shortlist`` among the few of them of highest analytic EI) and ``restart`` (a
 collapsed latent box restarts from new uniform designs, as ``turbo``'s).
 
 By composition: ``LatentSpace`` is an input space (``codesign.optim.space``) that owns
@@ -59,7 +60,7 @@ from pytorch_lightning.loggers import Logger
 
 from codesign import cache
 from codesign.optim.base import History
-from codesign.optim.bo import BOOptimizer
+from codesign.optim.bo import BOOptimizer, lengthscales
 from codesign.optim.configs import LABO_ADDED, LABO_PAPER, LABOConfig
 from codesign.optim.gp import (
     _perturbed,
@@ -350,9 +351,10 @@ class LABOOptimizer(BOOptimizer):
     def _propose(self, n: int, seed: int) -> np.ndarray:
         """``bo``'s proposal over the latents, or with ``surrogate="raw"``: train the
         networks, fit the GP on the designs, decode ``candidates`` latents of the region
-        around the best design's (anchored, TuRBO's perturbation of the centre), keep the
-        ``shortlist`` of highest analytic EI (if set) and pick ``n`` of them by the
-        acquisition, greedily with the pending designs."""
+        around the best design's (anchored, TuRBO's perturbation of the centre) and, for
+        ``design_share``, perturb the best design itself in the region's box in the design
+        space (TuRBO's candidates); keep the ``shortlist`` of highest analytic EI (if set)
+        and pick ``n`` of them by the acquisition, greedily with the pending designs."""
         config: LABOConfig = self.config  # type: ignore[assignment]
         if config.surrogate == "latent":
             return super()._propose(n, seed)
@@ -369,8 +371,14 @@ class LABOOptimizer(BOOptimizer):
         k = len(center)
         box = (np.stack([np.zeros(k), np.ones(k)]) if self.region is None
                else self.region.bounds(center, None))
-        latents = _perturbed(center, box, config.candidates, seed).numpy()
-        choices = torch.as_tensor(self.space.decode(latents, (center, X[best])))
+        direct = round(config.design_share * config.candidates)
+        latents = _perturbed(center, box, config.candidates - direct, seed).numpy()
+        decoded = (self.space.decode(latents, (center, X[best])) if len(latents)
+                   else np.empty((0, self.dim)))
+        around = (np.stack([np.zeros(self.dim), np.ones(self.dim)]) if self.region is None
+                  else self.region.bounds(X[best], lengthscales(self.gp)))
+        designs = _perturbed(X[best], around, direct, seed + 1).numpy()
+        choices = torch.as_tensor(np.concatenate([decoded, designs]))
         if config.shortlist:
             choices = expected_improvement_shortlist(self.gp, choices, float(np.max(y)),
                                                      config.shortlist)
