@@ -281,6 +281,21 @@ def test_the_campaign_relays_a_sweeps_errors_and_keeps_the_refused_jobs(
                                        "resume: no\ncodesign: error: not a job's line\n")
 
 
+def _variant_overrides(method: dict) -> list[str]:
+    """The overrides of a run under a label that is no config of the ``method`` group
+    (``method.label=labo_raw`` with options): the method, the label and each option that
+    differs from the library's default; none for a named config."""
+    from codesign.app.config import REPO_ROOT
+    from codesign.optim.registry import config_class
+
+    if (REPO_ROOT / "conf" / "method" / f"{method['label']}.yaml").is_file():
+        return []
+    defaults = config_class(method["name"])().to_dict()
+    changed = {k: v for k, v in method["options"].items() if k in defaults and v != defaults[k]}
+    return [f"method={method['name']}", f"method.label={method['label']}",
+            *(f"method.options.{k}={json.dumps(v)}" for k, v in sorted(changed.items()))]
+
+
 def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     """Each run record committed under ``results/`` is the record of one job of the sweep
     that made it (its experiment, budget, task set and protocol, over the seeds the records
@@ -298,7 +313,8 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
         tags, protocol = record.meta["tags"], record.meta["params"]["protocol"]
         sweep = (f"experiment={record.meta['experiment']}", f"budget={tags['budget']}",
                  f"taskset={tags['taskset']}", f"protocol={protocol['name']}",
-                 *([f"protocol.test={protocol['test']}"] if protocol.get("test") else []))
+                 *([f"protocol.test={protocol['test']}"] if protocol.get("test") else []),
+                 *_variant_overrides(record.meta["params"]["method"]))
         sweeps.setdefault(sweep, set()).add(record.id)
         seeds.setdefault(sweep, set()).add(int(tags["seed"]))
     for sweep, ids in sweeps.items():
