@@ -29,10 +29,15 @@ def _extremes(rows: Sequence[Row]) -> tuple[Row, Row]:
 
 
 def _comparable(table: Table) -> tuple[list[Row], str]:
-    """The rows of at least ``MIN_RUNS`` seeds (those the highest and lowest are picked
-    from: a row of one seed has no spread to be compared by), or all rows where none has
-    that many, and a clause naming the others, or ''."""
-    compared = [r for r in table.rows if len(r.seeds) >= MIN_RUNS] or list(table.rows)
+    """The rows the highest and lowest are picked from, and a clause naming the others
+    (with their seed counts), or ''. Those are the rows of the table's most seeds where
+    two or more have that many (a mean over fewer seeds is not set against them), else
+    the rows of at least ``MIN_RUNS`` seeds (a row of one seed has no spread to be
+    compared by), else all rows."""
+    most = max(len(r.seeds) for r in table.rows)
+    compared = [r for r in table.rows if len(r.seeds) == most]
+    if len(compared) < 2 or most < MIN_RUNS:
+        compared = [r for r in table.rows if len(r.seeds) >= MIN_RUNS] or list(table.rows)
     clause = "; ".join(f"{r.label} {_stat(r)} ({len(r.seeds)} seed{'s' * (len(r.seeds) > 1)})"
                        for r in table.rows if r not in compared)
     return compared, clause and f"; {clause}"
