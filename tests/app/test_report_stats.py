@@ -564,10 +564,10 @@ def test_a_row_of_one_seed_is_named_apart_not_highest() -> None:
         "(1 seed).")
 
 
-def test_a_row_of_fewer_seeds_than_the_most_is_named_apart() -> None:
-    """TPE's two seeds average above TuRBO's three, but a mean over fewer seeds is not set
-    against the rows of the most seeds: TPE is named apart. Where only one row has the
-    most seeds, the rows of two seeds or more are compared."""
+def test_rows_of_unequal_seed_counts_are_compared_with_their_counts() -> None:
+    """TPE's two seeds average above TuRBO's three: it is called highest, and where the
+    compared rows' seed counts differ each figure names its count (a mean over fewer seeds
+    is seen as such); with equal counts none is named."""
     turbo = [RunResult(run_id=f"t{s}", experiment_id="0", method="turbo", fingers=None, seed=s,
                        taskset="smoke", protocol="fast", budget=2, cost=1.0,
                        test=_grasps(0.5 + 0.1 * s), curve=np.zeros(2), score=-float(s))
@@ -578,13 +578,11 @@ def test_a_row_of_fewer_seeds_than_the_most_is_named_apart() -> None:
            for r in turbo[:2]]
     text = summary.to_markdown([("one setup", [*turbo, *uniform, *tpe])], [[]])
     assert text.splitlines()[-1] == (
-        "- **One setup.** Table 1 (2-3 seeds a row): TuRBO is highest on novel objects at "
-        "0.60 ± 0.10, Uniform lowest at 0.30 ± 0.10 (paper 0.07); TPE (Optuna) 0.90 ± 0.00 "
-        "(2 seeds).")
-    text = summary.to_markdown([("one setup", [*turbo, *uniform[:2], *tpe])], [[]])
-    assert text.splitlines()[-1].startswith(
         "- **One setup.** Table 1 (2-3 seeds a row): TPE (Optuna) is highest on novel "
-        "objects at 0.90 ± 0.00, Uniform lowest at 0.25 ± 0.07")
+        "objects at 0.90 ± 0.00 (2 seeds), Uniform lowest at 0.30 ± 0.10 (paper 0.07) "
+        "(3 seeds).")
+    text = summary.to_markdown([("one setup", [*turbo, *uniform, *tpe[:1]])], [[]])
+    assert "TuRBO is highest on novel objects at 0.60 ± 0.10, Uniform" in text
 
 
 def test_each_row_is_paired_against_the_best_of_the_projects_methods() -> None:

@@ -4,7 +4,7 @@ verdicts, per setup (nothing in it is written by hand)."""
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 from codesign.report.collect import RunResult
 from codesign.report.stats import LEVEL, MIN_RUNS, Comparison
@@ -29,18 +29,27 @@ def _extremes(rows: Sequence[Row]) -> tuple[Row, Row]:
 
 
 def _comparable(table: Table) -> tuple[list[Row], str]:
-    """The rows the highest and lowest are picked from, and a clause naming the others
-    (with their seed counts), or ''. Those are the rows of the table's most seeds where
-    two or more have that many (a mean over fewer seeds is not set against them), else
-    the rows of at least ``MIN_RUNS`` seeds (a row of one seed has no spread to be
-    compared by), else all rows."""
-    most = max(len(r.seeds) for r in table.rows)
-    compared = [r for r in table.rows if len(r.seeds) == most]
-    if len(compared) < 2 or most < MIN_RUNS:
-        compared = [r for r in table.rows if len(r.seeds) >= MIN_RUNS] or list(table.rows)
-    clause = "; ".join(f"{r.label} {_stat(r)} ({len(r.seeds)} seed{'s' * (len(r.seeds) > 1)})"
-                       for r in table.rows if r not in compared)
+    """The rows of at least ``MIN_RUNS`` seeds (those the highest and lowest are picked
+    from: a row of one seed has no spread to be compared by), or all rows where none has
+    that many, and a clause naming the others, or ''."""
+    compared = [r for r in table.rows if len(r.seeds) >= MIN_RUNS] or list(table.rows)
+    clause = "; ".join(f"{r.label} {_counted(r)}" for r in table.rows if r not in compared)
     return compared, clause and f"; {clause}"
+
+
+def _counted(row: Row) -> str:
+    """``_stat(row)`` and its seed count: ``0.56 ± 0.03 (2 seeds)``."""
+    return f"{_stat(row)} ({len(row.seeds)} seed{'s' * (len(row.seeds) > 1)})"
+
+
+def _picked(table: Table) -> tuple[Row, Row, str, Callable[[Row], str]]:
+    """The highest and lowest of the compared rows, the clause naming the others, and how
+    a row's figure is written: with its seed count where the compared rows' counts differ
+    (a mean over fewer seeds is then seen as such)."""
+    compared, apart = _comparable(table)
+    best, worst = _extremes(compared)
+    uneven = len({len(r.seeds) for r in compared}) > 1
+    return best, worst, apart, _counted if uneven else _stat
 
 
 def _table1(table: Table) -> str:
@@ -49,19 +58,18 @@ def _table1(table: Table) -> str:
     if len(table.rows) == 1:
         return f"Table 1 ({span} seeds): {table.rows[0].label} at {_stat(table.rows[0])} " \
                "on novel objects."
-    compared, apart = _comparable(table)
-    best, worst = _extremes(compared)
-    labo = [r for r in compared if r.key == "labo" and r not in (best, worst)]
-    also = f"; LABO {_stat(labo[0])}" if labo else ""
+    best, worst, apart, stat = _picked(table)
+    labo = [r for r in table.rows if r.key == "labo" and len(r.seeds) >= MIN_RUNS
+            and r not in (best, worst)]
+    also = f"; LABO {stat(labo[0])}" if labo else ""
     return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
-            f"{_stat(best)}, {worst.label} lowest at {_stat(worst)}{also}{apart}.")
+            f"{stat(best)}, {worst.label} lowest at {stat(worst)}{also}{apart}.")
 
 
 def _table2(table: Table) -> str:
-    compared, apart = _comparable(table)
-    best, worst = _extremes(compared)
-    return (f"Table 2: LABO does best with {best.label} fingers at {_stat(best)} and worst "
-            f"with {worst.label} at {_stat(worst)}{apart}.")
+    best, worst, apart, stat = _picked(table)
+    return (f"Table 2: LABO does best with {best.label} fingers at {stat(best)} and worst "
+            f"with {worst.label} at {stat(worst)}{apart}.")
 
 
 def _claims(comparisons: Sequence[Comparison]) -> str:
