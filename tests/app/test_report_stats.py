@@ -547,15 +547,21 @@ def _grasps(success: float) -> dict[str, float]:
     return {"overall": success, "power": success, "pinch": success, "lateral": success}
 
 
-def test_a_row_of_one_seed_is_named_apart_not_highest() -> None:
-    """TPE's one seed is above every TuRBO seed, but the highest and lowest are picked
-    from the rows of two seeds or more; TPE is named apart with its seed count."""
+def _turbo_and_uniform() -> tuple[list[RunResult], list[RunResult]]:
+    """Three TuRBO runs of novel success 0.5, 0.6, 0.7 and three uniform ones 0.3 below."""
     turbo = [RunResult(run_id=f"t{s}", experiment_id="0", method="turbo", fingers=None, seed=s,
                        taskset="smoke", protocol="fast", budget=2, cost=1.0,
                        test=_grasps(0.5 + 0.1 * s), curve=np.zeros(2), score=-float(s))
              for s in range(3)]
     uniform = [replace(r, run_id=f"u{r.seed}", method="uniform",
                        test=_grasps(r.test["overall"] - 0.3)) for r in turbo]
+    return turbo, uniform
+
+
+def test_a_row_of_one_seed_is_named_apart_not_highest() -> None:
+    """TPE's one seed is above every TuRBO seed, but the highest and lowest are picked
+    from the rows of two seeds or more; TPE is named apart with its seed count."""
+    turbo, uniform = _turbo_and_uniform()
     tpe = replace(turbo[0], run_id="p0", method="tpe", test=_grasps(0.9))
     text = summary.to_markdown([("one setup", [*turbo, *uniform, tpe])], [[]])
     assert text.splitlines()[-1] == (
@@ -568,12 +574,7 @@ def test_rows_of_unequal_seed_counts_are_compared_with_their_counts() -> None:
     """TPE's two seeds average above TuRBO's three: it is called highest, and where the
     compared rows' seed counts differ each figure names its count (a mean over fewer seeds
     is seen as such); with equal counts none is named."""
-    turbo = [RunResult(run_id=f"t{s}", experiment_id="0", method="turbo", fingers=None, seed=s,
-                       taskset="smoke", protocol="fast", budget=2, cost=1.0,
-                       test=_grasps(0.5 + 0.1 * s), curve=np.zeros(2), score=-float(s))
-             for s in range(3)]
-    uniform = [replace(r, run_id=f"u{r.seed}", method="uniform",
-                       test=_grasps(r.test["overall"] - 0.3)) for r in turbo]
+    turbo, uniform = _turbo_and_uniform()
     tpe = [replace(r, run_id=f"p{r.seed}", method="tpe", test=_grasps(0.9))
            for r in turbo[:2]]
     text = summary.to_markdown([("one setup", [*turbo, *uniform, *tpe])], [[]])

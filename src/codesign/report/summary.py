@@ -42,14 +42,10 @@ def _counted(row: Row) -> str:
     return f"{_stat(row)} ({len(row.seeds)} seed{'s' * (len(row.seeds) > 1)})"
 
 
-def _picked(table: Table) -> tuple[Row, Row, str, Callable[[Row], str]]:
-    """The highest and lowest of the compared rows, the clause naming the others, and how
-    a row's figure is written: with its seed count where the compared rows' counts differ
-    (a mean over fewer seeds is then seen as such)."""
-    compared, apart = _comparable(table)
-    best, worst = _extremes(compared)
-    uneven = len({len(r.seeds) for r in compared}) > 1
-    return best, worst, apart, _counted if uneven else _stat
+def _writer(compared: Sequence[Row]) -> Callable[[Row], str]:
+    """How a compared row's figure is written: with its seed count where the compared
+    rows' counts differ (a mean over fewer seeds is then seen as such)."""
+    return _counted if len({len(r.seeds) for r in compared}) > 1 else _stat
 
 
 def _table1(table: Table) -> str:
@@ -58,16 +54,19 @@ def _table1(table: Table) -> str:
     if len(table.rows) == 1:
         return f"Table 1 ({span} seeds): {table.rows[0].label} at {_stat(table.rows[0])} " \
                "on novel objects."
-    best, worst, apart, stat = _picked(table)
-    labo = [r for r in table.rows if r.key == "labo" and len(r.seeds) >= MIN_RUNS
-            and r not in (best, worst)]
+    compared, apart = _comparable(table)
+    best, worst = _extremes(compared)
+    stat = _writer(compared)
+    labo = [r for r in compared if r.key == "labo" and r not in (best, worst)]
     also = f"; LABO {stat(labo[0])}" if labo else ""
     return (f"Table 1 ({span} seeds a row): {best.label} is highest on novel objects at "
             f"{stat(best)}, {worst.label} lowest at {stat(worst)}{also}{apart}.")
 
 
 def _table2(table: Table) -> str:
-    best, worst, apart, stat = _picked(table)
+    compared, apart = _comparable(table)
+    best, worst = _extremes(compared)
+    stat = _writer(compared)
     return (f"Table 2: LABO does best with {best.label} fingers at {stat(best)} and worst "
             f"with {worst.label} at {stat(worst)}{apart}.")
 
