@@ -69,6 +69,36 @@ def test_a_log_that_does_not_replay_is_refused(method: str) -> None:
 
 
 @pytest.mark.parametrize("method", PEERS)
+def test_a_log_made_on_another_cpu_replays_to_the_asks_of_an_uninterrupted_run(
+    method: str,
+) -> None:
+    """Another CPU's float kernels move the logged designs in the last digits (injected
+    here as a drift of 1e-12); the replay still tells each design through its handle."""
+    rng = np.random.default_rng(5)
+    alone = _make(method, seed=1)
+    for size in (2, 2, 3):
+        X = alone.ask(size)
+        alone.tell(X, _scores(X, rng))
+    state = alone.state_dict()
+    drift = np.random.default_rng(6)
+    for entry in state["log"]:
+        key = "ask" if "ask" in entry else "tell"
+        entry[key] = entry[key] + drift.choice([-1e-12, 1e-12], size=entry[key].shape)
+    resumed = _make(method, seed=1)
+    resumed.load_state_dict(state)
+    np.testing.assert_array_equal(alone.ask(3), resumed.ask(3))
+
+
+def test_tpe_tells_a_design_that_differs_in_the_last_digits_through_its_trial() -> None:
+    opt = _make("tpe")
+    X = opt.ask(2)
+    opt.tell(X + 1e-9, [1.0, 2.0])
+    assert [(t.state, t.value) for t in opt.study.trials] == [(TrialState.COMPLETE, 1.0),
+                                                              (TrialState.COMPLETE, 2.0)]
+    assert len(opt.pending) == 0
+
+
+@pytest.mark.parametrize("method", PEERS)
 def test_numpys_global_generator_neither_steers_nor_is_moved(method: str) -> None:
     asks = []
     for global_seed in (1, 2):

@@ -5,8 +5,9 @@ and is told one design at a time:
 
 - ``ask(n)`` asks the library ``n`` times; each design stays *pending* with the library's
   handle (an Optuna trial, a Nevergrad candidate) until it is told.
-- ``tell`` matches each told row to a pending design equal to it and tells the library
-  through that handle. A row that equals none (a given start design, a replayed batch
+- ``tell`` matches each told row to a pending design equal to it (within
+  ``SAME_DESIGN_ATOL`` in every coordinate) and tells the library through that handle.
+  A row that equals none (a given start design, a replayed batch
   whose re-asked designs differ from the recorded ones) takes the place of the oldest
   pending design, as in ``bo``: that design is dropped (``_drop``) and the row is told as
   a design the library did not ask.
@@ -19,8 +20,10 @@ and is told one design at a time:
 
 State without pickle: the library objects are not plain data, so the state is the log of
 every ask (the designs) and tell (designs and scores). Loading replays the log into a
-fresh library object seeded alike and checks that the replayed asks equal the logged ones.
-A resume therefore costs as much optimizer time as the run had spent asking so far.
+fresh library object seeded alike and checks that the replayed asks equal the logged ones
+within ``SAME_DESIGN_ATOL``: another CPU's float kernels (numpy's AVX-512 against AVX2, say)
+move a library's numbers in the last digits, and the log is the one a run made where it
+started. A resume therefore costs as much optimizer time as the run had spent asking so far.
 """
 
 from __future__ import annotations
@@ -36,7 +39,12 @@ import torch
 from codesign.optim.base import Optimizer, check_tell
 from codesign.optim.configs import Config
 
-__all__ = ["LibraryOptimizer"]
+__all__ = ["SAME_DESIGN_ATOL", "LibraryOptimizer"]
+
+#: Two designs closer than this in every coordinate are the same design. Nevergrad's CMA
+#: replayed on an AVX-512 CPU a log made on an AVX2 one differs by up to 2.5e-9 after 100
+#: evaluations; a different design differs by far more than 1e-6.
+SAME_DESIGN_ATOL = 1e-6
 
 
 class LibraryOptimizer(Optimizer):
@@ -119,13 +127,22 @@ class LibraryOptimizer(Optimizer):
             self._worst = low if self._worst is None else min(self._worst, low)
         handles: list[Any | None] = []
         for x in told.X:
-            hit = next((i for i, (p, _) in enumerate(self._pending) if np.array_equal(p, x)), None)
+            hit = self._pending_match(x)
             handles.append(None if hit is None else self._pending.pop(hit)[1])
         with self._library_rng():
             for _ in range(min(handles.count(None), len(self._pending))):
                 self._drop(self._pending.pop(0)[1])
             for handle, x, score in zip(handles, told.X, told.scores, strict=True):
                 self._tell(handle, x, self._result(score))
+
+    def _pending_match(self, x: np.ndarray) -> int | None:
+        """The index of the pending design closest to ``x`` if it is within
+        ``SAME_DESIGN_ATOL``, else None."""
+        if not self._pending:
+            return None
+        gaps = [float(np.abs(p - x).max()) for p, _ in self._pending]
+        best = int(np.argmin(gaps))
+        return best if gaps[best] <= SAME_DESIGN_ATOL else None
 
     def _result(self, score: float) -> float | None:
         """The score told to the library for one design (NaN: rejected)."""
@@ -146,10 +163,12 @@ class LibraryOptimizer(Optimizer):
         for entry in state["log"]:
             if "ask" in entry:
                 logged = entry["ask"].numpy()
-                if not np.array_equal(self.ask(len(logged)), logged):
+                gap = float(np.abs(self.ask(len(logged)) - logged).max(initial=0.0))
+                if gap > SAME_DESIGN_ATOL:
                     raise ValueError(
-                        f"the {self.name} log does not replay to the logged asks "
-                        "(another library version?)"
+                        f"the {self.name} log does not replay to the logged asks (they differ "
+                        f"by up to {gap:.3g}, above {SAME_DESIGN_ATOL:g}: another library "
+                        "version?)"
                     )
             else:
                 scores = entry["scores"].numpy()
