@@ -90,6 +90,16 @@ def test_a_record_round_trips_and_stays_small(tmp_path: Path) -> None:
         read(tmp_path / "r1")
 
 
+def test_the_results_folder_may_come_before_or_after_the_options(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    empty = tmp_path / "nothing here"
+    empty.mkdir()
+    for argv in (["retest", str(empty), "--select", "score"],
+                 ["retest", "--select", "score", str(empty)]):
+        assert results_cli(argv) == 1
+        assert f"no run records under {empty}" in capsys.readouterr().err
+
+
 def test_matching_picks_the_most_advanced_record_of_a_digest(tmp_path: Path) -> None:
     """``resume=auto``'s lookup: of the records with the digest, the finished one, else
     the one with most evaluations; the others' ledgers are not read (a broken one there

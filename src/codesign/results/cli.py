@@ -96,7 +96,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="for retest: allow records evaluated with other code")
     parser.add_argument("--again", action="store_true",
                         help="for retest: evaluate records that have a retest by this rule")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)  # the folder may follow the options
     try:
         found = find(args.folder)
     except RecordError as err:
