@@ -180,6 +180,7 @@ def test_resume_from_a_record_into_an_empty_store(tmp_path: Path,
     first, second = done.meta["machines"]
     assert (first["from"], second["from"]) == (1, 2) and second["cpu"] == "Another CPU"
     assert first["cpu"] == machine.cpu_model() and first["libraries"]["numpy"] == np.__version__
+    assert set(first["libraries"]) == set(machine.LIBRARIES)  # all are dependencies
     assert "| machine | evaluations 1-1 on " in of_record(done)
     assert "; evaluations 2-2 on Another CPU (numpy X86_V3/X86_V4, torch " in of_record(done)
     assert done.records[:1] == stopped.records

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 #: The libraries whose versions a segment notes (those that decide a design's numbers).
-LIBRARIES = ("numpy", "torch", "pybullet", "botorch", "cma", "scipy")
+LIBRARIES = ("numpy", "torch", "pybullet", "botorch", "cma", "scipy", "optuna", "nevergrad")
 
 
 def cpu_model() -> str:
