@@ -93,16 +93,26 @@ def test_a_retest_by_score_reproduces_the_runs_own_evaluation(
 @pytest.mark.slow
 def test_a_record_of_other_code_is_refused_and_the_others_are_retested(
         copied: Path, capsys: pytest.CaptureFixture) -> None:
-    """A design to evaluate (rule ``score`` always evaluates) meets other code: one line
-    names the record and the two code digests; the other records go on."""
-    first, *others = find(copied)
-    meta = json.loads((first.folder / "record.json").read_text())
-    meta["tags"]["code_digest"] = "0123456789abcdef"
-    (first.folder / "record.json").write_text(json.dumps(meta))
+    """A design to evaluate (rule ``score`` always evaluates) meets other code in
+    ``codesign.sim``: one line names the record and the file; other code in
+    ``codesign.optim`` (which designs a run asks) is no reason; the other records go on."""
+    first, second, *others = find(copied)
+
+    def edit_code(record_folder: Path, prefix: str) -> dict:
+        meta = json.loads((record_folder / "record.json").read_text())
+        name = next(k for k in sorted(meta["inputs"]["code"]) if k.startswith(prefix))
+        meta["inputs"]["code"][name] = "0" * 64
+        (record_folder / "record.json").write_text(json.dumps(meta))
+        return meta
+
+    meta = edit_code(first.folder, "sim/")
+    edit_code(second.folder, "optim/")
     assert results_cli(["retest", str(copied), "--select", "score"]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "was evaluated with code 0123456789abcdef" in err[0]
+    assert len(err) == 1 and f"{first.folder} was evaluated with other code (1 changed (sim/" \
+        in err[0]
     assert "--changed-code" in err[0]
+    others.append(second)
     assert not (first.folder / RETESTS_FILE).exists()
     assert all("score" in retests(r) for r in others)
     with pytest.raises(RecordError, match="only a finished run can be retested"):

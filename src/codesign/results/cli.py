@@ -93,7 +93,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "the run's own best_by, score by default: its own choice again, "
                              "a reproducibility check)")
     parser.add_argument("--changed-code", action="store_true",
-                        help="for retest: allow records evaluated with other code")
+                        help="for retest: allow records evaluated with other design or sim code")
     parser.add_argument("--again", action="store_true",
                         help="for retest: evaluate records that have a retest by this rule")
     args = parser.parse_intermixed_args(argv)  # the folder may follow the options

@@ -4,11 +4,11 @@ A run reports the design of highest training score; the score is dense where suc
 binary, so the design with the highest training success may be another one. ``retest``
 chooses a finished record's design by a rule (``codesign.app.ledger.SELECTIONS``),
 evaluates it on the record's novel tasks exactly as the run's final evaluation did (its
-task set, test protocol, seed and finger count, with today's code, which must be the
-record's), and keeps the outcome in ``retests.json`` beside the record, one entry per
-rule. The record itself is not touched. The run's own rule (``best_by``, the paper's
-``score`` by default) evaluates its own choice again: the outcome must equal the record's,
-which checks that the evaluation is reproducible.
+task set, test protocol, seed and finger count, with today's code, whose ``design`` and
+``sim`` packages must be the record's), and keeps the outcome in ``retests.json`` beside
+the record, one entry per rule. The record itself is not touched. The run's own rule
+(``best_by``, the paper's ``score`` by default) evaluates its own choice again: the
+outcome must equal the record's, which checks that the evaluation is reproducible.
 ``python -m codesign.results load`` carries the file into MLflow (an artifact, metrics
 ``retest/<rule>/...`` and a row of the run's description).
 """
@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
+from codesign.app.inputs import changes
 from codesign.app.ledger import PAPER_SELECTION, novel_outcome, select
 from codesign.cache import write_atomic
 from codesign.results.record import RecordError, RunRecord
@@ -40,6 +41,20 @@ def own_rule(record: RunRecord) -> str:
     """The rule that chose the record's best design (``score`` for runs made before
     ``best_by``)."""
     return record.meta["params"].get("best_by", PAPER_SELECTION)
+
+
+#: The packages whose code decides how a given design scores (``optim`` decides only which
+#: designs a run asks, so a change there leaves a retest's outcome as it was).
+EVALUATION_PACKAGES = ("design", "sim")
+
+
+def _evaluation_code_changes(record: RunRecord, now: dict[str, str]) -> str | None:
+    """What differs in ``EVALUATION_PACKAGES`` between the record's code manifest
+    (``inputs.json``'s ``code``) and ``now``; None: nothing."""
+    def evaluating(manifest: dict[str, str]) -> dict[str, str]:
+        return {k: v for k, v in manifest.items() if k.split("/")[0] in EVALUATION_PACKAGES}
+
+    return changes(evaluating(record.meta["inputs"]["code"]), evaluating(now))
 
 
 def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str, Any]:
@@ -76,11 +91,13 @@ def retest(record: RunRecord, rule: str, changed_code: bool = False) -> dict[str
                   "test_success": final["test_success"],
                   "test_by_class": final["test_by_class"], "test_tasks": final["test_tasks"]}
     else:
-        code, recorded_code = digest(code_manifest()), record.meta["tags"].get(CODE_TAG)
-        if code != recorded_code and not changed_code:
-            raise RecordError(f"{record.folder} was evaluated with code {recorded_code}, this "
-                              f"checkout's is {code}; check that code out, or pass "
-                              "--changed-code and say so beside the figures")
+        now = code_manifest()
+        what = _evaluation_code_changes(record, now)
+        if what and not changed_code:
+            raise RecordError(f"{record.folder} was evaluated with other code ({what}); "
+                              "check that code out, or pass --changed-code and say so "
+                              "beside the figures")
+        code = digest(now)
         cfg = OmegaConf.create(record.meta["config"])
         ts = build_taskset(cfg)
         if digest(taskset_manifest(ts)) != record.meta["tags"].get(TASKSET_TAG):
