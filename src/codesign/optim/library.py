@@ -7,10 +7,10 @@ and is told one design at a time:
   handle (an Optuna trial, a Nevergrad candidate) until it is told.
 - ``tell`` matches each told row to a pending design equal to it (within
   ``SAME_DESIGN_ATOL`` in every coordinate) and tells the library through that handle.
-  A row that equals none (a given start design, a replayed batch
-  whose re-asked designs differ from the recorded ones) takes the place of the oldest
-  pending design, as in ``bo``: that design is dropped (``_drop``) and the row is told as
-  a design the library did not ask.
+  A row that equals none (a given start design, a replayed batch whose re-asked designs
+  differ from the recorded ones) takes the place of the oldest pending design, as in
+  ``bo``: that design is dropped (``_drop``) and the row is told as a design the library
+  did not ask.
 - A rejected design (score ``None``) is told per ``rejected``: ``worst``: with the worst
   score told so far (a design rejected before any was simulated is excluded);
   ``exclude``: as the library's "no result" (``_tell`` with ``None``).
