@@ -2,7 +2,8 @@
 
 Public API: ``DIM``, ``N_MORPHOLOGY``, ``N_CONTROL``, ``GRASP_TYPES``, ``LAYOUT``,
 ``Design``, ``decode``, ``encode``, ``morphology_cost``, ``random_feasible``, ``reference_theta``,
-``reference_design``, ``MIN_FINGER_SEPARATION_DEG``.
+``reference_design``, ``MIN_FINGER_SEPARATION_DEG``; ``codesign.design.structure``: which
+coordinates a given hand reads (``live_mask``, ``canonical``, the grasp-type blocks).
 """
 
 from codesign.design.hand import (

@@ -1,8 +1,10 @@
 """A hand design: the decoded form of theta, with its cost and feasibility.
 
 A ``Design`` holds only what the hand uses: parameters of fingers beyond
-``n_fingers`` and of segments beyond a finger's count are dropped by
-``decode`` and filled with the middle of their range by ``encode``.
+``n_fingers``, of segments beyond a finger's count and the self velocity of a
+2-segment finger are dropped by ``decode`` (the velocity is held as 0) and filled
+with the middle of their range by ``encode``. ``codesign.design.structure`` says
+which coordinates of theta a given hand reads.
 
 ``Design.to_urdf`` compiles the hand to URDF: pure, no randomness, stable bytes.
 
@@ -74,7 +76,8 @@ class Design:
         mount_angles: where each finger sits on the palm rim (deg); finger i lies in
             its sector [360 i / n, 360 (i + 1) / n] (see ``layout``).
         controls: per grasp type (``GRASP_TYPES`` order), per finger, the target
-            velocities of its (palm, self, tip) joints as fractions of ``max_velocity``.
+            velocities of its (palm, self, tip) joints as fractions of ``max_velocity``;
+            the self velocity of a 2-segment finger (which has no finger-self joint) is 0.
     """
 
     segments: tuple[int, ...]
@@ -114,6 +117,10 @@ class Design:
                 )
         if len(self.controls) != len(GRASP_TYPES) or any(len(c) != n for c in self.controls):
             raise ValueError(f"controls need {len(GRASP_TYPES)} grasp types x {n} fingers")
+        if any(c[i][1] != 0.0 for c in self.controls for i, s in enumerate(self.segments)
+               if s == 2):
+            raise ValueError("a finger of 2 segments has no finger-self joint: "
+                             "its self velocity must be 0")
 
     # --- derived quantities -------------------------------------------------
     @property
@@ -298,6 +305,7 @@ def decode(theta: np.ndarray, fingers: int | None = None) -> Design:
     for grasp in GRASP_TYPES:
         c = LAYOUT.values(theta, f"control_{grasp}")[: MAX_FINGERS * len(CONTROL_GROUPS)]
         c = c.reshape(MAX_FINGERS, len(CONTROL_GROUPS))
+        c[: n][np.array(segments) == 2, CONTROL_GROUPS.index("self")] = 0.0  # no self joint
         controls.append(tuple(tuple(float(v) for v in c[i]) for i in range(n)))
     return Design(
         segments=segments,

@@ -13,7 +13,8 @@ import numpy as np
 from codesign.design.hand import Design, encode
 from codesign.design.layout import GRASP_TYPES
 
-_CURL: tuple[float, float, float] = (1.0, 1.0, 1.0)  # palm, self, tip: full speed inward
+#: palm, self, tip: full speed inward (two segments: no finger-self joint, self 0)
+_CURL: tuple[float, float, float] = (1.0, 0.0, 1.0)
 
 
 def reference_design() -> Design:
