@@ -28,7 +28,8 @@ Models (``MODELS``):
 
 Example::
 
-    python benchmarks/surrogates.py --experiments table1 --runs 12 --out docs/surrogates.md
+    python benchmarks/surrogates.py --experiments table1 --runs 4 --ks 50 100 \\
+        --out docs/surrogates.md
 """
 
 from __future__ import annotations
