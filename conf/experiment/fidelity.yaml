@@ -12,7 +12,7 @@ fingers: null
 protocol:
   test: fast
 tracking:
-  experiment: fidelity
+  experiment: ${in_world:fidelity}
 hydra:
   sweeper:
     params:

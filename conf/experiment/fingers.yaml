@@ -5,7 +5,7 @@
 defaults:
   - override /method: labo
 tracking:
-  experiment: fingers
+  experiment: ${in_world:fingers}
 hydra:
   sweeper:
     params:

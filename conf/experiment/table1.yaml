@@ -7,7 +7,7 @@
 # sweep cut short compares methods, not the seeds of a few.
 fingers: null
 tracking:
-  experiment: table1
+  experiment: ${in_world:table1}
 hydra:
   sweeper:
     params:

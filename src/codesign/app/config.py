@@ -181,6 +181,7 @@ class Config:
     """One optimization run.
 
     Attributes:
+        world: the grasp world, a name of ``codesign.sim.grasps.WORLDS`` (docs/world.md).
         fingers: fix the finger count (2..6); null lets the optimizer choose.
         seed: seed of the optimizer and of the simulation's perturbations.
         budget: number of designs evaluated (the paper's 200).
@@ -203,6 +204,7 @@ class Config:
             sweep stops there); ``python -m codesign.campaign`` sets it.
     """
 
+    world: str = "v2"
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
     taskset: TasksetConfig = MISSING
     protocol: ProtocolConfig = MISSING
@@ -230,6 +232,16 @@ def register() -> None:
         store.store(group=SCHEMA_GROUP, name=method, node=method_schema(method))
     OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
     OmegaConf.register_new_resolver("initial_design", initial_design_size, replace=True)
+    OmegaConf.register_new_resolver("in_world", experiment_in_world, replace=True)
+
+
+def experiment_in_world(name: str, *, _root_: DictConfig) -> str:
+    """``${in_world:table1}``: an experiment's name in the configuration's world, ``table1``
+    in the legacy world (whose records hold that name), ``table1-v3`` in world v3."""
+    from codesign.sim.grasps import LEGACY_WORLD
+
+    world = _root_.get("world") or LEGACY_WORLD
+    return name if world == LEGACY_WORLD else f"{name}-{world}"
 
 
 SQLITE_PREFIX = "sqlite:///"
@@ -291,6 +303,10 @@ def validate(cfg: DictConfig) -> None:
     for entry in cfg.method.get("start", []):
         _require(entry == REFERENCE or Path(entry).expanduser().is_file(), "method.start",
                  f"{entry!r} is neither {REFERENCE!r} nor a theta JSON file")
+    from codesign.sim.grasps import WORLDS  # imports PyBullet
+
+    _require(cfg.world in WORLDS, "world",
+             f"{cfg.world!r} is not a world; use one of {', '.join(WORLDS)}")
     tasksets, protocols, executors = names("taskset"), names("protocol"), names("executor")
     _require(cfg.taskset.name in tasksets, "taskset.name",
              f"{cfg.taskset.name!r} is not a task set; use one of {', '.join(tasksets)}")
@@ -392,9 +408,21 @@ def build_rescore_protocol(cfg: DictConfig) -> Protocol | None:
     return get_protocol(cfg.protocol.rescore)
 
 
+def with_world(cfg: DictConfig) -> DictConfig:
+    """``cfg`` naming its world: a configuration that names none was made before worlds had
+    versions, in ``codesign.sim.grasps.LEGACY_WORLD`` (a recorded run's config)."""
+    from codesign.sim.grasps import LEGACY_WORLD
+
+    if cfg.get("world") is not None:
+        return cfg
+    named = OmegaConf.merge(cfg, {"world": LEGACY_WORLD})
+    assert isinstance(named, DictConfig)
+    return named
+
+
 def build_taskset(cfg: DictConfig) -> TaskSet:
-    """The task set ``cfg.taskset`` names (a name, or ``folder`` with ``path``), with its
-    world retuned by ``cfg.taskset.world``.
+    """The task set ``cfg.taskset`` names (a name, or ``folder`` with ``path``) in the world
+    ``cfg.world`` names (see ``with_world``), retuned by ``cfg.taskset.world``.
 
     Raises:
         ConfigError: an unknown set, a folder without usable objects, a bad world field.
@@ -403,7 +431,7 @@ def build_taskset(cfg: DictConfig) -> TaskSet:
 
     source = cfg.taskset.path if cfg.taskset.name == "folder" else cfg.taskset.name
     try:
-        taskset = load_taskset(source, seed=cfg.taskset.seed)
+        taskset = load_taskset(source, seed=cfg.taskset.seed, world=with_world(cfg).world)
     except (OSError, ValueError) as err:
         raise ConfigError("taskset", str(err)) from err
     world = OmegaConf.to_container(cfg.taskset.world)
@@ -463,7 +491,8 @@ def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
     return StartFrom(optimizer, start_designs(start, dim)) if start else optimizer
 
 
-LOCKED_KEYS = ("method", "taskset", "protocol", "fingers", "seed", "budget", "batch", "best_by")
+LOCKED_KEYS = ("world", "method", "taskset", "protocol", "fingers", "seed", "budget", "batch",
+               "best_by")
 RUNTIME_KEYS = ("executor", "tracking", "resume", "resume_finished", "resume_changed_code",
                 "results_dir", "deadline", "keep_going")  # where and how a run runs, not what
 
@@ -485,7 +514,7 @@ def merge_resumed(current: DictConfig, recorded: DictConfig, explicit: list[str]
     Raises:
         ConfigError: an explicit override changes what the run was made with.
     """
-    recorded = OmegaConf.merge(OmegaConf.structured(Config), recorded)
+    recorded = OmegaConf.merge(OmegaConf.structured(Config), with_world(recorded))
     for key in map(override_key, explicit):
         if key.split(".")[0] not in LOCKED_KEYS:
             continue

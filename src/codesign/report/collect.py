@@ -23,6 +23,7 @@ from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
 from codesign.results.record import RecordError, RunRecord, find, without_later_keys
 from codesign.results.retest import RETESTS_FILE, RETESTS_TAG, retests
+from codesign.sim.grasps import LEGACY_WORLD
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
 CURVE_METRIC = "train/best_success"
@@ -37,6 +38,8 @@ class RunResult:
         run_id: the MLflow run.
         experiment_id: its experiment.
         method, fingers, seed, taskset, protocol, budget: its setup (fingers None: free).
+        world: its grasp world (``codesign.sim.grasps.WORLDS``; runs made before worlds had
+            names: ``LEGACY_WORLD``).
         test: the best design's success on novel objects, per grasp type and ``overall``.
         cost: the best design's morphology cost.
         curve: best-of-all training success after each evaluation (index 0: evaluation 1).
@@ -72,6 +75,7 @@ class RunResult:
     test: dict[str, float]
     cost: float
     curve: np.ndarray = field(repr=False)
+    world: str = LEGACY_WORLD
     by_class: dict[str, float] = field(default_factory=dict)
     score: float = float("nan")
     train_success: float = float("nan")
@@ -118,7 +122,7 @@ def _result(client: MlflowClient, run: MlflowRun) -> RunResult | None:
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: metrics.get("test/success" if k == "overall" else f"test/success_{k}", np.nan)
               for k in SUCCESS_KEYS},
-        cost=metrics["best/cost"], curve=curve,
+        cost=metrics["best/cost"], curve=curve, world=tags.get("world", LEGACY_WORLD),
         by_class={c: metrics[f"test/success_class_{c}"] for c in COMPLEXITY_CLASSES
                   if f"test/success_class_{c}" in metrics},
         score=metrics.get("best/score", np.nan),
@@ -137,7 +141,7 @@ class LeftOut:
         evaluations: the designs it evaluated, of its ``budget``.
         status: MLflow's word (RUNNING, KILLED: stopped before its budget, FAILED, or
             FINISHED with every design rejected).
-        method, fingers, seed, taskset, protocol, best_by, variant: its setup, as
+        method, fingers, seed, taskset, protocol, best_by, variant, world: its setup, as
             ``RunResult``'s.
     """
 
@@ -154,6 +158,7 @@ class LeftOut:
     protocol: str
     best_by: str
     variant: str = ""
+    world: str = LEGACY_WORLD
 
 
 def _left_out(run_id: str, name: str, experiment: str, evaluations: int, status: str,
@@ -162,7 +167,7 @@ def _left_out(run_id: str, name: str, experiment: str, evaluations: int, status:
     return LeftOut(run_id, name, experiment, evaluations, int(tags["budget"]), status,
                    tags["method"], None if tags["fingers"] == "free" else int(tags["fingers"]),
                    int(tags["seed"]), tags["taskset"], tags["protocol"],
-                   tags.get("best_by", PAPER_SELECTION))
+                   tags.get("best_by", PAPER_SELECTION), world=tags.get("world", LEGACY_WORLD))
 
 
 @dataclass(frozen=True)
@@ -276,7 +281,8 @@ def _from_record(record: RunRecord, variant: str) -> RunResult | None:
         fingers=None if tags["fingers"] == "free" else int(tags["fingers"]), seed=int(tags["seed"]),
         taskset=tags["taskset"], protocol=tags["protocol"], budget=int(tags["budget"]),
         test={k: final["test_success"].get(k, np.nan) for k in SUCCESS_KEYS},
-        cost=final["cost"], curve=curve, by_class=dict(final["test_by_class"]),
+        cost=final["cost"], curve=curve, world=tags.get("world", LEGACY_WORLD),
+        by_class=dict(final["test_by_class"]),
         score=final["score"], train_success=final["train_success"], theta=tuple(final["theta"]),
         config=meta["params"], best_by=tags.get("best_by", PAPER_SELECTION),
         seconds=np.array([np.nan if r.seconds is None else r.seconds for r in record.records]),

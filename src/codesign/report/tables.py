@@ -19,6 +19,7 @@ import numpy as np
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.design import GRASP_TYPES
 from codesign.report.collect import LeftOut, RunResult
+from codesign.sim.grasps import LEGACY_WORLD
 from codesign.sim.objects import COMPLEXITY_CLASSES
 
 COLUMNS = (*GRASP_TYPES, "overall", "cost")
@@ -117,28 +118,31 @@ def _stats(results: Sequence[RunResult], columns: Sequence[str] = COLUMNS) -> di
     return out
 
 
-SETUP_FIELDS = ("taskset", "protocol", "budget", "best_by", "variant")
+SETUP_FIELDS = ("world", "taskset", "protocol", "budget", "best_by", "variant")
 
 
 Run = TypeVar("Run", bound=RunResult | LeftOut)  # a finished run or one left out: a setup each
 
 
-def _setup(result: RunResult | LeftOut) -> tuple[str, str, int, str, str]:
-    return result.taskset, result.protocol, result.budget, result.best_by, result.variant
+def _setup(result: RunResult | LeftOut) -> tuple[str, str, str, int, str, str]:
+    return (result.world, result.taskset, result.protocol, result.budget, result.best_by,
+            result.variant)
 
 
 def split_setups(results: Sequence[Run]) -> list[tuple[str, list[Run]]]:
-    """The runs grouped by task set, protocol, budget, best-design rule and method variant,
-    each group with its label (``task set quick, protocol fast, budget 24``, then ``, best
-    by success`` where the rule is not the paper's and ``, labo with surrogate=raw`` for a
-    second configuration of a method); a table cell never mixes groups."""
-    groups: dict[tuple[str, str, int, str, str], list[Run]] = {}
+    """The runs grouped by world, task set, protocol, budget, best-design rule and method
+    variant, each group with its label (``task set quick, protocol fast, budget 24``, led by
+    ``world v3, `` outside the legacy world, then ``, best by success`` where the rule is
+    not the paper's and ``, labo with surrogate=raw`` for a second configuration of a
+    method); a table cell never mixes groups."""
+    groups: dict[tuple[str, str, str, int, str, str], list[Run]] = {}
     for r in results:
         groups.setdefault(_setup(r), []).append(r)
-    return [(f"task set {t}, protocol {p}, budget {b}"
+    return [(("" if w == LEGACY_WORLD else f"world {w}, ")
+             + f"task set {t}, protocol {p}, budget {b}"
              + ("" if rule == PAPER_SELECTION else f", best by {rule}")
-             + (f", {variant}" if variant else ""), groups[(t, p, b, rule, variant)])
-            for t, p, b, rule, variant in sorted(groups)]
+             + (f", {variant}" if variant else ""), groups[(w, t, p, b, rule, variant)])
+            for w, t, p, b, rule, variant in sorted(groups)]
 
 
 def for_setup(table: Table, label: str) -> Table:

@@ -56,7 +56,8 @@ class RecordError(ValueError):
 # Keys added to the config after runs were recorded (their paths), with the value that
 # computes what a config without them did: left out of the digest while they hold it, so
 # that the records made before they existed keep their digests (``resume=auto`` finds them).
-LATER_KEYS: dict[tuple[str, ...], Any] = {("protocol", "test"): None, ("best_by",): PAPER_SELECTION,
+LATER_KEYS: dict[tuple[str, ...], Any] = {("world",): "v2",  # codesign.sim.grasps.LEGACY_WORLD
+                                          ("protocol", "test"): None, ("best_by",): PAPER_SELECTION,
                                           ("protocol", "rescore"): None,
                                           ("protocol", "rescore_top"): 1,
                                           **{("method", "options", k): v

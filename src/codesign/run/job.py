@@ -107,7 +107,7 @@ def run_tags(cfg: DictConfig) -> dict[str, str]:
     commit = git_commit()
     fingers = "free" if cfg.fingers is None else str(cfg.fingers)
     return {"method": cfg.method.label, "optimizer": cfg.method.name, "fingers": fingers,
-            "seed": str(cfg.seed), "taskset": cfg.taskset.name,
+            "seed": str(cfg.seed), "world": cfg.world, "taskset": cfg.taskset.name,
             "protocol": protocol_label(cfg.protocol), "budget": str(cfg.budget),
             "best_by": cfg.best_by, "git_commit": commit,
             "mlflow.source.git.commit": commit.removesuffix("+dirty"),

@@ -39,6 +39,7 @@ import numpy as np
 
 from codesign.design import GRASP_TYPES, decode, random_feasible, reference_theta
 from codesign.sim.evaluator import Evaluation, Evaluator
+from codesign.sim.grasps import DEFAULT_WORLD, WORLDS
 from codesign.sim.protocol import get_protocol
 from codesign.sim.rollout import OUT_WHEN_PERTURBED, SHAKEN_OUT
 from codesign.sim.tasksets import check_world, load_taskset, retune
@@ -107,6 +108,30 @@ def _outcome(failure: str | None) -> str:
         if failure.startswith(phrase):
             return kind
     return "other"
+
+
+def best_by_success(randoms: list[Evaluation], k: int) -> list[int]:
+    """Indices of the ``k`` random designs of highest training success, ties by score: the
+    design the paper's uniform sampling reports is the first."""
+    def key(i: int) -> tuple[float, float]:
+        score = randoms[i].score
+        return randoms[i].success_rate(None), score if score == score else -np.inf
+
+    return sorted(range(len(randoms)), key=key, reverse=True)[:k]
+
+
+def novel_report(designs: list[tuple[str, Evaluation, Evaluation]]) -> str:
+    """Markdown: per design (label, its training evaluation, its novel one), the success per
+    grasp type on the training tasks and on the novel tasks."""
+    types = [g for g in GRASP_TYPES if any(t.grasp_type == g for t in designs[0][2].trials)]
+    columns = (*types, "overall")
+    lines = ["| design | training: " + " | ".join(columns) + " | novel: " + " | ".join(columns)
+             + " |", "| --- |" + " --- |" * (2 * len(columns))]
+    for label, train, novel in designs:
+        cells = [f"{e.success_rate(None if g == 'overall' else g):.2f}"
+                 for e in (train, novel) for g in columns]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def write_records(evals: list[Evaluation], path: str) -> None:
@@ -184,9 +209,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--world", default="{}",
                         help="JSON overrides of the grasp tasks' world fields, e.g. "
                              "'{\"object_mass\": {\"pinch\": 2.0}}'")
+    parser.add_argument("--world-version", default=DEFAULT_WORLD, choices=list(WORLDS),
+                        help="the world whose grasp tasks run")
     parser.add_argument("--out", help="write the report (markdown) here, after every batch")
     parser.add_argument("--records", help="write one CSV row per design and task here (design "
                                           "0 is the reference), after every batch")
+    parser.add_argument("--novel-top", type=int, default=0, metavar="K",
+                        help="when every design is done, try the reference and the K random "
+                             "designs of highest training success (ties by score) on the novel "
+                             "tasks: the first is the paper's uniform-sampling figure")
     parser.add_argument("--resume", action="store_true",
                         help="continue the run whose --records are given: simulate only the "
                              "designs they lack")
@@ -204,7 +235,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:
         parser.error(f"--world: {err}")
 
-    taskset = load_taskset(args.taskset)
+    try:
+        taskset = load_taskset(args.taskset, world=args.world_version)
+    except ValueError as err:
+        parser.error(str(err))
     try:
         tasks = [retune(t, world) for t in taskset.train if t.grasp_type in args.types]
     except (TypeError, ValueError) as err:
@@ -215,14 +249,18 @@ def main(argv: list[str] | None = None) -> int:
     command = (f"python -m codesign.sim.calibrate --taskset {args.taskset} --protocol "
                f"{args.protocol} --designs {args.designs} --seed {args.seed} "
                f"--workers {args.workers}")
+    if args.world_version != DEFAULT_WORLD:
+        command += f" --world-version {args.world_version}"
+    if args.novel_top:
+        command += f" --novel-top {args.novel_top}"
     if args.types != list(GRASP_TYPES):
         command += " --types " + " ".join(args.types)
     if world:
         command += f" --world '{json.dumps(world)}'"
     counts = ", ".join(f"{sum(t.grasp_type == g for t in tasks)} {g}" for g in args.types)
     constants = {t.grasp_type: asdict(t.grasp) for t in tasks}
-    settings = {"taskset": args.taskset, "protocol": args.protocol, "seed": args.seed,
-                "types": args.types, "world": world}
+    settings = {"world_version": args.world_version, "taskset": args.taskset,
+                "protocol": args.protocol, "seed": args.seed, "types": args.types, "world": world}
     evals: list[Evaluation] = []
     earlier = 0.0
     if args.resume and Path(args.records).exists():
@@ -254,11 +292,27 @@ def main(argv: list[str] | None = None) -> int:
                 f"{seconds:.0f} s on {args.workers} worker(s).{partial}\n\n"
                 f"World: `{constants}`\n\n{table}\n"
             )
+            if done == args.designs and args.novel_top > 0:
+                text += "\n" + _novel_section(evaluator, evals, taskset, args, world) + "\n"
             print(text, flush=True)
             if args.out:
                 with open(args.out, "w") as f:
                     f.write(text)
     return 0 if ok else 1
+
+
+def _novel_section(evaluator: Evaluator, evals: list[Evaluation], taskset: object,
+                   args: argparse.Namespace, world: dict) -> str:
+    """The reference and the best random designs by training success on the novel tasks."""
+    novel = [retune(t, world) for t in taskset.test if t.grasp_type in args.types]
+    tops = [i + 1 for i in best_by_success(evals[1:], args.novel_top)]
+    tried = evaluator([evals[i].theta for i in [0, *tops]], novel)
+    labels = ["reference"] + [f"random #{i} (rank {r + 1} by training success)"
+                              for r, i in enumerate(tops)]
+    rows = [(label, evals[i], e) for label, i, e in zip(labels, [0, *tops], tried, strict=True)]
+    return (f"On the {len(novel)} novel tasks, the reference and the {len(tops)} random "
+            "designs of highest training success (rank 1 is what uniform sampling over these "
+            f"designs reports):\n\n{novel_report(rows)}")
 
 
 if __name__ == "__main__":

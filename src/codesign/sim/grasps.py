@@ -27,6 +27,7 @@ another world for one grasp type (``Task.retuned`` applies it to a task).
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -105,6 +106,14 @@ class GraspTask:
                              ("object_spinning_friction", self.object_spinning_friction)):
             if not value >= 0:
                 raise ValueError(f"{self.name}.{field} must be >= 0, got {value}")
+
+    def scale_of(self, object_name: str) -> float:
+        """The largest extent (m) of the named object in this world: ``object_scale``."""
+        return self.object_scale
+
+    def gap(self, hand_height: float) -> float:
+        """The start gap (m) between the palm face and the object's near side."""
+        return max(MIN_GAP, self.nominal_gap + hand_height)
 
     def orient(self, client: int, obj: int) -> tuple[float, float, float, float]:
         """Turn the freshly loaded object as the task wants it; return its orientation."""
@@ -282,13 +291,68 @@ class LateralGrasp(GraspTask):
                 and orientation_change(start_euler, euler) < self.max_turn)
 
 
+def _size_factor(object_name: str) -> float:
+    """A number in [0, 1) fixed by the object's name (its size within a world's range)."""
+    return int(hashlib.sha256(object_name.encode()).hexdigest()[:8], 16) / 2**32
+
+
+@dataclass(frozen=True)
+class SizedObjects:
+    """Objects of several sizes: the largest extent of each lies in
+    [``object_scale`` (1 - ``size_spread``), ``object_scale``], fixed by its name."""
+
+    size_spread: float = 0.0
+
+    def scale_of(self, object_name: str) -> float:
+        return self.object_scale * (1.0 - self.size_spread * _size_factor(object_name))
+
+
+@dataclass(frozen=True)
+class PowerGraspV3(SizedObjects, PowerGrasp):
+    hold: float = 1.0
+    height_gain: float = 1.0
+
+    def gap(self, hand_height: float) -> float:
+        return max(MIN_GAP, self.nominal_gap + self.height_gain * hand_height)
+
+    def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
+              obj_position: np.ndarray, orientation: Vec) -> int | None:
+        if not self.hold:
+            return None
+        return LateralGrasp.mount(self, client, hand, obj, hand_position, obj_position,
+                                  orientation)
+
+    def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
+        return LateralGrasp.transfer(self, client, scene, protocol)
+
+
+@dataclass(frozen=True)
+class PinchGraspV3(SizedObjects, PinchGrasp):
+    pass
+
+
+@dataclass(frozen=True)
+class LateralGraspV3(SizedObjects, LateralGrasp):
+    pass
+
+
 POWER, PINCH, LATERAL = PowerGrasp(), PinchGrasp(), LateralGrasp()
-GRASPS: dict[str, GraspTask] = {g.name: g for g in (POWER, PINCH, LATERAL)}
-"""The calibrated grasp tasks, by grasp type, in ``GRASP_TYPES`` order."""
+WORLDS: dict[str, dict[str, GraspTask]] = {
+    "v2": {g.name: g for g in (POWER, PINCH, LATERAL)},
+    "v3": {g.name: g for g in (PowerGraspV3(), PinchGraspV3(), LateralGraspV3())},
+}
+DEFAULT_WORLD = "v2"
+"""The world a run, a task set and ``get_grasp`` take unless told another."""
+LEGACY_WORLD = "v2"
+"""The world of a run whose configuration names none (made before worlds had versions)."""
+GRASPS: dict[str, GraspTask] = WORLDS[DEFAULT_WORLD]
+"""The default world's grasp tasks, by grasp type, in ``GRASP_TYPES`` order."""
 
 
-def get_grasp(name: str) -> GraspTask:
-    """The calibrated task of a grasp type (``power``, ``pinch`` or ``lateral``)."""
-    if name not in GRASPS:
-        raise ValueError(f"unknown grasp type {name!r}; allowed: {list(GRASPS)}")
-    return GRASPS[name]
+def get_grasp(name: str, world: str = DEFAULT_WORLD) -> GraspTask:
+    """The calibrated task of a grasp type (``power``, ``pinch`` or ``lateral``) in a world."""
+    if world not in WORLDS:
+        raise ValueError(f"unknown world {world!r}; allowed: {', '.join(WORLDS)}")
+    if name not in WORLDS[world]:
+        raise ValueError(f"unknown grasp type {name!r}; allowed: {list(WORLDS[world])}")
+    return WORLDS[world][name]

@@ -18,7 +18,7 @@ import pybullet as pb
 
 from codesign.design import PALM_RADIUS, PALM_THICKNESS, Design
 from codesign.sim.bodies import Scene
-from codesign.sim.grasps import MIN_GAP, finger_reach
+from codesign.sim.grasps import finger_reach
 from codesign.sim.protocol import Protocol
 from codesign.sim.tasksets import Task
 
@@ -59,7 +59,7 @@ def build_scene(client: int, design: Design, task: Task, protocol: Protocol,
     pb.setPhysicsEngineParameter(fixedTimeStep=protocol.time_step,
                                  numSolverIterations=protocol.solver_iterations,
                                  physicsClientId=client)
-    scale = grasp.object_scale
+    scale = grasp.scale_of(task.object_name)
     obj = pb.loadURDF(task.urdf_path if visual else task.sim_urdf_path, globalScaling=scale,
                       physicsClientId=client)
     inertia = [i * grasp.object_mass * scale**2 for i in task.inertia]
@@ -71,7 +71,7 @@ def build_scene(client: int, design: Design, task: Task, protocol: Protocol,
     lo, hi = (np.asarray(v) for v in pb.getAABB(obj, -1, physicsClientId=client))
     centre_offset = (lo + hi) / 2  # AABB centre relative to the base (CoM) position
     half = (hi - lo) / 2
-    gap = max(MIN_GAP, grasp.nominal_gap + design.hand_height)
+    gap = grasp.gap(design.hand_height)
     hand_pos, obj_centre = grasp.place(client, design, half, gap)
     obj_pos = obj_centre - centre_offset
     pb.resetBasePositionAndOrientation(obj, obj_pos, orientation, physicsClientId=client)

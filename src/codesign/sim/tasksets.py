@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from codesign.design import GRASP_TYPES
-from codesign.sim.grasps import GRASPS, GraspTask, get_grasp
+from codesign.sim.grasps import DEFAULT_WORLD, GRASPS, WORLDS, GraspTask, get_grasp
 from codesign.sim.mesh_import import import_folder
 from codesign.sim.objects import COMPLEXITY_CLASSES, ObjectAsset
 from codesign.sim.shapes import ObjectSpec, generate_objects, object_specs
@@ -138,7 +138,8 @@ class TaskSet:
     skipped: tuple[tuple[str, str], ...] = ()
 
 
-WORLD_FIELDS = tuple(dict.fromkeys(f.name for g in GRASPS.values() for f in fields(g)))
+WORLD_FIELDS = tuple(dict.fromkeys(f.name for world in WORLDS.values()
+                                   for g in world.values() for f in fields(g)))
 """The grasp tasks' world fields a caller may retune (``lift_height``: pinch only)."""
 
 
@@ -155,6 +156,13 @@ def check_world(world: object) -> None:
     if not ok:
         raise ValueError(f"world fields are {', '.join(WORLD_FIELDS)}, each one number or one "
                          f"per grasp type of {', '.join(GRASP_TYPES)}; got {world!r}")
+
+
+def in_world(task: Task, version: str) -> Task:
+    """``task`` with its grasp type's task of world ``version`` (``WORLDS``)."""
+    if version not in WORLDS:
+        raise ValueError(f"unknown world {version!r}; allowed: {', '.join(WORLDS)}")
+    return replace(task, grasp=WORLDS[version][task.grasp_type])
 
 
 def retune(task: Task, world: dict[str, object]) -> Task:
@@ -210,6 +218,7 @@ def load_taskset(
     folder: str | os.PathLike | None = None,
     cache_dir: str | os.PathLike | None = None,
     workers: int | None = None,
+    world: str = DEFAULT_WORLD,
 ) -> TaskSet:
     """Load a named task set or a folder of meshes, generating objects on first use.
 
@@ -222,6 +231,7 @@ def load_taskset(
         cache_dir: object cache root (default ``$CODESIGN_CACHE/objects`` or
             ``~/.cache/codesign/objects``).
         workers: processes that decompose a folder's meshes (default: up to 4).
+        world: the world whose grasp tasks the tasks take (``codesign.sim.grasps.WORLDS``).
 
     Returns:
         The task set.
@@ -232,18 +242,23 @@ def load_taskset(
     """
     if seed < 0:
         raise ValueError(f"seed must be non-negative, got {seed}")
+    if world not in WORLDS:
+        raise ValueError(f"unknown world {world!r}; allowed: {', '.join(WORLDS)}")
     if name_or_folder == "folder":
         if folder is None:
             raise ValueError("load_taskset('folder') needs folder=<path of a folder of meshes>")
-        return _folder_taskset(Path(folder), seed, cache_dir, workers)
-    if name_or_folder in TASKSET_NAMES:
-        return _generated_taskset(name_or_folder, seed, cache_dir)
-    if Path(name_or_folder).expanduser().is_dir():
-        return _folder_taskset(Path(name_or_folder), seed, cache_dir, workers)
-    raise ValueError(
-        f"unknown task set {name_or_folder!r}: use one of smoke, quick, paper, folder (with "
-        "folder=...) or the path of a folder of .obj/.stl/.urdf files"
-    )
+        taskset = _folder_taskset(Path(folder), seed, cache_dir, workers)
+    elif name_or_folder in TASKSET_NAMES:
+        taskset = _generated_taskset(name_or_folder, seed, cache_dir)
+    elif Path(name_or_folder).expanduser().is_dir():
+        taskset = _folder_taskset(Path(name_or_folder), seed, cache_dir, workers)
+    else:
+        raise ValueError(
+            f"unknown task set {name_or_folder!r}: use one of smoke, quick, paper, folder (with "
+            "folder=...) or the path of a folder of .obj/.stl/.urdf files"
+        )
+    return replace(taskset, train=tuple(in_world(t, world) for t in taskset.train),
+                   test=tuple(in_world(t, world) for t in taskset.test))
 
 
 def _generated_taskset(name: str, seed: int, cache_dir: str | os.PathLike | None) -> TaskSet:
