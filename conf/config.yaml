@@ -9,7 +9,7 @@ defaults:
   - _self_
   - experiment: null
 
-world: v2      # the grasp world (docs/world.md); v2: the easier world of the first tables
+world: v3      # the grasp world (docs/world.md); v2: the easier world of the first tables
 fingers: null   # null: the optimizer chooses 2..6; else fixed
 seed: 0
 budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores

@@ -233,7 +233,7 @@ def test_the_plan_loads_a_record_state_with_the_blas_threads_of_a_job(
 _QUICK_MANIFEST = ("import json, sys; from codesign.app.inputs import taskset_manifest; "
                    "from codesign.sim import load_taskset; "
                    "print(json.dumps(taskset_manifest(load_taskset('quick', 0, "
-                   "cache_dir=sys.argv[1]))))")
+                   "cache_dir=sys.argv[1], world=sys.argv[2]))))")
 
 
 #: numpy capped at AVX2 (x86-64-v3): the names of numpy >= 2.3 and of older numpy; numpy
@@ -246,20 +246,22 @@ def test_the_quick_set_has_the_same_bytes_on_every_cpu_and_in_the_committed_runs
         tmp_path: Path) -> None:
     """The quick task set generated afresh twice, once with numpy capped at AVX2 and once
     with every kernel this CPU has (AVX-512 where it has it), has the same digest per task,
-    and it is the digest every committed run recorded: object files are written in a
-    canonical form (no negative zero), whatever kernels numpy picked."""
+    and it is the digest every committed run of world v2 recorded: object files are written
+    in a canonical form (no negative zero), whatever kernels numpy picked."""
     from codesign.app.config import REPO_ROOT
     from codesign.results.record import find
 
     quick = {"name": "quick", "path": None, "seed": 0, "world": {}}
     recorded = [r.meta["inputs"]["taskset"] for r in find(REPO_ROOT / "results")
-                if r.meta["params"]["taskset"] == quick]
+                if r.meta["params"]["taskset"] == quick
+                and r.meta["params"].get("world", "v2") == "v2"]
     made = []
     for cap, folder in ((NO_AVX512, "capped"), (None, "any")):
         environ = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
         if cap:
             environ["NPY_DISABLE_CPU_FEATURES"] = cap
-        done = subprocess.run([sys.executable, "-c", _QUICK_MANIFEST, str(tmp_path / folder)],
+        done = subprocess.run([sys.executable, "-c", _QUICK_MANIFEST, str(tmp_path / folder),
+                               "v2"],
                               env=environ, capture_output=True, text=True, check=True)
         made.append(json.loads(done.stdout.splitlines()[-1]))
     assert made[0] == made[1]
@@ -298,7 +300,7 @@ def _variant_overrides(method: dict) -> list[str]:
 
 def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     """Each run record committed under ``results/`` is the record of one job of the sweep
-    that made it (its experiment, budget, task set and protocol, over the seeds the records
+    that made it (its world, experiment, budget, task set and protocol, over the seeds the records
     have, which may reach past the experiment's default seeds): a change to the config
     schema, a default or the digest that would orphan the campaign's records
     (``resume=auto`` would start those runs again) fails here."""
@@ -311,7 +313,9 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     seeds: dict[tuple[str, ...], set[int]] = {}
     for record in records:
         tags, protocol = record.meta["tags"], record.meta["params"]["protocol"]
-        sweep = (f"experiment={record.meta['experiment']}", f"budget={tags['budget']}",
+        world = record.meta["params"].get("world", "v2")  # a record without one is v2's
+        experiment = record.meta["experiment"].removesuffix(f"-{world}")
+        sweep = (f"world={world}", f"experiment={experiment}", f"budget={tags['budget']}",
                  f"taskset={tags['taskset']}", f"protocol={protocol['name']}",
                  *([f"protocol.test={protocol['test']}"] if protocol.get("test") else []),
                  *_variant_overrides(record.meta["params"]["method"]))

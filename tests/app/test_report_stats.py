@@ -11,9 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from omegaconf import OmegaConf
 from PIL import Image
 from scipy import stats
 
+from codesign.app.config import with_world
 from codesign.app.ledger import Record
 from codesign.design import reference_theta
 from codesign.report import summary
@@ -447,8 +449,10 @@ def test_the_gallery_shows_each_rows_best_hand(records: Path, tmp_path: Path) ->
             pictures[path.stem] = np.asarray(image)
     assert all(p.std() > 5 for p in pictures.values()), "a hand, not a blank picture"
     assert not np.array_equal(pictures["held_power"], pictures["held_pinch"])
-    # the same picture as the app's, taken within a whole (filmed, perturbed) trial
-    task = picture_tasks(load_taskset("smoke"))["power"]
+    # the same picture as the app's, taken within a whole (filmed, perturbed) trial, in the
+    # record's world
+    world = with_world(OmegaConf.create(best_run(labo).config)).world
+    task = picture_tasks(load_taskset("smoke", world=world))["power"]
     film = film_grasp(reference_theta(), task, "fast", fingers=3, seed=1)
     assert np.array_equal(film.held, pictures["held_power"]) and len(film.frames) > 2
 

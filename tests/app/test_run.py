@@ -120,7 +120,8 @@ def test_a_key_past_the_schema_or_a_store_under_a_file_is_refused_before_any_wor
     if bad == "key":
         assert err == ["codesign: error: foo: no such key; use one of batch, best_by, budget, "
                        "deadline, executor, fingers, keep_going, method, protocol, results_dir, "
-                       "resume, resume_changed_code, resume_finished, seed, taskset, tracking"]
+                       "resume, resume_changed_code, resume_finished, seed, taskset, tracking, "
+                       "world"]
     else:
         assert err == [f"codesign: error: tracking.uri: {uri!r}: {tmp_path / 'a-file'} is a "
                        "file, so the store cannot be made under it; use "
@@ -235,8 +236,8 @@ def test_best_by_success_tests_the_design_of_highest_training_success(
         store: Store, capsys: pytest.CaptureFixture) -> None:
     """``best_by=success``: the run tests (and reports) the design of highest training
     success, says so in its tag, summary and table label, and a retest by its own rule
-    reproduces that evaluation."""
-    assert store.app(*SMOKE, "method=uniform", "budget=8", "seed=4", "best_by=success",
+    reproduces that evaluation (in world v2, where this run's two rules choose apart)."""
+    assert store.app(*SMOKE, "method=uniform", "budget=8", "seed=4", "best_by=success", "world=v2",
                      "tracking.experiment=best-by", out="best-by") == 0
     (record,) = find(store.results / "best-by")
     final, records = record.meta["final"], record.records

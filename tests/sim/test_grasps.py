@@ -11,9 +11,20 @@ import pytest
 
 from codesign.design import GRASP_TYPES, Design, reference_design
 from codesign.sim import GRASPS, get_grasp, get_protocol
-from codesign.sim.grasps import HAND_HEIGHT, MIN_GAP, LateralGrasp, PinchGrasp, PowerGrasp
+from codesign.sim.grasps import (
+    DEFAULT_WORLD,
+    HAND_HEIGHT,
+    LEGACY_WORLD,
+    MIN_GAP,
+    WORLDS,
+    InHandPowerGrasp,
+    LateralGrasp,
+    PinchGrasp,
+    PowerGrasp,
+)
 from codesign.sim.rollout import Rollout
 from codesign.sim.scene import build_scene
+from codesign.sim.tasksets import in_world
 from codesign.sim.termination import FullSchedule
 from codesign.sim.trial import Simulator
 
@@ -69,10 +80,15 @@ def test_vicinity_floor_is_the_lowest_height_in_the_vicinity(grasp: str) -> None
 
 
 def test_registry_and_constants_are_checked() -> None:
-    assert tuple(GRASPS) == GRASP_TYPES
-    assert [type(g) for g in GRASPS.values()] == [PowerGrasp, PinchGrasp, LateralGrasp]
+    assert DEFAULT_WORLD == "v3" and LEGACY_WORLD == "v2" and GRASPS is WORLDS["v3"]
+    assert all(tuple(world) == GRASP_TYPES for world in WORLDS.values())
+    assert [type(g) for g in GRASPS.values()] == [InHandPowerGrasp, PinchGrasp, LateralGrasp]
+    assert [type(g) for g in WORLDS["v2"].values()] == [PowerGrasp, PinchGrasp, LateralGrasp]
+    assert get_grasp("power", "v2") == PowerGrasp() and get_grasp("power") == GRASPS["power"]
     with pytest.raises(ValueError, match="unknown grasp type 'hook'"):
         get_grasp("hook")
+    with pytest.raises(ValueError, match="unknown world 'v9'; allowed: v3, v2"):
+        get_grasp("power", "v9")
     with pytest.raises(ValueError, match="power.object_mass must be > 0, got 0"):
         PowerGrasp(object_mass=0.0)
     with pytest.raises(ValueError, match="pinch.lift_height must be >= 0 m"):
@@ -94,8 +110,8 @@ def test_a_retuned_task_builds_its_own_world(smoke_task) -> None:
             assert mass == t.grasp.object_mass
 
 
-def test_power_drops_the_object_onto_the_fixed_palm(smoke_task) -> None:
-    task, design = smoke_task["power"], _still(reference_design())
+def test_v2_power_drops_the_object_onto_the_fixed_palm(smoke_task) -> None:
+    task, design = in_world(smoke_task["power"], "v2"), _still(reference_design())
     with Simulator() as sim:
         c = sim.client
         scene = build_scene(c, design, task, FAST)
@@ -111,6 +127,31 @@ def test_power_drops_the_object_onto_the_fixed_palm(smoke_task) -> None:
         np.testing.assert_allclose(hand, hand_start, atol=1e-9)  # fixed
         assert pos[2] < scene.start_position[2] - 0.01  # it fell onto the palm ...
         assert task.grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)  # ... and stayed
+
+
+@pytest.mark.parametrize("hand_height", [-1.0, 1.0])
+def test_v3_power_holds_the_object_in_the_hand_until_the_transfer(smoke_task,
+                                                                  hand_height: float) -> None:
+    """World v3: the object starts ``nominal_gap`` above the palm whatever the hand height,
+    held there while the hand closes; released, it falls onto a still hand's palm, farther
+    than the vicinity allows."""
+    task = smoke_task["power"]
+    design = replace(_still(reference_design()), hand_height=hand_height)
+    with Simulator() as sim:
+        c = sim.client
+        scene = build_scene(c, design, task, FAST)
+        lo, _ = pb.getAABB(scene.obj, -1, physicsClientId=c)
+        assert lo[2] - HAND_HEIGHT == pytest.approx(task.grasp.nominal_gap, abs=1e-6)
+        assert task.grasp.nominal_gap > PowerGrasp.max_dz and scene.constraint is not None
+        for _ in range(240):
+            pb.stepSimulation(physicsClientId=c)
+        held = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)[0]
+        np.testing.assert_allclose(held, scene.start_position, atol=1e-3)
+        assert task.grasp.transfer(c, scene, FAST) is None and scene.constraint is None
+        for _ in range(480):
+            pb.stepSimulation(physicsClientId=c)
+        pos = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)[0]
+        assert not task.grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)
 
 
 def test_pinch_lifts_the_hand_off_an_object_on_the_ground(smoke_task) -> None:

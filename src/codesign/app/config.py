@@ -204,7 +204,7 @@ class Config:
             sweep stops there); ``python -m codesign.campaign`` sets it.
     """
 
-    world: str = "v2"
+    world: str = "v3"
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
     taskset: TasksetConfig = MISSING
     protocol: ProtocolConfig = MISSING

@@ -1,7 +1,8 @@
 """The hand-made reference design: a hand that should grasp well.
 
 Three fingers at 0/120/240 degrees with two segments each, strong joints and
-high friction; every grasp type curls all fingers inward at full speed. Its
+high friction; every grasp type curls the palm joints inward at full speed and holds
+the fingertip joints straight. Its
 theta is ``reference_theta()``; ``docs/design.md`` documents it, and the
 calibration (``docs/world.md``, "Calibration") shows how it does.
 """
@@ -13,8 +14,9 @@ import numpy as np
 from codesign.design.hand import Design, encode
 from codesign.design.layout import GRASP_TYPES
 
-#: palm, self, tip: full speed inward (two segments: no finger-self joint, self 0)
-_CURL: tuple[float, float, float] = (1.0, 0.0, 1.0)
+#: palm, self, tip: the palm joints full speed inward, the tips held (two segments: no
+#: finger-self joint, self 0)
+_CURL: tuple[float, float, float] = (1.0, 0.0, 0.0)
 
 
 def reference_design() -> Design:

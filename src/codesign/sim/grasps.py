@@ -22,12 +22,13 @@ side along the palm normal, ``nominal_gap + design.hand_height``, at least
   squeeze its faces), held in place until the transfer phase releases it.
 
 Tasks are frozen dataclasses: ``dataclasses.replace(PINCH, object_scale=1.5)`` is
-another world for one grasp type (``Task.retuned`` applies it to a task).
+another world for one grasp type (``Task.retuned`` applies it to a task). ``WORLDS`` holds
+the calibrated worlds by name: ``v3`` (the default; the power object starts held within
+the hand) and ``v2``, the easier world of the first tables (docs/world.md).
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -65,6 +66,21 @@ def _base_frame_in_inertial(client: int, body: int) -> tuple[float, float, float
     info = pb.getDynamicsInfo(body, -1, physicsClientId=client)
     position, _ = pb.invertTransform(info[3], info[4])
     return tuple(position)
+
+
+def hold_object(client: int, obj: int, position: Vec, orientation: Vec) -> int:
+    """A stiff fixed constraint that keeps the object where it starts; its id."""
+    hold = pb.createConstraint(obj, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), position,
+                               childFrameOrientation=orientation, physicsClientId=client)
+    pb.changeConstraint(hold, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
+    return hold
+
+
+def release_object(client: int, scene: Scene) -> None:
+    """Remove the constraint ``hold_object`` made (the transfer phase of a held object)."""
+    if scene.constraint is not None:
+        pb.removeConstraint(scene.constraint, physicsClientId=client)
+        scene.constraint = None
 
 
 @dataclass(frozen=True)
@@ -107,12 +123,9 @@ class GraspTask:
             if not value >= 0:
                 raise ValueError(f"{self.name}.{field} must be >= 0, got {value}")
 
-    def scale_of(self, object_name: str) -> float:
-        """The largest extent (m) of the named object in this world: ``object_scale``."""
-        return self.object_scale
-
     def gap(self, hand_height: float) -> float:
-        """The start gap (m) between the palm face and the object's near side."""
+        """The start gap (m) from the palm face to the object's near side for a hand of
+        ``hand_height``: ``nominal_gap + hand_height``, at least ``MIN_GAP``."""
         return max(MIN_GAP, self.nominal_gap + hand_height)
 
     def orient(self, client: int, obj: int) -> tuple[float, float, float, float]:
@@ -272,17 +285,11 @@ class LateralGrasp(GraspTask):
 
     def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
               obj_position: np.ndarray, orientation: Vec) -> int | None:
-        hold = pb.createConstraint(
-            obj, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), obj_position,
-            childFrameOrientation=orientation, physicsClientId=client)
-        pb.changeConstraint(hold, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
-        return hold
+        return hold_object(client, obj, obj_position, orientation)
 
     def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
         """Release the plate; nothing is scheduled after that."""
-        if scene.constraint is not None:
-            pb.removeConstraint(scene.constraint, physicsClientId=client)
-            scene.constraint = None
+        release_object(client, scene)
         return None
 
     def in_vicinity(self, start: Vec, position: Vec, start_euler: Vec, euler: Vec) -> bool:
@@ -291,66 +298,46 @@ class LateralGrasp(GraspTask):
                 and orientation_change(start_euler, euler) < self.max_turn)
 
 
-def _size_factor(object_name: str) -> float:
-    """A number in [0, 1) fixed by the object's name (its size within a world's range)."""
-    return int(hashlib.sha256(object_name.encode()).hexdigest()[:8], 16) / 2**32
-
-
 @dataclass(frozen=True)
-class SizedObjects:
-    """Objects of several sizes: the largest extent of each lies in
-    [``object_scale`` (1 - ``size_spread``), ``object_scale``], fixed by its name."""
-
-    size_spread: float = 0.0
-
-    def scale_of(self, object_name: str) -> float:
-        return self.object_scale * (1.0 - self.size_spread * _size_factor(object_name))
-
-
-@dataclass(frozen=True)
-class PowerGraspV3(SizedObjects, PowerGrasp):
-    hold: float = 1.0
-    height_gain: float = 1.0
+class InHandPowerGrasp(PowerGrasp):
+    """Palm up, fixed; the object starts within the hand, ``nominal_gap`` above the palm
+    whatever the hand height, held there while the hand closes; the transfer phase
+    releases it, and it must stay near where it started (an object that falls onto the
+    palm from more than ``max_dz`` has left the vicinity)."""
 
     def gap(self, hand_height: float) -> float:
-        return max(MIN_GAP, self.nominal_gap + self.height_gain * hand_height)
+        return max(MIN_GAP, self.nominal_gap)
 
     def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
               obj_position: np.ndarray, orientation: Vec) -> int | None:
-        if not self.hold:
-            return None
-        return LateralGrasp.mount(self, client, hand, obj, hand_position, obj_position,
-                                  orientation)
+        return hold_object(client, obj, obj_position, orientation)
 
     def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
-        return LateralGrasp.transfer(self, client, scene, protocol)
-
-
-@dataclass(frozen=True)
-class PinchGraspV3(SizedObjects, PinchGrasp):
-    pass
-
-
-@dataclass(frozen=True)
-class LateralGraspV3(SizedObjects, LateralGrasp):
-    pass
+        """Release the object; nothing is scheduled after that."""
+        release_object(client, scene)
+        return None
 
 
 POWER, PINCH, LATERAL = PowerGrasp(), PinchGrasp(), LateralGrasp()
+"""World v2's grasp tasks (the class defaults)."""
 WORLDS: dict[str, dict[str, GraspTask]] = {
+    "v3": {"power": InHandPowerGrasp(nominal_gap=1.8),
+           "pinch": PinchGrasp(object_friction=1.0),
+           "lateral": LateralGrasp(object_friction=0.2)},
     "v2": {g.name: g for g in (POWER, PINCH, LATERAL)},
-    "v3": {g.name: g for g in (PowerGraspV3(), PinchGraspV3(), LateralGraspV3())},
 }
-DEFAULT_WORLD = "v2"
+"""The calibrated worlds by name, each its grasp tasks by grasp type (docs/world.md)."""
+DEFAULT_WORLD = "v3"
 """The world a run, a task set and ``get_grasp`` take unless told another."""
 LEGACY_WORLD = "v2"
-"""The world of a run whose configuration names none (made before worlds had versions)."""
+"""The world of a run whose configuration names none (made before worlds had names)."""
 GRASPS: dict[str, GraspTask] = WORLDS[DEFAULT_WORLD]
 """The default world's grasp tasks, by grasp type, in ``GRASP_TYPES`` order."""
 
 
 def get_grasp(name: str, world: str = DEFAULT_WORLD) -> GraspTask:
-    """The calibrated task of a grasp type (``power``, ``pinch`` or ``lateral``) in a world."""
+    """The calibrated task of a grasp type (``power``, ``pinch`` or ``lateral``) in a world
+    (a name of ``WORLDS``)."""
     if world not in WORLDS:
         raise ValueError(f"unknown world {world!r}; allowed: {', '.join(WORLDS)}")
     if name not in WORLDS[world]:

@@ -59,7 +59,7 @@ def build_scene(client: int, design: Design, task: Task, protocol: Protocol,
     pb.setPhysicsEngineParameter(fixedTimeStep=protocol.time_step,
                                  numSolverIterations=protocol.solver_iterations,
                                  physicsClientId=client)
-    scale = grasp.scale_of(task.object_name)
+    scale = grasp.object_scale
     obj = pb.loadURDF(task.urdf_path if visual else task.sim_urdf_path, globalScaling=scale,
                       physicsClientId=client)
     inertia = [i * grasp.object_mass * scale**2 for i in task.inertia]
