@@ -27,6 +27,7 @@ from codesign.app.ledger import ARTIFACT_DIR, Ledger, Record
 from codesign.app.loop import CHECK_METRIC, STATE_ARTIFACT, metric_rows
 from codesign.app.tracking import Run, ensure_experiment, flatten
 from codesign.design import decode
+from codesign.design.source import design_fields
 from codesign.results.describe import NOTE_TAG, of_record
 from codesign.results.record import RECORD_TAG, RunRecord
 from codesign.results.retest import RETESTS_FILE, RETESTS_TAG
@@ -130,11 +131,10 @@ def _final(run: Run, record: RunRecord, staging: Path) -> None:
         return
     run.log_metrics(final_rows(final, step))
     best = record.records[final["evaluation"] - 1]
-    meta = {"fingers": final["fingers"], "segments": final["segments"],
-            "test_success": final["test_success"], "test_success_by_class": final["test_by_class"]}
     fingers = record.meta["params"]["fingers"]
-    for path in [*best_files(best, fingers, {**meta, "fixed_fingers": fingers,
-                                            "record": record.id}, staging / "best"),
+    meta = {**design_fields(np.array(best.theta), fingers), "test_success": final["test_success"],
+            "test_success_by_class": final["test_by_class"], "record": record.id}
+    for path in [*best_files(best, fingers, meta, staging / "best"),
                  *held_files(np.array(best.theta), OmegaConf.create(record.meta["params"]),
                              staging / "best")]:
         run.log_artifact(path, "best")

@@ -53,6 +53,7 @@ from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
 from codesign.design import DIM, decode
+from codesign.design.source import LAYOUT_VERSION, design_fields
 from codesign.results.describe import NOTE_TAG, description, of_record
 from codesign.results.record import (
     DIGEST_TAG,
@@ -230,15 +231,15 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     final = {"evaluation": best.evaluation, "score": shown.score,
              "train_success": shown.success["overall"], "cost": design.cost,
              "fingers": design.n_fingers, "segments": list(design.segments),
-             "n_segments": design.n_segments, "theta": list(best.theta),
+             "n_segments": design.n_segments, "layout_version": LAYOUT_VERSION,
+             "theta": list(best.theta),
              "test_success": test_success, "test_by_class": by_class, "test_tasks": test_tasks}
     if best.rescore is not None:  # score and train_success are the reference protocol's
         final |= {"rescore_protocol": best.rescore.protocol, "search_score": best.score,
                   "search_success": best.success["overall"]}
     run.log_metrics([row for row in final_rows(final, step) if run.metric_at(row[0], step) is None])
     run.set_tags({"best_segments": "-".join(map(str, design.segments))})
-    meta = {"fingers": design.n_fingers, "segments": list(design.segments),
-            "fixed_fingers": cfg.fingers, "test_success": test_success,
+    meta = {**design_fields(theta, cfg.fingers), "test_success": test_success,
             "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
     films = {g: film_grasp(theta, t, protocol, fingers=cfg.fingers, seed=cfg.seed)
