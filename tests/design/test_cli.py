@@ -30,7 +30,7 @@ def test_a_bad_theta_file_gives_one_line(tmp_path: Path, capsys: pytest.CaptureF
                                          content: str, said: str) -> None:
     path = tmp_path / "theta.json"
     path.write_text(content)
-    assert main(["--theta", str(path)]) == 2
+    assert main([str(path), "--fingers", "free"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"codesign.design: error: {path}: ")
     assert said in err[0]
@@ -41,11 +41,28 @@ def test_a_theta_file_and_an_unwritable_output(tmp_path: Path,
     path = tmp_path / "theta.json"
     path.write_text(json.dumps({"theta": GOOD, "score": 1.0}))
     out = tmp_path / "hand.urdf"
-    assert main(["--theta", str(path), "-o", str(out)]) == 0
+    assert main(["--theta", str(path), "--fingers", "free", "-o", str(out)]) == 0
     assert "<robot" in out.read_text()
     capsys.readouterr()
-    assert main(["--theta", str(path), "-o", str(tmp_path / "no" / "hand.urdf")]) == 2
+    assert main([str(path), "--fingers", "free", "-o", str(tmp_path / "no" / "hand.urdf")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot write it" in err[0]
-    assert main(["--theta", str(tmp_path / "missing.json")]) == 2
+    assert main([str(tmp_path / "missing.json")]) == 2
     assert "cannot read it" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(("args", "said"), [
+    (["--fingers", "7"], "--fingers must be free or an integer in 2..6, got '7'"),
+    (["--format", "mjcf"], "--format and --scale need -o PATH"),
+    (["-o", "hand.dae"], "cannot tell the format from the suffix; add --format"),
+    (["-o", "hand.urdf", "--scale", "2"], "--scale applies to the mesh formats"),
+    (["-o", "hand.stl", "--scale", "-1"], "scale must be a positive number, got -1"),
+])
+def test_bad_arguments_give_one_line_and_write_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch,
+        args: list[str], said: str) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["--seed", "1", *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and said in err[0], err
+    assert list(tmp_path.iterdir()) == []

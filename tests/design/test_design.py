@@ -265,10 +265,11 @@ def test_export_command(tmp_path) -> None:
         capture_output=True, text=True, check=True,
     )
     assert "fingers   3" in run.stdout and "cost" in run.stdout and "rejection" in run.stdout
-    assert out.read_text() == decode(np.random.default_rng(0).random(DIM), fingers=3).to_urdf()
+    assert out.read_text() == decode(np.random.default_rng(0).random(DIM),
+                                     fingers=3).to_urdf(materials=True)
     theta_file = tmp_path / "theta.json"
     theta_file.write_text("[0.5, 0.5]")
-    bad = subprocess.run([sys.executable, "-m", "codesign.design", "--theta", str(theta_file)],
+    bad = subprocess.run([sys.executable, "-m", "codesign.design", str(theta_file)],
                          capture_output=True, text=True)
     assert (
         bad.returncode == 2

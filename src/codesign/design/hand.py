@@ -52,6 +52,10 @@ CostForm = Literal["total", "per_finger"]
 _FLOAT_RTOL = 1e-9  # equality tolerance for physical values (encode/decode rounding)
 
 FingerControl = tuple[float, float, float]  # (palm, self, tip) as fractions of max_velocity
+PALM_RGBA = (0.55, 0.57, 0.6, 1.0)  # colour of the palm in exported files
+FINGER_RGBA = ((0.85, 0.33, 0.1, 1.0), (0.0, 0.45, 0.74, 1.0), (0.47, 0.67, 0.19, 1.0),
+               (0.93, 0.69, 0.13, 1.0), (0.49, 0.18, 0.56, 1.0), (0.3, 0.75, 0.93, 1.0))
+TIP_RGBA = (0.2, 0.2, 0.2, 1.0)  # colour of every fingertip in exported files
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,9 +153,13 @@ class Design:
             out.append(tip)
         return tuple(v * self.max_velocity for v in out)
 
-    def to_urdf(self) -> str:
-        """This hand as a URDF string; the same design gives the same bytes."""
-        return design_to_urdf(self)
+    def to_urdf(self, materials: bool = False) -> str:
+        """This hand as a URDF string; the same design gives the same bytes.
+
+        ``materials`` gives every visual a ``<material>`` colour (the palm grey, each
+        finger its own colour, the tips dark); the simulator loads the plain one.
+        """
+        return design_to_urdf(self, materials)
 
     def summary(self) -> str:
         """A one-screen, human-readable description."""
@@ -375,26 +383,44 @@ def _cylinder_inertia(mass: float, radius: float, length: float) -> str:
     )
 
 
-def _link(name: str, shape: str, origin_z: float, mass: float, inertia: str, design: Design) -> str:
+def rgba_text(rgba: tuple[float, ...]) -> str:
+    """``"r g b a"`` as URDF and MJCF write a colour."""
+    return " ".join(_f(c) for c in rgba)
+
+
+def link_rgba(link: str) -> tuple[float, ...]:
+    """The colour of link ``palm``, ``finger<i>_seg<k>`` or ``finger<i>_tip`` (RGBA in [0, 1])."""
+    if link == "palm":
+        return PALM_RGBA
+    if link.endswith("_tip"):
+        return TIP_RGBA
+    return FINGER_RGBA[int(link.removeprefix("finger").split("_")[0]) - 1]
+
+
+def _link(name: str, shape: str, origin_z: float, mass: float, inertia: str, design: Design,
+          materials: bool) -> str:
     origin = f'<origin xyz="0 0 {_f(origin_z)}" rpy="0 0 0"/>'
+    material = (f'<material name="{name}"><color rgba="{rgba_text(link_rgba(name))}"/></material>'
+                if materials else "")
     return (
         f'  <link name="{name}">\n'
         f"    <contact><lateral_friction value=\"{_f(design.lateral_friction)}\"/>"
         f"<spinning_friction value=\"{_f(design.spinning_friction)}\"/></contact>\n"
         f"    <inertial>{origin}<mass value=\"{_f(mass)}\"/>{inertia}</inertial>\n"
-        f"    <visual>{origin}<geometry>{shape}</geometry></visual>\n"
+        f"    <visual>{origin}<geometry>{shape}</geometry>{material}</visual>\n"
         f"    <collision>{origin}<geometry>{shape}</geometry></collision>\n"
         f"  </link>\n"
     )
 
 
-def design_to_urdf(design: Design) -> str:
-    """The URDF text of ``design`` (see the module docstring for conventions)."""
+def design_to_urdf(design: Design, materials: bool = False) -> str:
+    """The URDF text of ``design`` (see the module docstring for conventions), with
+    ``<material>`` colours when ``materials``."""
     parts = ['<?xml version="1.0"?>\n<robot name="codesign_hand">\n']
     palm_shape = f'<cylinder radius="{_f(PALM_RADIUS)}" length="{_f(PALM_THICKNESS)}"/>'
     parts.append(
         _link("palm", palm_shape, -PALM_THICKNESS / 2, PALM_MASS,
-              _cylinder_inertia(PALM_MASS, PALM_RADIUS, PALM_THICKNESS), design)
+              _cylinder_inertia(PALM_MASS, PALM_RADIUS, PALM_THICKNESS), design, materials)
     )
     lo, hi = JOINT_RANGE
     for i in range(design.n_fingers):
@@ -412,7 +438,8 @@ def design_to_urdf(design: Design) -> str:
             link = f"{finger}_seg{k}"
             shape = f'<cylinder radius="{_f(radius)}" length="{_f(length)}"/>'
             parts.append(_link(link, shape, length / 2, design.segment_mass,
-                               _cylinder_inertia(design.segment_mass, radius, length), design))
+                               _cylinder_inertia(design.segment_mass, radius, length), design,
+                               materials))
             parts.append(
                 f'  <joint name="{finger}_joint{k}" type="revolute">\n'
                 f'    <parent link="{parent}"/><child link="{link}"/>{origin}\n'
@@ -430,7 +457,7 @@ def design_to_urdf(design: Design) -> str:
         parts.append(
             _link(f"{finger}_tip", f'<sphere radius="{_f(tip_radius)}"/>', 0.0, tip_mass,
                   f'<inertia ixx="{_f(tip_inertia)}" ixy="0" ixz="0" iyy="{_f(tip_inertia)}" '
-                  f'iyz="0" izz="{_f(tip_inertia)}"/>', design)
+                  f'iyz="0" izz="{_f(tip_inertia)}"/>', design, materials)
         )
         parts.append(
             f'  <joint name="{finger}_tip_joint" type="fixed">\n'
