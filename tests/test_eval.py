@@ -41,8 +41,9 @@ def test_a_record_on_the_smoke_set(tmp_path: Path, capsys: pytest.CaptureFixture
         in printed
     result = json.loads((out / REPORT_FILE).read_text())
     tasks = load_taskset("smoke").test
+    assert result["seed"] == meta["params"]["seed"] != 0, "the run's own trial seed"
     [reference] = evaluate([np.array(final["theta"])], tasks, get_protocol("rapid"),
-                           fingers=meta["params"]["fingers"])
+                           seed=result["seed"], fingers=meta["params"]["fingers"])
     assert [row["task"] for row in result["tasks"]] == [t.name for t in tasks]
     assert [row["success"] for row in result["tasks"]] == reference.successes.tolist()
     assert result["success"] == success_summary(reference.successes,

@@ -54,7 +54,10 @@ def _parser() -> argparse.ArgumentParser:
                         help="smoke, quick, paper or a folder of .obj/.stl/.urdf meshes")
     parser.add_argument("--split", choices=SPLITS, default="test")
     parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="fast")
-    parser.add_argument("--seed", type=int, default=0, help="trial seed and task-set seed")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="trial seed (default: the record's run seed, else 0)")
+    parser.add_argument("--taskset-seed", type=int, default=None,
+                        help="seed of the task set (default: the record's, else 0)")
     parser.add_argument("--fingers", help="finger count (2..6) or free, for a bare theta")
     parser.add_argument("--results", type=Path, default=None, help="where run ids are found")
     parser.add_argument("--workers", type=int, default=1, help="parallel trial processes")
@@ -79,6 +82,11 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
         source = read_source(args.design, parse_fingers(args.fingers), args.results)
     except SourceError as err:
         raise EvalError(str(err)) from err
+    params = (source.record or {}).get("params", {})
+    if args.seed is None:
+        args.seed = int(params.get("seed", 0))
+    if args.taskset_seed is None:
+        args.taskset_seed = int(params.get("taskset", {}).get("seed", 0))
     if source.design.rejection:
         raise EvalError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
                         f"it is never simulated")
@@ -88,7 +96,7 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
                         f"quick, paper or a folder of meshes")
     try:
         taskset = load_taskset(args.taskset if named else str(Path(args.taskset).resolve()),
-                               seed=args.seed)
+                               seed=args.taskset_seed)
     except (OSError, ValueError) as err:
         raise EvalError(f"--taskset {args.taskset}: {str(err).splitlines()[0]}") from err
     return source, _split(taskset, args.split)
@@ -147,7 +155,7 @@ def track(uri: str, source: DesignSource, args: argparse.Namespace, result: dict
                      "taskset": args.taskset, "protocol": args.protocol,
                      "split": args.split, "git_commit": git_commit()})
     run.log_params({"design": source.origin, "fingers": str(source.design.n_fingers),
-                    "seed": str(args.seed)})
+                    "seed": str(args.seed), "taskset_seed": str(args.taskset_seed)})
     run.log_metrics([(f"eval/success_{k}", v, 0) for k, v in result["success"].items()]
                     + [(f"eval/success_class_{k}", v, 0) for k, v in result["by_class"].items()])
     for path in files:
@@ -163,8 +171,9 @@ def write_files(source: DesignSource, tasks: Sequence[Task], args: argparse.Name
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / REPORT_FILE
     path.write_text(json.dumps({"design": source.origin, "taskset": args.taskset,
-                                "split": args.split, "protocol": args.protocol,
-                                "seed": args.seed, **result}, indent=1))
+                                "taskset_seed": args.taskset_seed, "split": args.split,
+                                "protocol": args.protocol, "seed": args.seed, **result},
+                               indent=1))
     return [path, *(write_gifs(source, tasks, args, folder) if args.gifs else [])]
 
 
