@@ -15,7 +15,8 @@ from PIL import Image
 
 from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import select
-from codesign.design import GRASP_TYPES, reference_theta
+from codesign.design import GRASP_TYPES, decode, reference_theta
+from codesign.design.source import LAYOUT_VERSION, read_source
 from codesign.report.collect import from_records
 from codesign.report.tables import split_setups
 from codesign.results.cli import main as results_cli
@@ -69,6 +70,9 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     local = Path(client.download_artifacts(labo_run, "", str(tmp_path)))
     theta = json.loads((local / "best/theta.json").read_text())
     assert len(theta["theta"]) == 185 and theta["fingers"] == 3
+    assert (theta["fixed_fingers"], theta["layout_version"]) == (3, LAYOUT_VERSION)
+    assert read_source(str(local / "best/theta.json")).design == \
+        decode(np.array(theta["theta"]), fingers=3)
     assert "<robot" in (local / "best/hand.urdf").read_text()
     assert Image.open(local / "best/hand.png").size[0] > 0
     gif = Image.open(local / "best/grasps.gif")
