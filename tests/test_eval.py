@@ -40,7 +40,8 @@ def test_a_record_on_the_smoke_set(tmp_path: Path, capsys: pytest.CaptureFixture
     assert f"({final['fingers']} fingers, segments {'-'.join(map(str, final['segments']))}" \
         in printed
     result = json.loads((out / REPORT_FILE).read_text())
-    tasks = load_taskset("smoke").test
+    assert result["world"] == "v2", "a record made before worlds had names is world v2's"
+    tasks = load_taskset("smoke", world="v2").test
     assert result["seed"] == meta["params"]["seed"] != 0, "the run's own trial seed"
     [reference] = evaluate([np.array(final["theta"])], tasks, get_protocol("rapid"),
                            seed=result["seed"], fingers=meta["params"]["fingers"])
@@ -60,6 +61,23 @@ def test_a_record_on_the_smoke_set(tmp_path: Path, capsys: pytest.CaptureFixture
         "evaluation"
     assert run.data.metrics["eval/success_overall"] == result["success"]["overall"]
     assert {a.path for a in client.list_artifacts(run.info.run_id)} == {REPORT_FILE, *gifs}
+
+
+@pytest.mark.parametrize(("source", "flags", "world"), [
+    ("record", [], "v2"),  # the committed records name no world: v2's
+    ("record", ["--world", "v3"], "v3"),
+    ("design", [], "v3"),  # a design file alone: the default world
+])
+def test_the_world_is_the_records_unless_told(tmp_path: Path, source: str, flags: list[str],
+                                               world: str) -> None:
+    from codesign.eval import _parser, load_inputs
+    from codesign.sim.grasps import WORLDS
+
+    path = _fixed_record()[0] if source == "record" else _design_file(tmp_path / "d.json")
+    args = _parser().parse_args([str(path), "--taskset", "smoke", *flags])
+    _, tasks = load_inputs(args)
+    assert args.world == world
+    assert [t.grasp for t in tasks] == [WORLDS[world][t.grasp_type] for t in tasks]
 
 
 def _design_file(path: Path, **change: object) -> Path:

@@ -35,6 +35,7 @@ from codesign.sim import (
     get_protocol,
     load_taskset,
 )
+from codesign.sim.grasps import DEFAULT_WORLD, LEGACY_WORLD, WORLDS
 
 SPLITS = ("test", "train", "all")
 REPORT_FILE = "eval.json"
@@ -58,6 +59,8 @@ def _parser() -> argparse.ArgumentParser:
                         help="trial seed (default: the record's run seed, else 0)")
     parser.add_argument("--taskset-seed", type=int, default=None,
                         help="seed of the task set (default: the record's, else 0)")
+    parser.add_argument("--world", choices=list(WORLDS), default=None,
+                        help=f"the grasp world (default: the record's, else {DEFAULT_WORLD})")
     parser.add_argument("--fingers", help="finger count (2..6) or free, for a bare theta")
     parser.add_argument("--results", type=Path, default=None, help="where run ids are found")
     parser.add_argument("--workers", type=int, default=1, help="parallel trial processes")
@@ -87,6 +90,8 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
         args.seed = int(params.get("seed", 0))
     if args.taskset_seed is None:
         args.taskset_seed = int(params.get("taskset", {}).get("seed", 0))
+    if args.world is None:  # a record made before worlds had names is world v2's
+        args.world = params.get("world", LEGACY_WORLD) if source.record else DEFAULT_WORLD
     if source.design.rejection:
         raise EvalError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
                         f"it is never simulated")
@@ -96,7 +101,7 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
                         f"quick, paper or a folder of meshes")
     try:
         taskset = load_taskset(args.taskset if named else str(Path(args.taskset).resolve()),
-                               seed=args.taskset_seed)
+                               seed=args.taskset_seed, world=args.world)
     except (OSError, ValueError) as err:
         raise EvalError(f"--taskset {args.taskset}: {str(err).splitlines()[0]}") from err
     return source, _split(taskset, args.split)
@@ -155,7 +160,8 @@ def track(uri: str, source: DesignSource, args: argparse.Namespace, result: dict
                      "taskset": args.taskset, "protocol": args.protocol,
                      "split": args.split, "git_commit": git_commit()})
     run.log_params({"design": source.origin, "fingers": str(source.design.n_fingers),
-                    "seed": str(args.seed), "taskset_seed": str(args.taskset_seed)})
+                    "seed": str(args.seed), "taskset_seed": str(args.taskset_seed),
+                    "world": args.world})
     run.log_metrics([(f"eval/success_{k}", v, 0) for k, v in result["success"].items()]
                     + [(f"eval/success_class_{k}", v, 0) for k, v in result["by_class"].items()])
     for path in files:
@@ -171,7 +177,8 @@ def write_files(source: DesignSource, tasks: Sequence[Task], args: argparse.Name
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / REPORT_FILE
     path.write_text(json.dumps({"design": source.origin, "taskset": args.taskset,
-                                "taskset_seed": args.taskset_seed, "split": args.split,
+                                "taskset_seed": args.taskset_seed, "world": args.world,
+                                "split": args.split,
                                 "protocol": args.protocol, "seed": args.seed, **result},
                                indent=1))
     return [path, *(write_gifs(source, tasks, args, folder) if args.gifs else [])]
@@ -189,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
                    seed=args.seed, fingers=source.fingers) as evaluator:
         (evaluation,) = evaluator([source.theta])
     result = report(evaluation, tasks)
-    header = (f"codesign.eval: task set {args.taskset} ({args.split}, {len(tasks)} tasks), "
+    header = (f"codesign.eval: world {args.world}, task set {args.taskset} ({args.split}, "
+              f"{len(tasks)} tasks), "
               f"protocol {args.protocol}, seed {args.seed}")
     print(to_text(result, source, header))
     with tempfile.TemporaryDirectory() as staging:
