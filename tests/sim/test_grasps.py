@@ -11,6 +11,7 @@ import pytest
 
 from codesign.design import GRASP_TYPES, Design, reference_design
 from codesign.sim import GRASPS, get_grasp, get_protocol
+from codesign.sim.bodies import Scene
 from codesign.sim.grasps import (
     DEFAULT_WORLD,
     HAND_HEIGHT,
@@ -24,7 +25,7 @@ from codesign.sim.grasps import (
 )
 from codesign.sim.rollout import Rollout
 from codesign.sim.scene import build_scene
-from codesign.sim.tasksets import in_world
+from codesign.sim.tasksets import Task, in_world
 from codesign.sim.termination import FullSchedule
 from codesign.sim.trial import Simulator
 
@@ -129,6 +130,20 @@ def test_v2_power_drops_the_object_onto_the_fixed_palm(smoke_task) -> None:
         assert task.grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)  # ... and stayed
 
 
+def _held_then_released(client: int, scene: Scene, task: Task,
+                        steps: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Step 240 times (the object must stay where it is held), release it by the transfer
+    phase, step ``steps`` more times; the object's position and orientation then."""
+    for _ in range(240):
+        pb.stepSimulation(physicsClientId=client)
+    held = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=client)[0]
+    np.testing.assert_allclose(held, scene.start_position, atol=1e-3)
+    assert task.grasp.transfer(client, scene, FAST) is None and scene.constraint is None
+    for _ in range(steps):
+        pb.stepSimulation(physicsClientId=client)
+    return pb.getBasePositionAndOrientation(scene.obj, physicsClientId=client)
+
+
 @pytest.mark.parametrize("hand_height", [-1.0, 1.0])
 def test_v3_power_holds_the_object_in_the_hand_until_the_transfer(smoke_task,
                                                                   hand_height: float) -> None:
@@ -143,14 +158,7 @@ def test_v3_power_holds_the_object_in_the_hand_until_the_transfer(smoke_task,
         lo, _ = pb.getAABB(scene.obj, -1, physicsClientId=c)
         assert lo[2] - HAND_HEIGHT == pytest.approx(task.grasp.nominal_gap, abs=1e-6)
         assert task.grasp.nominal_gap > PowerGrasp.max_dz and scene.constraint is not None
-        for _ in range(240):
-            pb.stepSimulation(physicsClientId=c)
-        held = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)[0]
-        np.testing.assert_allclose(held, scene.start_position, atol=1e-3)
-        assert task.grasp.transfer(c, scene, FAST) is None and scene.constraint is None
-        for _ in range(480):
-            pb.stepSimulation(physicsClientId=c)
-        pos = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)[0]
+        pos, _ = _held_then_released(c, scene, task, 480)
         assert not task.grasp.in_vicinity(scene.start_position, pos, ZERO, ZERO)
 
 
@@ -182,14 +190,7 @@ def test_lateral_holds_the_plate_upright_until_the_transfer_releases_it(smoke_ta
         assert int(np.argmin(np.subtract(hi, lo))) == 1  # thin axis along y
         hand = pb.getAABB(scene.hand, -1, physicsClientId=c)
         assert hand[1][0] < lo[0]  # the palm faces the plate from -x
-        for _ in range(240):
-            pb.stepSimulation(physicsClientId=c)
-        held = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)[0]
-        np.testing.assert_allclose(held, scene.start_position, atol=1e-3)
-        assert task.grasp.transfer(c, scene, FAST) is None and scene.constraint is None
-        for _ in range(240):
-            pb.stepSimulation(physicsClientId=c)
-        pos, orn = pb.getBasePositionAndOrientation(scene.obj, physicsClientId=c)
+        pos, orn = _held_then_released(c, scene, task, 240)
         assert pos[2] < scene.start_position[2] - 0.3  # released: it fell out of the vicinity
         assert not task.grasp.in_vicinity(scene.start_position, pos, scene.start_euler,
                                           pb.getEulerFromQuaternion(orn))

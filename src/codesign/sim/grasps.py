@@ -68,21 +68,6 @@ def _base_frame_in_inertial(client: int, body: int) -> tuple[float, float, float
     return tuple(position)
 
 
-def hold_object(client: int, obj: int, position: Vec, orientation: Vec) -> int:
-    """A stiff fixed constraint that keeps the object where it starts; its id."""
-    hold = pb.createConstraint(obj, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0), position,
-                               childFrameOrientation=orientation, physicsClientId=client)
-    pb.changeConstraint(hold, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
-    return hold
-
-
-def release_object(client: int, scene: Scene) -> None:
-    """Remove the constraint ``hold_object`` made (the transfer phase of a held object)."""
-    if scene.constraint is not None:
-        pb.removeConstraint(scene.constraint, physicsClientId=client)
-        scene.constraint = None
-
-
 @dataclass(frozen=True)
 class GraspTask:
     """One grasp type: placement, transfer, vicinity check and calibration constants.
@@ -243,8 +228,28 @@ class PinchGrasp(GraspTask):
         return xy <= self.max_xy and position[2] - start[2] >= self.min_lift
 
 
+class HeldUntilTransfer:
+    """A grasp task whose object is held where it starts by a stiff fixed constraint while
+    the hand closes, and released when the transfer phase begins (nothing is scheduled
+    after that)."""
+
+    def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
+              obj_position: np.ndarray, orientation: Vec) -> int | None:
+        hold = pb.createConstraint(obj, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0),
+                                   obj_position, childFrameOrientation=orientation,
+                                   physicsClientId=client)
+        pb.changeConstraint(hold, maxForce=CONSTRAINT_FORCE, physicsClientId=client)
+        return hold
+
+    def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
+        if scene.constraint is not None:
+            pb.removeConstraint(scene.constraint, physicsClientId=client)
+            scene.constraint = None
+        return None
+
+
 @dataclass(frozen=True)
-class LateralGrasp(GraspTask):
+class LateralGrasp(HeldUntilTransfer, GraspTask):
     """Palm facing +x, fixed; a plate held upright in front of it is released."""
 
     name: ClassVar[str] = "lateral"
@@ -283,15 +288,6 @@ class LateralGrasp(GraspTask):
         obj_centre = np.array([0.0, 0.0, HAND_HEIGHT])
         return obj_centre - [half[0] + gap, 0.0, 0.0], obj_centre
 
-    def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
-              obj_position: np.ndarray, orientation: Vec) -> int | None:
-        return hold_object(client, obj, obj_position, orientation)
-
-    def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
-        """Release the plate; nothing is scheduled after that."""
-        release_object(client, scene)
-        return None
-
     def in_vicinity(self, start: Vec, position: Vec, start_euler: Vec, euler: Vec) -> bool:
         xy = math.hypot(position[0] - start[0], position[1] - start[1])
         return (xy <= self.max_xy and abs(position[2] - start[2]) <= self.max_dz
@@ -299,7 +295,7 @@ class LateralGrasp(GraspTask):
 
 
 @dataclass(frozen=True)
-class InHandPowerGrasp(PowerGrasp):
+class InHandPowerGrasp(HeldUntilTransfer, PowerGrasp):
     """Palm up, fixed; the object starts within the hand, ``nominal_gap`` above the palm
     whatever the hand height, held there while the hand closes; the transfer phase
     releases it, and it must stay near where it started (an object that falls onto the
@@ -307,15 +303,6 @@ class InHandPowerGrasp(PowerGrasp):
 
     def gap(self, hand_height: float) -> float:
         return max(MIN_GAP, self.nominal_gap)
-
-    def mount(self, client: int, hand: int, obj: int, hand_position: np.ndarray,
-              obj_position: np.ndarray, orientation: Vec) -> int | None:
-        return hold_object(client, obj, obj_position, orientation)
-
-    def transfer(self, client: int, scene: Scene, protocol: Protocol) -> Drive | None:
-        """Release the object; nothing is scheduled after that."""
-        release_object(client, scene)
-        return None
 
 
 POWER, PINCH, LATERAL = PowerGrasp(), PinchGrasp(), LateralGrasp()
