@@ -219,8 +219,9 @@ def test_holm_adjusts_the_paired_p_over_the_claims_of_a_table(records: Path) -> 
 
 
 def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) -> None:
-    """Medians over a row's timed designs (untimed ones left out), core-hours spent, and
-    the planned step at the median; a row with no timed design is left out."""
+    """Medians over a row's timed designs (untimed ones left out; CPU seconds where a
+    design measured them, else wall seconds), core-hours spent, and the planned step at the
+    median; a row with no timed design is left out."""
     timed = {"labo": [10.0, 30.0], "bo": [np.nan, 20.0]}
     results = [replace(r, seconds=np.array(timed.get(r.method, [np.nan, np.nan])))
                for r in from_records(records).results if r.fingers is None]
@@ -231,8 +232,16 @@ def test_the_pace_of_each_row_from_the_seconds_its_runs_measured(records: Path) 
     assert (bo.label, bo.timed, bo.median) == ("BO", 5, 20.0)
     assert (everything.runs, everything.timed, everything.median) == (20, 15, 20.0)
     assert everything.planned == pytest.approx(labo.planned + bo.planned)
-    assert "| LABO | 5 | 10 | 20.0 | 0.1 | 5.6 |" in pace_markdown([labo])
+    assert (labo.measure, bo.measure) == ("wall", "wall")
+    assert "| LABO | 5 | 10 | 20.0 | wall | 0.1 | 5.6 |" in pace_markdown([labo])
     assert paces([replace(r, seconds=np.full(2, np.nan)) for r in results]) == []
+    # CPU seconds where a design measured them: LABO's first designs, and the All row says so
+    cpu = [replace(r, cpu_seconds=np.array([4.0, np.nan])) if r.method == "labo" else r
+           for r in results]
+    bo, labo, everything = paces(cpu)
+    assert (labo.median, labo.measure) == (17.0, "CPU for 5, wall for 5")
+    assert labo.spent == pytest.approx(5 * 34.0 / 3600) and bo.measure == "wall"
+    assert everything.measure == "CPU for 5, wall for 10"
 
 
 def test_cost_against_quality_sums_each_run_and_says_how_it_was_measured(

@@ -1,6 +1,7 @@
-"""What the runs cost to simulate: per row, the wall seconds per design they measured, the
-core-hours they spent, and what the campaign's next step would take at that pace; and per
-row, the core-hours of a run against the novel success of its hand."""
+"""What the runs cost to simulate: per row, the seconds per design they measured (CPU
+seconds where a design measured them, else wall seconds), the core-hours they spent, and
+what the campaign's next step would take at that pace; and per row, the core-hours of a run
+against the novel success of its hand."""
 
 from __future__ import annotations
 
@@ -24,12 +25,15 @@ class Pace:
 
     Attributes:
         label: the row (a method, a finger count, or ``All``).
-        runs: its runs; timed: their evaluations with a measured wall time.
-        median: the median wall seconds per design (the optimizer's ask and the
-            simulation of the training tasks; NaN when none was timed).
+        runs: its runs; timed: their evaluations with a measured CPU or wall time.
+        median: the median seconds per design (the optimizer's ask and the simulation of
+            the training tasks; NaN when none was timed), each design's CPU seconds where
+            it measured them, else its wall seconds.
         spent: core-hours of the timed evaluations (one core per run).
         planned: core-hours of ``PLANNED_SEEDS`` runs of ``PLANNED_BUDGET`` designs at
             ``median`` (the final novel-object trials not included).
+        measure: ``CPU`` where every timed design measured CPU time, ``wall`` where none
+            did, else how many did which.
     """
 
     label: str
@@ -38,14 +42,26 @@ class Pace:
     median: float
     spent: float
     planned: float
+    measure: str = "wall"
+
+
+def _measure(cpu: int, wall: int) -> str:
+    """``CPU``, ``wall`` or ``CPU for <cpu>, wall for <wall>``."""
+    return "CPU" if not wall else "wall" if not cpu else f"CPU for {cpu}, wall for {wall}"
 
 
 def _pace(label: str, runs: Sequence[RunResult]) -> Pace:
-    seconds = np.concatenate([r.seconds for r in runs])
-    seconds = seconds[~np.isnan(seconds)]
+    cpu = np.concatenate([r.cpu_seconds if r.cpu_seconds.size == r.seconds.size
+                          else np.full(r.seconds.size, np.nan) for r in runs])
+    wall = np.concatenate([r.seconds for r in runs])
+    seconds = np.where(np.isnan(cpu), wall, cpu)
+    timed = ~np.isnan(seconds)
+    by_cpu = int((timed & ~np.isnan(cpu)).sum())
+    seconds = seconds[timed]
     median = float(np.median(seconds)) if seconds.size else float("nan")
     return Pace(label, len(runs), int(seconds.size), median, float(seconds.sum()) / 3600,
-                PLANNED_SEEDS * PLANNED_BUDGET * median / 3600)
+                PLANNED_SEEDS * PLANNED_BUDGET * median / 3600,
+                _measure(by_cpu, int(seconds.size) - by_cpu))
 
 
 def paces(results: Sequence[RunResult]) -> list[Pace]:
@@ -61,12 +77,12 @@ def paces(results: Sequence[RunResult]) -> list[Pace]:
 
 def pace_markdown(rows: Sequence[Pace]) -> str:
     """The rows as a markdown table."""
-    lines = ["| Row | Runs | Designs timed | Seconds per design (median) | Core-hours spent | "
-             f"Core-hours, {PLANNED_SEEDS} seeds at budget {PLANNED_BUDGET} |",
-             "|" + " --- |" * 6]
+    lines = ["| Row | Runs | Designs timed | Seconds per design (median) | Measured | "
+             f"Core-hours spent | Core-hours, {PLANNED_SEEDS} seeds at budget {PLANNED_BUDGET} |",
+             "|" + " --- |" * 7]
     for r in rows:
-        lines.append(f"| {r.label} | {r.runs} | {r.timed} | {r.median:.1f} | {r.spent:.1f} | "
-                     f"{r.planned:.1f} |")
+        lines.append(f"| {r.label} | {r.runs} | {r.timed} | {r.median:.1f} | {r.measure} | "
+                     f"{r.spent:.1f} | {r.planned:.1f} |")
     return "\n".join(lines)
 
 
@@ -114,9 +130,8 @@ def spends(groups: Sequence[tuple[str, Sequence[RunResult]]]) -> list[Spend]:
             if any(h is None for h in hours):
                 continue
             cpu = sum(m == "CPU" for _, m in hours)
-            measure = "CPU" if cpu == len(hours) else "wall" if not cpu else \
-                f"CPU for {cpu}, wall for {len(hours) - cpu}"
-            out.append(Spend(label, setup, tuple(h for h, _ in hours), measure,
+            out.append(Spend(label, setup, tuple(h for h, _ in hours),
+                             _measure(cpu, len(hours) - cpu),
                              tuple(r.test["overall"] for r in row)))
     return out
 
