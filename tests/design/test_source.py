@@ -20,7 +20,17 @@ from codesign.design.source import (
 )
 
 REPO = Path(__file__).resolve().parents[2]
-RECORDS = sorted(p.parent for p in (REPO / "results").glob("*/*/record.json"))
+ALL_RECORDS = sorted(p.parent for p in (REPO / "results").glob("*/*/record.json"))
+
+
+def _has_design(folder: Path) -> bool:
+    """Whether a record holds a design: a final one, or a best one so far (a run stopped
+    before its first batch holds none)."""
+    meta = json.loads((folder / "record.json").read_text())
+    return bool(meta.get("final") or meta.get("best"))
+
+
+RECORDS = [folder for folder in ALL_RECORDS if _has_design(folder)]
 
 
 def _urdf_hand(path: Path) -> dict[str, object]:
