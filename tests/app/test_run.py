@@ -29,7 +29,8 @@ from .conftest import SMOKE, Store
 
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
              "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json",
-             "inputs.json", "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
+             "inputs.json", "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif",
+             "best/view.html"}
 
 
 def _artifacts(store: Store, run_id: str, path: str | None = None) -> set[str]:
@@ -77,6 +78,9 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     assert Image.open(local / "best/hand.png").size[0] > 0
     gif = Image.open(local / "best/grasps.gif")
     assert gif.n_frames > 1
+    view = (local / "best/view.html").read_text()  # the films' trials, in 3-D
+    assert [f'"grasp":"{g}"' in view for g in GRASP_TYPES] == [True] * 3
+    assert view.count('"frames":') == 3 and "https://" not in view
     summary = (local / "summary.txt").read_text()
     assert summary == (store.run_folder("labo") / "summary.txt").read_text()
     for text in ("best score", "novel objects", "by complexity   low", "cost", labo_run, "make ui",

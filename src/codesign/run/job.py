@@ -52,7 +52,7 @@ from codesign.app.loop import (
 from codesign.app.progress import Progress
 from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_links
 from codesign.cache import write_atomic
-from codesign.design import DIM, decode
+from codesign.design import DIM, Design, decode
 from codesign.design.source import LAYOUT_VERSION, design_fields
 from codesign.results.describe import NOTE_TAG, description, of_record
 from codesign.results.record import (
@@ -68,13 +68,15 @@ from codesign.results.record import (
 )
 from codesign.results.record import read as read_record
 from codesign.results.store import CONFIG_ARTIFACT, best_files, final_rows, sync, test_metric
-from codesign.sim import Evaluator, Protocol, TaskSet, film_grasp, picture_tasks
+from codesign.sim import Evaluator, Protocol, TaskSet, picture_tasks
+from codesign.view import film_and_track, write_view
 
 log = logging.getLogger(__name__)
 
 AUTO = "auto"  # resume=auto: this configuration's record, if results_dir holds one
 RUNS_DIR = "runs"  # in the job's output folder: one folder per MLflow run id
 RUN_FILE = "run.json"  # in the run's folder: where its MLflow run lives (for the report)
+VIEW_FILE = "view.html"  # the 3-D view of the best design, under best/
 SUMMARY_FILE = "summary.txt"  # the printed summary, in the run's folder and as an artifact
 TEST_INFRA_METRIC = "test/infra_errors"  # the novel-object evaluation's infrastructure errors
 ATTEMPTS_KEY = "infra_attempts"  # in a run record's record.json: InfraRetries.attempts
@@ -242,14 +244,31 @@ def finalize(cfg: DictConfig, run: Run, ledger: Ledger, ts: TaskSet, protocol: P
     meta = {**design_fields(theta, cfg.fingers), "test_success": test_success,
             "test_success_by_class": by_class, "run_id": run.run_id}
     out = staging / "best"
-    films = {g: film_grasp(theta, t, protocol, fingers=cfg.fingers, seed=cfg.seed)
-             for g, t in picture_tasks(ts).items()}
     for path in [*best_files(best, cfg.fingers, meta, out),
-                 artifacts.write_grasp_gif({g: f.frames for g, f in films.items()},
-                                           out / "grasps.gif"),
-                 *artifacts.write_held({g: f.held for g, f in films.items()}, out)]:
+                 *film_files(cfg, design, ts, protocol, out)]:
         run.log_artifact(path, "best")
     return Outcome(best, test_success, by_class, final)
+
+
+def film_files(cfg: DictConfig, design: Design, ts: TaskSet, protocol: Protocol,
+               out: Path) -> list[Path]:
+    """One trial of ``design`` per grasp type of ``ts`` (``picture_tasks``) under
+    ``protocol``, as ``grasps.gif``, ``held_<type>.png`` and the 3-D view ``view.html``
+    in ``out``, all from the same simulations."""
+    filmed = {g: film_and_track(design, t, protocol, seed=cfg.seed)
+              for g, t in picture_tasks(ts).items()}
+    films = {g: film for g, (film, _) in filmed.items()}
+    title = f"{run_name(cfg)}: {design.n_fingers} fingers, segments " \
+            f"{'-'.join(map(str, design.segments))}"
+    about = [f"best design of {cfg.method.label}, seed {cfg.seed}, task set {cfg.taskset.name}",
+             *design.summary().splitlines(),
+             f"trials: world {cfg.world}, search protocol {protocol_label(cfg.protocol)}, "
+             f"seed {cfg.seed}"]
+    return [artifacts.write_grasp_gif({g: f.frames for g, f in films.items()},
+                                      out / "grasps.gif"),
+            *artifacts.write_held({g: f.held for g, f in films.items()}, out),
+            write_view(design, [view for _, view in filmed.values()], out / VIEW_FILE,
+                       title, about)]
 
 
 def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: int,
