@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test lint ui bench calibrate clean results
+.PHONY: run test lint browser ui bench calibrate clean results
 # The experiments docs/results.md reports: add one here, then `make results`.
 RESULTS := table1 fingers fidelity
 
@@ -18,11 +18,17 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(PY) -m codesign method=labo fingers=3
 
-test: lint
+test: lint browser
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=15
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks
+
+# Headless Chromium for the 3-D view's tests (tests/view), from Debian's package when missing.
+browser:
+	@command -v chromium >/dev/null || { echo "installing chromium for the view's tests"; \
+	  SUDO=$$([ "$$(id -u)" = 0 ] || echo sudo); $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq chromium >/dev/null; }
 
 ui: $(STAMP)
 	$(PY) -m codesign.tracking ui
