@@ -3,6 +3,8 @@ and the page of it, shared by the view's tests."""
 
 from __future__ import annotations
 
+import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -27,3 +29,11 @@ def reference_page(reference_trials: list[ViewTrial], tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("view") / "hand.html"
     return write_view(decode(reference_theta(), fingers=3), reference_trials, path,
                       "reference hand", ["a test page"])
+
+
+def page_json(path: Path) -> dict:
+    """The data a page written by ``write_view`` holds."""
+    found = re.search(r'<script id="hand-data" type="application/json">(.*?)</script>',
+                      path.read_text(), re.S)
+    assert found, "the page holds its data"
+    return json.loads(found.group(1))

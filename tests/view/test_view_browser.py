@@ -19,6 +19,8 @@ from codesign.design import GRASP_TYPES
 from codesign.design.hand import FINGER_RGBA
 from codesign.view import ViewTrial
 
+from .conftest import page_json
+
 BROWSERS = ("chromium", "chromium-browser")
 SIZE = (800, 600)  # the window, in pixels
 FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -55,7 +57,8 @@ def test_the_page_loads_and_draws_the_hand(chromium: str, reference_page: Path,
     body = _body(_browse(chromium, reference_page.as_uri(), tmp_path, "--dump-dom"))
     assert (body["status"], body["errors"], body["view"]) == ("drawn", "0", "hand")
     assert int(body["parts"]) == 1 + 6 + 3  # the palm, 3 x 2 segments, 3 tips
-    assert int(body["triangles"]) > 300  # about half the hand's 690 faces face the camera
+    faces = sum(m["faces"] for m in page_json(reference_page)["hand"])
+    assert int(body["triangles"]) > faces // 4  # about half of them face the camera
     assert int(body["painted"]) > 0.02 * SIZE[0] * SIZE[1]
 
 

@@ -4,7 +4,6 @@ frame by frame, and one file that references nothing outside itself."""
 from __future__ import annotations
 
 import base64
-import json
 import re
 from pathlib import Path
 
@@ -16,17 +15,9 @@ from codesign.design import DIM, GRASP_TYPES, decode, reference_theta
 from codesign.design.meshes import link_meshes
 from codesign.sim import film_grasp, load_taskset
 from codesign.view import ViewTrial, film_and_track, page_data
-from codesign.view.capture import hand_parts, straight_poses, thinned
+from codesign.view.capture import MAX_EDGE, hand_parts, straight_poses, thinned
 
-from .conftest import CHEAP
-
-
-def _page_json(path: Path) -> dict:
-    text = path.read_text()
-    found = re.search(r'<script id="hand-data" type="application/json">(.*?)</script>', text,
-                      re.S)
-    assert found, "the page holds its data"
-    return json.loads(found.group(1))
+from .conftest import CHEAP, page_json
 
 
 def _int16(text: str) -> np.ndarray:
@@ -53,14 +44,15 @@ def test_the_page_holds_every_link_of_the_hand(fingers: int) -> None:
                        atol=1e-3)
 
 
-def test_display_meshes_are_the_design_meshes_with_fewer_sides() -> None:
+def test_display_meshes_have_the_design_meshes_shapes_in_small_faces() -> None:
     design = decode(np.random.default_rng(3).random(DIM), fingers=5)
     exact = link_meshes(design)
     for part in hand_parts(design):
         mesh, pose = exact[part.name]
         lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
         assert np.allclose([lo, hi], mesh.bounds, atol=0.03 * max(mesh.extents)), part.name
-        assert len(part.faces) < len(mesh.faces)
+        edges = part.vertices[part.faces] - np.roll(part.vertices[part.faces], 1, axis=1)
+        assert np.linalg.norm(edges, axis=-1).max() <= MAX_EDGE, part.name
     for (_, pose), row in zip(exact.values(), straight_poses(design), strict=True):
         assert np.allclose(_matrix(row), pose, atol=1e-9)
 
@@ -96,7 +88,7 @@ def test_the_view_and_the_film_come_from_one_simulation() -> None:
 
 def test_the_page_has_a_trial_per_grasp_type_frame_by_frame(
         reference_page: Path, reference_trials: list[ViewTrial]) -> None:
-    data = _page_json(reference_page)
+    data = page_json(reference_page)
     assert [t["grasp"] for t in data["trials"]] == list(GRASP_TYPES)
     n_parts = len(data["hand"]) + 1
     for encoded, trial in zip(data["trials"], reference_trials, strict=True):

@@ -2,9 +2,9 @@
 
 A *part* is one rigid mesh: a hand link or the object. Hand links are coarse display
 meshes of the shapes ``codesign.design.meshes`` makes (the same cylinders and spheres in
-the same link frames, with fewer sides); the object is the display mesh the simulator
-loaded, thinned by vertex clustering to at most ``MAX_OBJECT_FACES`` faces. A *track*
-holds a part's pose per frame; every length is the hand's metres.
+the same link frames, with fewer sides, long faces split); the object is the display
+mesh the simulator loaded, thinned by vertex clustering to at most ``MAX_OBJECT_FACES``
+faces. A *track* holds a part's pose per frame; every length is the hand's metres.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from codesign.sim.bodies import Scene
 
 SECTIONS = 16  # sides of a displayed cylinder
 SUBDIVISIONS = 2  # of a displayed sphere (an icosphere of 320 faces)
+MAX_EDGE = 0.5  # m: longer edges of a displayed link are split (painted in depth order,
+# small triangles hide each other right where links and objects touch)
 MAX_OBJECT_FACES = 3000  # a displayed object has at most this many faces
 
 
@@ -71,8 +73,9 @@ def hand_parts(design: Design) -> list[Part]:
             parts.append((f"finger{i + 1}_seg{k}", _cylinder(radius, length, 0.0)))
         sphere = trimesh.creation.icosphere(subdivisions=SUBDIVISIONS, radius=design.tip_radii[i])
         parts.append((f"finger{i + 1}_tip", sphere))
-    return [Part(name, np.asarray(m.vertices), np.asarray(m.faces), link_rgba(name))
-            for name, m in parts]
+    split = [trimesh.remesh.subdivide_to_size(m.vertices, m.faces, MAX_EDGE) for _, m in parts]
+    return [Part(name, np.asarray(v), np.asarray(f), link_rgba(name))
+            for (name, _), (v, f) in zip(parts, split, strict=True)]
 
 
 def straight_poses(design: Design) -> np.ndarray:
@@ -85,21 +88,26 @@ def straight_poses(design: Design) -> np.ndarray:
 
 
 def thinned(mesh: trimesh.Trimesh, max_faces: int = MAX_OBJECT_FACES) -> trimesh.Trimesh:
-    """``mesh`` with at most ``max_faces`` faces: vertices snapped to a grid whose cell grows
-    until few enough faces remain (vertex clustering; faces that collapse are dropped)."""
+    """``mesh`` with at most ``max_faces`` faces: the vertices in each cell of a grid merged
+    into their mean, the cell growing until few enough faces remain (vertex clustering;
+    faces that collapse are dropped)."""
     if len(mesh.faces) <= max_faces:
         return mesh
-    cell = float(np.max(mesh.extents)) / 64
+    vertices = np.asarray(mesh.vertices)
+    cell = float(np.max(mesh.extents)) / 128
     while True:
-        keys = np.round(np.asarray(mesh.vertices) / cell).astype(np.int64)
-        _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
-        faces = inverse.reshape(-1)[np.asarray(mesh.faces)]
+        keys = np.floor(vertices / cell).astype(np.int64)
+        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1)
+        faces = inverse[np.asarray(mesh.faces)]
         keep = (faces[:, 0] != faces[:, 1]) & (faces[:, 1] != faces[:, 2]) \
             & (faces[:, 0] != faces[:, 2])
         faces = np.unique(faces[keep], axis=0)
         if len(faces) <= max_faces:
-            return trimesh.Trimesh(np.asarray(mesh.vertices)[first], faces, process=False)
-        cell *= 1.25
+            counts = np.bincount(inverse)[:, None]
+            means = np.stack([np.bincount(inverse, vertices[:, k]) for k in range(3)], axis=1)
+            return trimesh.Trimesh(means / counts, faces, process=False)
+        cell *= 1.1
 
 
 def object_part(client: int, body: int) -> Part:

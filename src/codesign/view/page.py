@@ -33,7 +33,8 @@ def _b64(values: np.ndarray, dtype: str) -> str:
 
 def encode_mesh(part: Part) -> dict[str, Any]:
     """A part as the page reads it: centre ``c`` (m), step ``s`` (m), vertices ``v`` (int16
-    offsets from ``c`` in steps), faces ``f`` (uint16, uint32 where ``wide``), colour ``rgb``."""
+    offsets from ``c`` in steps), faces ``f`` (uint16, uint32 where ``wide``), colour ``rgb``;
+    an object is drawn ``two_sided`` (thinning may have turned a face over)."""
     lo, hi = part.vertices.min(axis=0), part.vertices.max(axis=0)
     centre = (lo + hi) / 2
     step = max(float(np.max(hi - lo)) / 2 / LIMIT, 1e-9)
@@ -42,7 +43,7 @@ def encode_mesh(part: Part) -> dict[str, Any]:
             "c": [round(float(c), 6) for c in centre], "s": step,
             "v": _b64(np.round((part.vertices - centre) / step), "<i2"),
             "f": _b64(part.faces, "<u4" if wide else "<u2"), "wide": wide,
-            "faces": len(part.faces)}
+            "faces": len(part.faces), "two_sided": part.name == "object"}
 
 
 def encode_poses(poses: np.ndarray) -> dict[str, Any]:

@@ -1,9 +1,10 @@
-// The hand viewer: a canvas-2D renderer (flat-shaded triangles, back faces culled, painted
-// far to near) of the data in <script id="hand-data">. It sets on <body>: data-status
-// ("drawn" or "error: ..."), data-errors, data-view (hand or a grasp type), data-frame,
-// data-triangles (drawn in the last picture), data-parts (parts with a triangle drawn:
-// hand links and the object) and data-painted (its pixels that are not
-// background), so that a headless browser can tell what it drew.
+// The hand viewer: a canvas-2D renderer of the data in <script id="hand-data">: flat-shaded
+// triangles painted far to near, back faces culled but for two-sided meshes (the objects,
+// whose thinning may turn a face over). It sets on <body>: data-status ("drawn" or
+// "error: ..."), data-errors, data-view (hand or a grasp type), data-frame, data-triangles
+// (drawn in the last picture), data-parts (parts with a triangle drawn: hand links and the
+// object) and data-painted (its pixels that are not background, while paused), so that a
+// headless browser can tell what it drew.
 "use strict";
 (function () {
   const body = document.body;
@@ -44,7 +45,7 @@
     const q = int16s(m.v);
     const v = new Float32Array(q.length);
     for (let i = 0; i < q.length; i++) v[i] = m.c[i % 3] + q[i] * m.s;
-    return { name: m.name, rgb: m.rgb, v: v, f: indices(m.f, m.wide) };
+    return { name: m.name, rgb: m.rgb, v: v, f: indices(m.f, m.wide), twoSided: m.two_sided };
   }
   function poses(p) {  // flat (frames x parts x 7): position (m), quaternion (x, y, z, w)
     const q = int16s(p.q);
@@ -162,8 +163,8 @@
         const vx = world[d] - world[a], vy = world[d + 1] - world[a + 1], vz = world[d + 2] - world[a + 2];
         const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
         const facing = nx * (b.eye[0] - world[a]) + ny * (b.eye[1] - world[a + 1]) + nz * (b.eye[2] - world[a + 2]);
-        if (facing <= 0) continue;
-        const nl = Math.hypot(nx, ny, nz) * ll || 1;
+        if (facing <= 0 && !part.twoSided) continue;
+        const nl = (facing < 0 ? -1 : 1) * (Math.hypot(nx, ny, nz) * ll || 1);
         const lit = 0.35 + 0.65 * Math.max(0, (nx * light[0] + ny * light[1] + nz * light[2]) / nl);
         buf.depth[n] = screen[a + 2] + screen[c + 2] + screen[d + 2];
         buf.xy.set([screen[a], screen[a + 1], screen[c], screen[c + 1], screen[d], screen[d + 1]], 6 * n);
