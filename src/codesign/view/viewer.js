@@ -3,8 +3,8 @@
 // whose thinning may turn a face over). It sets on <body>: data-status ("drawn" or
 // "error: ..."), data-errors, data-view (hand or a grasp type), data-frame, data-triangles
 // (drawn in the last picture), data-parts (parts with a triangle drawn: hand links and the
-// object) and data-painted (its pixels that are not background, while paused), so that a
-// headless browser can tell what it drew.
+// object) and data-painted (its pixels that are not background, counted 0.1 s after the
+// picture last changed), so that a headless browser can tell what it drew.
 "use strict";
 (function () {
   const body = document.body;
@@ -177,21 +177,23 @@
     return [n, seen];
   }
 
+  // Paint the ``n`` collected triangles far to near, each grown by GROW pixels about its
+  // centre so that neighbours overlap and no background shows along their shared edges.
+  const GROW = 0.6;
   function paint(n) {
-    const buf = buffers;
+    const buf = buffers, xy = buf.xy;
     const order = Array.from(buf.order.subarray(0, n)).sort((i, j) => buf.depth[j] - buf.depth[i]);
-    ctx.lineWidth = 0.7;
-    ctx.lineJoin = "round";
     for (const i of order) {
-      const xy = buf.xy, o = 6 * i;
+      const o = 6 * i;
+      const cx = (xy[o] + xy[o + 2] + xy[o + 4]) / 3, cy = (xy[o + 1] + xy[o + 3] + xy[o + 5]) / 3;
       ctx.beginPath();
-      ctx.moveTo(xy[o], xy[o + 1]);
-      ctx.lineTo(xy[o + 2], xy[o + 3]);
-      ctx.lineTo(xy[o + 4], xy[o + 5]);
-      ctx.closePath();
-      ctx.fillStyle = ctx.strokeStyle = buf.colour[i];
+      for (let k = 0; k < 6; k += 2) {
+        const dx = xy[o + k] - cx, dy = xy[o + k + 1] - cy, d = Math.hypot(dx, dy) || 1;
+        const x = xy[o + k] + GROW * dx / d, y = xy[o + k + 1] + GROW * dy / d;
+        if (k === 0) ctx.moveTo(x, y); else ctx.lineTo(x, y);
+      }
+      ctx.fillStyle = buf.colour[i];
       ctx.fill();
-      ctx.stroke();
     }
   }
 
@@ -213,7 +215,8 @@
     scrub: document.getElementById("scrub"), time: document.getElementById("time"),
     outcome: document.getElementById("outcome"), speed: document.getElementById("speed"),
   };
-  const state = { trial: null, frame: 0, playing: false, clock: 0, last: 0, lo: null, hi: null, ground: 0 };
+  const state = { trial: null, frame: 0, playing: false, clock: 0, last: 0, lo: null, hi: null,
+    ground: 0, counting: 0 };
 
   function bounds(parts, track, frames) {  // of every vertex over the frames
     const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
@@ -244,7 +247,8 @@
     body.dataset.view = t ? t.grasp : "hand";
     body.dataset.frame = String(state.frame);
     body.dataset.triangles = String(n);
-    if (!state.playing) body.dataset.painted = String(painted());
+    clearTimeout(state.counting);  // count the pixels once the picture stays
+    if (!state.playing) state.counting = setTimeout(() => { body.dataset.painted = String(painted()); }, 100);
     if (body.dataset.errors === "0") body.dataset.status = "drawn";
   }
 
