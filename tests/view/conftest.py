@@ -25,7 +25,8 @@ def reference_trials() -> list[ViewTrial]:
 
 
 @pytest.fixture(scope="session")
-def reference_page(reference_trials: list[ViewTrial], tmp_path_factory) -> Path:  # noqa: ANN001
+def reference_page(reference_trials: list[ViewTrial],
+                   tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("view") / "hand.html"
     return write_view(decode(reference_theta(), fingers=3), reference_trials, path,
                       "reference hand", ["a test page"])

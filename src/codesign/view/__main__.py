@@ -134,8 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"codesign.view: wrote {path} ({path.stat().st_size / 1000:.0f} kB, "
           f"{time.perf_counter() - start:.1f} s): the hand and {outcomes}")
     print(f"  open it  {path.resolve().as_uri()}")
-    if args.open:
-        webbrowser.open(path.resolve().as_uri())
+    if args.open and not webbrowser.open(path.resolve().as_uri()):
+        print("  no browser found here to open it: open the file above in one")
     return 0
 
 
