@@ -359,8 +359,15 @@
   ui.select.addEventListener("change", () => { location.hash = ui.select.value; });
   window.addEventListener("hashchange", fromHash);
   window.addEventListener("resize", resize);
-  window.addEventListener("keydown", (e) => {
+  window.addEventListener("keydown", (e) => {  // a focused control keeps its own keys
     if (e.key === " " && e.target === body) { e.preventDefault(); togglePlay(); }
+    const step = { ArrowLeft: -1, ArrowRight: 1 }[e.key];
+    if (step && state.trial && !["INPUT", "SELECT"].includes(e.target.tagName)) {
+      state.playing = false; ui.play.textContent = "play";
+      state.frame = Math.max(0, Math.min(state.trial.frames - 1, state.frame + step));
+      state.clock = state.frame * state.trial.dt;
+      showFrame();
+    }
   });
 
   // ---- the page
