@@ -1,4 +1,5 @@
-# python -m codesign [group=option ...] [key=value ...]
+# codesign (or python -m codesign) [group=option ...] [key=value ...]
+# <project>: the checkout's root, or the working directory of an installed package
 # The schema (codesign.app.config.Config) comes first: unknown keys and wrong types fail.
 defaults:
   - codesign_schema
@@ -18,18 +19,18 @@ best_by: score  # the design tested on novel objects: score (the paper's) or suc
 resume: null    # an MLflow run id, a record folder (results/<experiment>/<id>) or auto: continue that run
 resume_finished: false      # true: resume a FINISHED run anyway (its final evaluation runs again)
 resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since
-results_dir: ${oc.env:CODESIGN_RESULTS,${repo_root:}/results}  # run records, meant to be committed; null: none
+results_dir: ${oc.env:CODESIGN_RESULTS,${project_root:}/results}  # run records, meant to be committed; null: none
 deadline: null  # Unix time: stop at the next batch boundary after it (python -m codesign.campaign sets it)
 keep_going: false  # true: in a sweep, a refused job prints its error and the next job runs (the campaign sets it)
 tracking:
-  uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
+  uri: null     # null: sqlite:///<project>/mlflow.db, artifacts in <project>/mlruns
   experiment: codesign
 
 hydra:
   job:
     name: codesign
   run:
-    dir: ${repo_root:}/outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${project_root:}/outputs/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: ${repo_root:}/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${project_root:}/multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}

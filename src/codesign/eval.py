@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -21,10 +22,17 @@ from pathlib import Path
 from typing import Any
 
 from codesign.app import artifacts
+from codesign.app.config import project_root
 from codesign.app.ledger import class_summary, success_summary
 from codesign.app.tracking import ROLE_TAG, Run, default_uri, git_commit
 from codesign.design import GRASP_TYPES
-from codesign.design.source import DesignSource, SourceError, parse_fingers, read_source
+from codesign.design.source import (
+    RESULTS_ENV,
+    DesignSource,
+    SourceError,
+    parse_fingers,
+    read_source,
+)
 from codesign.sim import (
     PROTOCOLS,
     Evaluation,
@@ -82,7 +90,8 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
     if args.workers < 1:
         raise EvalError(f"--workers must be at least 1, got {args.workers}")
     try:
-        source = read_source(args.design, parse_fingers(args.fingers), args.results)
+        results = args.results or Path(os.environ.get(RESULTS_ENV) or project_root() / "results")
+        source = read_source(args.design, parse_fingers(args.fingers), results)
     except SourceError as err:
         raise EvalError(str(err)) from err
     params = (source.record or {}).get("params", {})

@@ -24,6 +24,8 @@ from codesign.run import job
 
 from .conftest import SMOKE, Store
 
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
+
 
 def test_durations_and_a_bad_deadline(capsys: pytest.CaptureFixture) -> None:
     assert [campaign.parse_duration(t) for t in ("90", "45s", "30m", "1h30m", "1d")] == \
@@ -248,7 +250,6 @@ def test_the_quick_set_has_the_same_bytes_on_every_cpu_and_in_the_committed_runs
     with every kernel this CPU has (AVX-512 where it has it), has the same digest per task,
     and it is the digest every committed run of world v2 recorded: object files are written
     in a canonical form (no negative zero), whatever kernels numpy picked."""
-    from codesign.app.config import REPO_ROOT
     from codesign.results.record import find
 
     quick = {"name": "quick", "path": None, "seed": 0, "world": {}}
@@ -287,7 +288,6 @@ def _variant_overrides(method: dict) -> list[str]:
     """The overrides of a run under a label that is no config of the ``method`` group
     (``method.label=labo_raw`` with options): the method, the label and each option that
     differs from the library's default; none for a named config."""
-    from codesign.app.config import REPO_ROOT
     from codesign.optim.registry import config_class
 
     if (REPO_ROOT / "conf" / "method" / f"{method['label']}.yaml").is_file():
@@ -304,7 +304,6 @@ def test_the_committed_campaign_records_are_found_by_their_sweep() -> None:
     have, which may reach past the experiment's default seeds): a change to the config
     schema, a default or the digest that would orphan the campaign's records
     (``resume=auto`` would start those runs again) fails here."""
-    from codesign.app.config import REPO_ROOT
     from codesign.results.record import find
 
     records = find(REPO_ROOT / "results")

@@ -13,13 +13,13 @@ from omegaconf import OmegaConf
 
 from codesign.app.config import (
     CONF_DIR,
-    REPO_ROOT,
     ConfigError,
     build_optimizer,
     build_protocol,
     build_taskset,
     merge_resumed,
     names,
+    project_root,
     protocol_label,
     register,
     validate,
@@ -75,8 +75,8 @@ def test_defaults_and_hydra_settings(hydra_ctx) -> None:
     assert (cfg.taskset.name, cfg.protocol.name, cfg.executor.name) == ("quick", "fast", "process")
     assert cfg.fingers == 3 and cfg.budget == 40 and cfg.batch == 2 and cfg.resume is None
     assert cfg.hydra.job.name == "codesign"
-    assert cfg.hydra.sweep.dir.startswith(str(REPO_ROOT / "multirun") + "/")
-    assert cfg.hydra.run.dir.startswith(str(REPO_ROOT / "outputs") + "/")
+    assert cfg.hydra.sweep.dir.startswith(str(project_root() / "multirun") + "/")
+    assert cfg.hydra.run.dir.startswith(str(project_root() / "outputs") + "/")
 
 
 @pytest.mark.parametrize(("preset", "swept"), [("table1", {"method", "seed"}),

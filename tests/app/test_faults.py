@@ -12,11 +12,12 @@ from pathlib import Path
 import pytest
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import REPO_ROOT
 from codesign.app.tracking import ensure_experiment
 from codesign.run.faults import fingerprint, run_chain
 
 from .conftest import CHEAP_TRIALS, Store
+
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
 
 SEEDED = ("taskset=smoke", *CHEAP_TRIALS, "executor=serial", "method=uniform", "budget=4",
           "batch=1", "seed=3")

@@ -12,7 +12,6 @@ from pathlib import Path
 
 import pytest
 
-from codesign.app.config import REPO_ROOT
 from codesign.app.lease import (
     HEARTBEAT_TAG,
     LEASE_S,
@@ -27,6 +26,8 @@ from codesign.app.lease import (
 from codesign.app.tracking import Run
 
 from .conftest import CHEAP_TRIALS, Store
+
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
 
 #: Seconds after which a test counts a process as hung: a guard, never a verdict on speed.
 HANG_S = 900

@@ -10,13 +10,14 @@ from pathlib import Path
 
 import pytest
 
-from codesign.app.config import REPO_ROOT
 from codesign.report.cli import main as report
 from codesign.report.collect import from_records
 from codesign.report.tables import fill_summaries, split_setups
 from codesign.results.record import find
 
 from .conftest import SMOKE, Store
+
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
 
 PAGE = REPO_ROOT / "docs" / "results.md"
 GALLERY = ("## Best hands", "## Where the runs stand")  # the section rendered with PyBullet

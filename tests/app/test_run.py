@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import select
 from codesign.design import GRASP_TYPES, decode, reference_theta
 from codesign.design.source import LAYOUT_VERSION, read_source
@@ -26,6 +25,8 @@ from codesign.sim import evaluate, get_protocol, load_taskset
 from codesign.sim.evaluator import COST_WEIGHT
 
 from .conftest import SMOKE, Store
+
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
 
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
              "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json",

@@ -34,8 +34,28 @@ if TYPE_CHECKING:
     from codesign.optim.start import StartFrom
     from codesign.sim import Protocol, TaskSet
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
-CONF_DIR = REPO_ROOT / "conf"
+PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the codesign package
+
+
+def checkout_root(package: Path = PACKAGE_DIR) -> Path | None:
+    """The repository root when ``package`` is a checkout's ``src/codesign`` with ``conf/``
+    beside ``src/`` (an editable install too); None for an installed package."""
+    root = package.parents[1]
+    in_checkout = package.parent.name == "src" and (root / "conf" / "config.yaml").is_file()
+    return root if in_checkout else None
+
+
+#: The checkout this code runs from; None when it runs as an installed package.
+CHECKOUT = checkout_root()
+#: The configs: the checkout's ``conf/``, else the copy the wheel carries (``codesign/conf``).
+CONF_DIR = (CHECKOUT or PACKAGE_DIR) / "conf"
+
+
+def project_root() -> Path:
+    """Where runs write their MLflow store, ``results/``, ``outputs/`` and ``multirun/``:
+    the checkout's root, else (an installed package) the working directory."""
+    return CHECKOUT or Path.cwd()
+
 SCHEMA_NAME = "codesign_schema"
 #: The ConfigStore group of the method schemas (``conf/method/*.yaml`` extend them).
 SCHEMA_GROUP = "method_schema"
@@ -170,7 +190,7 @@ class ExecutorConfig:
 
 @dataclass
 class TrackingConfig:
-    """MLflow: ``uri`` null means the SQLite store ``mlflow.db`` at the repository root."""
+    """MLflow: ``uri`` null means the SQLite store ``mlflow.db`` at ``project_root()``."""
 
     uri: str | None = None
     experiment: str = "codesign"
@@ -224,13 +244,14 @@ class Config:
 
 
 def register() -> None:
-    """Store the schemas and register the ``repo_root`` and ``initial_design`` resolvers
+    """Store the schemas and register the ``project_root`` and ``initial_design`` resolvers
     (idempotent); ``${initial_design:${budget},${batch}}`` is the GP methods' ``n_init``."""
     store = ConfigStore.instance()
     store.store(name=SCHEMA_NAME, node=Config)
     for method in METHODS:
         store.store(group=SCHEMA_GROUP, name=method, node=method_schema(method))
-    OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
+    for name in ("project_root", "repo_root"):  # repo_root: in the configs of older records
+        OmegaConf.register_new_resolver(name, lambda: str(project_root()), replace=True)
     OmegaConf.register_new_resolver("initial_design", initial_design_size, replace=True)
     OmegaConf.register_new_resolver("in_world", experiment_in_world, replace=True)
 

@@ -23,7 +23,7 @@ from mlflow.entities import Metric, Param, RunStatus, RunTag
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import CHECKOUT, project_root
 
 DEFAULT_PORT = 5000
 ROLE_TAG = "codesign.role"  # "optimization" for runs of the app, "report" for report runs
@@ -32,8 +32,8 @@ T = TypeVar("T")
 
 
 def default_uri() -> str:
-    """The embedded store: ``sqlite:///<repo>/mlflow.db`` (absolute, whatever the cwd)."""
-    return f"sqlite:///{REPO_ROOT / 'mlflow.db'}"
+    """The embedded store: ``sqlite:///<project root>/mlflow.db`` (absolute)."""
+    return f"sqlite:///{project_root() / 'mlflow.db'}"
 
 
 def resolve_uri(uri: str | None) -> str:
@@ -106,9 +106,12 @@ def ensure_experiment(uri: str, name: str) -> str:
 
 
 def git_commit() -> str:
-    """The repository's HEAD commit (``+dirty`` when the tree has changes), or ``unknown``."""
+    """The checkout's HEAD commit (``+dirty`` when the tree has changes); ``unknown`` for an
+    installed package or a checkout outside git."""
+    if CHECKOUT is None:
+        return "unknown"
     try:
-        head, dirty = (subprocess.run(["git", "-C", str(REPO_ROOT), *args], capture_output=True,
+        head, dirty = (subprocess.run(["git", "-C", str(CHECKOUT), *args], capture_output=True,
                                       text=True, timeout=10, check=True).stdout.strip()
                        for args in (["rev-parse", "HEAD"], ["status", "--porcelain"]))
     except (OSError, subprocess.SubprocessError):

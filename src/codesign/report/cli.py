@@ -30,7 +30,7 @@ from pathlib import Path
 
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import project_root
 from codesign.app.tracking import ROLE_TAG, default_uri
 from codesign.report import gallery, pace, stats, summary
 from codesign.report.collect import (
@@ -63,7 +63,6 @@ NOTE = ("Ours: the best design of each run (highest training score) tried on the
         "novel (test) objects; mean ± std over seeds; cost is its morphology cost; runs of "
         "different task sets, protocols or budgets get tables of their own. "
         "Paper: Pan et al., ICRA 2021 (Table 1, costs from its text; Table 2).")
-DEFAULT_RECORDS = REPO_ROOT / "results"
 CLASS_NOTE = ("Per complexity class: the same best designs' success on the novel objects "
               "of each class (the paper's Fig. 4b); the record keeps each novel task's class "
               "(from its display mesh's vertex count: low < 5000 <= medium <= 7000 < high) and "
@@ -162,7 +161,7 @@ def default_out(sources: list[str]) -> Path:
     if len(sources) == 1 and Path(sources[0]).is_dir() and not _has_records(Path(sources[0])):
         return Path(sources[0]) / "report" / "results.md"
     name = re.sub(r"[^A-Za-z0-9_.-]+", "_", "+".join(sources))
-    return REPO_ROOT / "outputs" / "reports" / name / "results.md"
+    return project_root() / "outputs" / "reports" / name / "results.md"
 
 
 def stale_images(out: Path, earlier: str, written: Sequence[Path]) -> list[Path]:
@@ -311,7 +310,7 @@ def main(argv: list[str] | None = None) -> int:
     """Print, write and log the tables; 1 when there is nothing to report."""
     parser = argparse.ArgumentParser(prog="python -m codesign.report", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("sources", nargs="*", default=[str(DEFAULT_RECORDS)],
+    parser.add_argument("sources", nargs="*", default=[str(project_root() / "results")],
                         help="record folders (default: results/), MLflow experiment names "
                              "or sweep folders")
     parser.add_argument("--tracking-uri", default=None,

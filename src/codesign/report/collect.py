@@ -16,7 +16,7 @@ from mlflow.entities import Run as MlflowRun
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import project_root
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.loop import CPU_METRIC, SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
@@ -370,10 +370,10 @@ def from_records(folders: Path | Sequence[Path]) -> Collection:
 
 
 def repo_relative(folder: Path) -> str:
-    """``folder`` relative to the repository root when it lies inside it (a report made
+    """``folder`` relative to the project root when it lies inside it (a report made
     on any checkout reads the same), else as given."""
     try:
-        return str(Path(folder).resolve().relative_to(REPO_ROOT))
+        return str(Path(folder).resolve().relative_to(project_root()))
     except ValueError:
         return str(folder)
 

@@ -17,13 +17,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import project_root
 from codesign.app.ledger import SELECTIONS
 from codesign.app.tracking import default_uri
 from codesign.results.record import RecordError, RunRecord, find
 from codesign.results.retest import own_rule, retest, retests
-
-DEFAULT_DIR = REPO_ROOT / "results"
 
 
 def progress_line(record: RunRecord) -> str:
@@ -84,7 +82,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m codesign.results", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("command", choices=("list", "load", "retest"))
-    parser.add_argument("folder", nargs="?", type=Path, default=DEFAULT_DIR,
+    parser.add_argument("folder", nargs="?", type=Path, default=project_root() / "results",
                         help="records, or a folder above them (default: results/)")
     parser.add_argument("--tracking-uri", default=None,
                         help="for load (default: the repository's mlflow.db)")

@@ -8,7 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from codesign.app.config import REPO_ROOT, protocol_label
+from codesign.app.config import project_root, protocol_label
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.machine import same_machine
 from codesign.results.record import RunRecord
@@ -18,11 +18,11 @@ NOTE_TAG = "mlflow.note.content"
 
 
 def _where(folder: Path | None) -> str:
-    """The record's folder, relative to the repository when it lies in it."""
+    """The record's folder, relative to the project root when it lies in it."""
     if folder is None:
         return "none (`results_dir=null`)"
-    folder = folder.resolve()
-    return f"`{folder.relative_to(REPO_ROOT) if folder.is_relative_to(REPO_ROOT) else folder}`"
+    folder, root = folder.resolve(), project_root()
+    return f"`{folder.relative_to(root) if folder.is_relative_to(root) else folder}`"
 
 
 def _rates(rates: Mapping[str, float]) -> str:

@@ -20,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from codesign.app import artifacts, inputs, machine
 from codesign.app import state as state_file
 from codesign.app.config import (
+    CHECKOUT,
     ConfigError,
     build_optimizer,
     build_protocol,
@@ -280,7 +281,8 @@ def summary(cfg: DictConfig, run: Run, outcome: Outcome, n_train: int, n_test: i
                   f"{'-'.join(map(str, design.segments))})"]
     experiment = run.client.get_experiment(run.experiment_id).name
     table, page = ui_links(run.uri, run.experiment_id, run.run_id)
-    how = "" if run.uri.startswith("http") else "make ui, then "
+    serve = "make ui" if CHECKOUT else "python -m codesign.tracking ui"  # installed: no Makefile
+    how = "" if run.uri.startswith("http") else f"{serve}, then "
     lines += [f"  MLflow run      {run.run_id} (experiment {experiment!r}, {run.uri})",
               f"  open it         {how}{page}",
               f"  all runs        {table}"]
