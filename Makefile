@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(PY) -m codesign method=labo fingers=3
+	$(VENV)/bin/codesign method=labo fingers=3
 
 test: lint
 	$(PY) -m pytest -q -n auto --dist loadgroup --durations=15
