@@ -12,11 +12,13 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from codesign.app.config import (
+    CHECKOUT,
     CONF_DIR,
     ConfigError,
     build_optimizer,
     build_protocol,
     build_taskset,
+    checkout_root,
     merge_resumed,
     names,
     project_root,
@@ -264,3 +266,20 @@ def test_taskset_world_retunes_the_grasp_tasks(hydra_ctx) -> None:
         0].grasp.object_mass
     with pytest.raises(ConfigError, match=r"taskset.world: world fields are .*object_scale"):
         build_taskset(_compose(["taskset=smoke", "+taskset.world.gravity=1.0"]))
+
+
+def test_a_checkout_is_its_own_project_and_an_installed_package_is_not(tmp_path: Path) -> None:
+    """``src/codesign`` with ``conf/config.yaml`` beside ``src/`` is a checkout (this one
+    too); a package in site-packages, or a checkout without its configs, is installed."""
+    assert CHECKOUT == Path(__file__).resolve().parents[2] == project_root()
+    assert CONF_DIR == CHECKOUT / "conf"
+    package = tmp_path / "src" / "codesign"
+    package.mkdir(parents=True)
+    assert checkout_root(package) is None
+    (tmp_path / "conf").mkdir()
+    (tmp_path / "conf" / "config.yaml").write_text("")
+    assert checkout_root(package) == tmp_path
+    site = tmp_path / "lib" / "site-packages" / "codesign"
+    (site / "conf").mkdir(parents=True)
+    (site / "conf" / "config.yaml").write_text("")
+    assert checkout_root(site) is None
