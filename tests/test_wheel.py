@@ -63,8 +63,8 @@ def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     _run([sys.executable, "-m", "pip", "--python", str(env / "bin" / "python"), "install",
           "--no-deps", "--no-index", "--disable-pip-version-check", "-q", str(wheel)], cwd=env)
     site = Path(sysconfig.get_path("purelib", vars={"base": str(env), "platbase": str(env)}))
-    ours = {sysconfig.get_path("purelib"), sysconfig.get_path("platlib")}
-    (site / "dev-packages.pth").write_text("".join(f"{path}\n" for path in sorted(ours)))
+    ours = dict.fromkeys(p for p in sys.path if Path(p).name == "site-packages")
+    (site / "dev-packages.pth").write_text("".join(f"{path}\n" for path in ours))
     return env
 
 
