@@ -102,7 +102,8 @@ def test_the_installed_console_script_runs_in_the_working_directory(
                              cwd=project, env=env, capture_output=True, text=True, timeout=HANG_S)
     assert refused.returncode == 2 and refused.stderr.startswith("codesign: error: fingers: 7")
 
-    _run([str(installed / "bin" / "codesign"), *SMOKE_RUN], cwd=project, env=env)
+    out = _run([str(installed / "bin" / "codesign"), *SMOKE_RUN], cwd=project, env=env)
+    assert "python -m codesign.tracking ui, then http" in out  # no Makefile to point at
     assert (project / "mlflow.db").is_file() and (project / "mlruns").is_dir()
     (record,) = (project / "results" / "codesign").glob("*/record.json")
     meta = json.loads(record.read_text())
