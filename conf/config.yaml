@@ -1,29 +1,15 @@
 # python -m codesign [group=option ...] [key=value ...]
-# The schema (codesign.app.config.Config) comes first: unknown keys and wrong types fail.
+# The schema codesign.app.config.Config comes first: it holds every key's default, and
+# unknown keys and wrong types fail. docs/usage.md ("Configuration reference") explains
+# each key; this file chooses the groups' options and sets Hydra's folders.
 defaults:
   - codesign_schema
-  - method: turbo  # the best hands here (docs/results.md); make run names labo
+  - method: turbo
   - taskset: quick
   - protocol: fast
-  - executor: process   # 2 workers; executor=serial for one core (e.g. sweeps run side by side)
+  - executor: process
   - _self_
   - experiment: null
-
-world: v3      # the grasp world (docs/world.md); v2: the easier world of the first tables
-fingers: null   # null: the optimizer chooses 2..6; else fixed
-seed: 0
-budget: 40      # evaluations; the paper used 200 (budget=200); 40 keeps `make run` within 15 min on 2 cores
-batch: 2        # designs per iteration (the paper's 2)
-best_by: score  # the design tested on novel objects: score (the paper's) or success (highest training success, ties by score)
-resume: null    # an MLflow run id, a record folder (results/<experiment>/<id>) or auto: continue that run
-resume_finished: false      # true: resume a FINISHED run anyway (its final evaluation runs again)
-resume_changed_code: false  # true: resume although codesign.design/sim/optim changed since
-results_dir: ${oc.env:CODESIGN_RESULTS,${repo_root:}/results}  # run records, meant to be committed; null: none
-deadline: null  # Unix time: stop at the next batch boundary after it (python -m codesign.campaign sets it)
-keep_going: false  # true: in a sweep, a refused job prints its error and the next job runs (the campaign sets it)
-tracking:
-  uri: null     # null: sqlite:///<repo>/mlflow.db, artifacts in <repo>/mlruns
-  experiment: codesign
 
 hydra:
   job:

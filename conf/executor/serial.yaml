@@ -1,5 +1,4 @@
+# In this process; the other defaults are codesign.app.config.ExecutorConfig's.
 name: serial
 workers: 1
-address: null
-max_trials_per_worker: 0   # replace the PyBullet client after this many trials; 0: never
-max_infra_retries: 2   # resumes that retry a trial with an infrastructure error; then it is scored as failed
+max_trials_per_worker: 0   # one PyBullet client for the run

@@ -8,7 +8,6 @@
 defaults:
   - override /method: turbo
   - override /protocol: rapid
-fingers: null
 protocol:
   test: fast
 tracking:

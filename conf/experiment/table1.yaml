@@ -5,7 +5,6 @@
 # python -m codesign -m experiment=table1 [budget=200] [taskset=quick]
 # Seed-major: the first param varies slowest, so all methods of seed 0 run before seed 1 and a
 # sweep cut short compares methods, not the seeds of a few.
-fingers: null
 tracking:
   experiment: ${in_world:table1}
 hydra:

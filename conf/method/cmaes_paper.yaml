@@ -1,14 +1,6 @@
-# CMA-ES with pycma's defaults (full covariance), as in the paper.
-# The schema (codesign.app.config.method_schema) types every option; the values below
-# are the library's (tested): docs/optimizers.md explains each.
+# CMA-ES with pycma's defaults (full covariance), as in the paper (codesign.optim.CMAES_PAPER).
+# Each option's default and meaning: codesign.optim.configs (docs/optimizers.md);
+# this file names only what the app sets otherwise.
 defaults:
-  - /method_schema/cmaes@_here_
+  - /method_schema/cmaes_paper@_here_
   - _self_
-name: cmaes
-label: cmaes_paper   # tags, run names and the report
-options:
-  popsize: null
-  sigma0: 0.25
-  x0: 0.5
-  separable: false   # paper
-start: []   # designs asked first: reference and/or theta JSON files

@@ -1,2 +1,1 @@
 name: fast
-overrides: {}   # e.g. protocol.overrides.solver_iterations=100

@@ -1,2 +1,1 @@
 name: paper
-overrides: {}   # e.g. protocol.overrides.solver_iterations=100

@@ -1,4 +1,2 @@
 # taskset=folder taskset.path=/abs/path/to/folder
 name: folder
-path: null
-seed: 0

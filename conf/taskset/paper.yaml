@@ -1,3 +1,1 @@
 name: paper
-path: null
-seed: 0

@@ -1,3 +1,1 @@
 name: quick
-path: null
-seed: 0

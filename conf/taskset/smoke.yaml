@@ -1,3 +1,1 @@
 name: smoke
-path: null
-seed: 0

@@ -4,21 +4,27 @@ from __future__ import annotations
 
 import itertools
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from codesign.app.config import (
     CONF_DIR,
     REPO_ROOT,
+    Config,
     ConfigError,
+    ExecutorConfig,
+    ProtocolConfig,
+    TasksetConfig,
     build_optimizer,
     build_protocol,
     build_taskset,
     merge_resumed,
+    method_schema,
     names,
     protocol_label,
     register,
@@ -264,3 +270,67 @@ def test_taskset_world_retunes_the_grasp_tasks(hydra_ctx) -> None:
         0].grasp.object_mass
     with pytest.raises(ConfigError, match=r"taskset.world: world fields are .*object_scale"):
         build_taskset(_compose(["taskset=smoke", "+taskset.world.gravity=1.0"]))
+
+
+def _stated_twice(stated: dict, defaults: dict, path: str = "") -> list[str]:
+    """The keys of ``stated`` (a YAML's values) whose value is the schema's default."""
+    twice = []
+    for key, value in stated.items():
+        where, default = f"{path}{key}", defaults.get(key, MISSING)
+        if value and isinstance(value, dict) and isinstance(default, dict):
+            twice += _stated_twice(value, default, f"{where}.")
+        elif value == default and isinstance(value, bool) == isinstance(default, bool):
+            twice.append(where)
+    return twice
+
+
+def _schema(path: Path) -> type:
+    """The schema a file of ``conf/`` fills in."""
+    group = path.parent.name
+    if group == "method":
+        return method_schema(path.stem)
+    return {"executor": ExecutorConfig, "protocol": ProtocolConfig,
+            "taskset": TasksetConfig}.get(group, Config)
+
+
+@pytest.mark.parametrize("path", sorted(CONF_DIR.rglob("*.yaml")),
+                         ids=lambda p: str(p.relative_to(CONF_DIR)))
+def test_no_yaml_states_a_default_of_the_schema(path: Path) -> None:
+    """The schemas (``codesign.optim.configs`` through ``method_schema``, ``Config`` and its
+    parts) hold every default; a YAML names only what differs from them."""
+    register()
+    stated = OmegaConf.to_container(OmegaConf.load(path))
+    stated = {k: v for k, v in stated.items() if k not in ("defaults", "hydra")}
+    defaults = OmegaConf.to_container(OmegaConf.structured(_schema(path)))
+    assert _stated_twice(stated, defaults) == []
+
+
+def test_a_paper_preset_names_only_what_differs() -> None:
+    """The ``_paper`` presets are overrides of their method's defaults."""
+    for name, (method, options) in PRESETS.items():
+        defaults = config_class(method)().to_dict()
+        assert {k: v for k, v in options.items() if defaults[k] == v} == {}, name
+
+
+USAGE = REPO_ROOT / "docs" / "usage.md"
+ROW = re.compile(r"^\| `([\w.]+)` \| `([^`]*)`", re.M)
+
+
+def test_the_usage_reference_states_the_defaults_that_run(
+        hydra_ctx, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The default column of docs/usage.md's configuration reference is the composed
+    default (a group's: its option's name)."""
+    monkeypatch.delenv("CODESIGN_RESULTS", raising=False)
+    cfg = _compose([])
+    rows = dict(ROW.findall(USAGE.read_text().partition("## Configuration reference")[2]
+                            .partition("\n## ")[0]))
+    assert {"world", "method", "budget", "executor", "executor.workers"} <= set(rows)
+    for key, shown in rows.items():
+        value = OmegaConf.select(cfg, key)
+        if isinstance(value, DictConfig):
+            value = value.get("label", value.name)
+        elif isinstance(value, ListConfig):
+            value = OmegaConf.to_container(value)
+        elif key == "results_dir":
+            value = f"{Path(value).relative_to(REPO_ROOT)}/"
+        assert shown == json.dumps(value).strip('"'), key

@@ -3,8 +3,9 @@
 The dataclasses below are stored in Hydra's ConfigStore and listed first in
 ``conf/config.yaml``, so composition rejects unknown keys and wrong types. The options of
 each method are typed by that method's own config dataclass (``codesign.optim.configs``):
-``register`` stores one schema per method in the ``method_schema`` group, which every
-``conf/method/*.yaml`` extends (``- /method_schema/bo@_here_``), so
+``register`` stores one schema per named configuration (``codesign.optim.PRESETS``) in
+the ``method_schema`` group, its defaults the library's with the preset's options, which
+``conf/method/<name>.yaml`` extends (``- /method_schema/bo_paper@_here_``), so
 ``method.options.beta=abc`` or an unknown option fails at composition, and a null option
 is allowed only where the method allows None. ``validate`` adds what a schema cannot say
 (ranges, required paths, known names) and raises ``ConfigError``, which the command line
@@ -27,6 +28,7 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from codesign.app.ledger import PAPER_SELECTION, SELECTIONS
 from codesign.optim.configs import initial_design_size
+from codesign.optim.presets import PRESETS
 from codesign.optim.registry import OPTIMIZERS, config_class
 
 if TYPE_CHECKING:
@@ -86,50 +88,35 @@ def names(kind: str) -> tuple[str, ...]:
     raise ValueError(f"unknown kind {kind!r}; use method, taskset, protocol or executor")
 
 
-def options_schema(cls: type) -> type:
-    """A mutable dataclass with the fields, types and defaults of a frozen method config
-    (Hydra overrides need a mutable node; the values stay the config class's own)."""
+def options_schema(cls: type, options: dict[str, Any]) -> type:
+    """A mutable dataclass with the fields and types of a frozen method config, its
+    defaults the config's with ``options`` (Hydra overrides need a mutable node)."""
     hints = typing.get_type_hints(cls)
-    fields = [(f.name, hints[f.name], field(default=f.default))
+    defaults = cls(**options).to_dict()
+    fields = [(f.name, hints[f.name], field(default=defaults[f.name]))
               for f in dataclasses.fields(cls)]
     return dataclasses.make_dataclass(f"{cls.__name__}Options", fields)
 
 
-def method_schema(method: str) -> type:
-    """The schema of ``method=<config of method>``: its name, label and typed options.
-
-    ``label`` names the settings in tags, run names and the report (``bo_paper`` for the
-    paper's BO settings); it defaults to the method's name.
-
-    ``start`` (off by default: an empty list) starts the method from given designs:
-    ``reference`` (the reference hand) and/or paths of theta JSON files (a run's
-    ``best/theta.json``), asked first in that order.
-    """
-    options = options_schema(config_class(method))
-    return dataclasses.make_dataclass(f"{method.capitalize()}Method", [
+def method_schema(preset: str) -> type:
+    """The schema of ``method=<preset>``, a name of ``codesign.optim.PRESETS``: its
+    method's name, its ``label`` (the preset's name) and its typed options, their defaults
+    the method's with the preset's options; ``start`` is empty (docs/usage.md explains
+    each key)."""
+    method, options = PRESETS[preset]
+    schema = options_schema(config_class(method), options)
+    title = "".join(part.capitalize() for part in preset.split("_"))
+    return dataclasses.make_dataclass(f"{title}Method", [
         ("name", str, field(default=method)),
-        ("label", str, field(default=method)),
-        ("options", options, field(default_factory=options)),
+        ("label", str, field(default=preset)),
+        ("options", schema, field(default_factory=schema)),
         ("start", list[str], field(default_factory=list)),
     ])
 
 
 @dataclass
-class MethodConfig:
-    """The optimizer: a name of ``codesign.optim.OPTIMIZERS``, its options and start designs
-    (the ``method`` group's schemas, ``method_schema``, type the options per method)."""
-
-    name: str = MISSING
-    options: dict[str, Any] = field(default_factory=dict)
-    start: list[str] = field(default_factory=list)
-
-
-@dataclass
 class TasksetConfig:
-    """The grasp tasks: a named set, or ``folder`` with ``path``; ``seed`` fixes the split;
-    ``world`` retunes the grasp tasks' calibrated world (``codesign.sim.WORLD_FIELDS``: one
-    number for every grasp type or one per type, e.g. ``+taskset.world.object_mass=0.5`` or
-    ``+taskset.world.object_friction.pinch=2.0``)."""
+    """The grasp tasks (``taskset.*``; docs/usage.md explains each key)."""
 
     name: str = MISSING
     path: str | None = None
@@ -139,13 +126,7 @@ class TasksetConfig:
 
 @dataclass
 class ProtocolConfig:
-    """How grasp trials are simulated: ``fast`` or ``paper``, with optional field overrides;
-    ``test``: the protocol (a name, without the overrides) of the best design's final
-    evaluation on the novel objects, e.g. search with ``rapid`` and report ``fast``
-    (null: this protocol, overrides included); ``rescore``: a reference protocol (a name)
-    under which each design that enters the run's ``rescore_top`` best by score is
-    evaluated again on the training tasks; its re-score is what the optimizer is told and
-    what the best design is chosen by (null: no re-scores)."""
+    """How grasp trials are simulated (``protocol.*``; docs/usage.md explains each key)."""
 
     name: str = MISSING
     overrides: dict[str, Any] = field(default_factory=dict)
@@ -156,21 +137,19 @@ class ProtocolConfig:
 
 @dataclass
 class ExecutorConfig:
-    """Where evaluations run: ``serial``, ``process`` or ``ray`` (``address`` for a cluster);
-    ``max_trials_per_worker``: trials after which a worker is replaced (0: never);
-    ``max_infra_retries``: how many times a trial's infrastructure error stops the run
-    (to be resumed) before that trial (design and task) is scored as failed instead."""
+    """Where evaluations run (``executor.*``; docs/usage.md explains each key); the defaults
+    are those of ``process``, the default executor."""
 
     name: str = MISSING
-    workers: int = 1
+    workers: int = 2
     address: str | None = None
-    max_trials_per_worker: int = 0
+    max_trials_per_worker: int = 500
     max_infra_retries: int = 2
 
 
 @dataclass
 class TrackingConfig:
-    """MLflow: ``uri`` null means the SQLite store ``mlflow.db`` at the repository root."""
+    """MLflow (``tracking.*``; docs/usage.md explains each key)."""
 
     uri: str | None = None
     experiment: str = "codesign"
@@ -178,31 +157,8 @@ class TrackingConfig:
 
 @dataclass
 class Config:
-    """One optimization run.
-
-    Attributes:
-        world: the grasp world, a name of ``codesign.sim.grasps.WORLDS`` (docs/world.md).
-        fingers: fix the finger count (2..6); null lets the optimizer choose.
-        seed: seed of the optimizer and of the simulation's perturbations.
-        budget: number of designs evaluated (the paper's 200).
-        batch: designs asked per iteration (the paper's 2).
-        best_by: how the run chooses the design it tests on novel objects, a rule of
-            ``codesign.app.ledger.SELECTIONS``: ``score`` (the paper's: the highest
-            training score) or ``success`` (the highest training success, ties by score).
-        resume: what to continue instead of starting a new run: an MLflow run id, a run
-            record's folder (``results/<experiment>/<id>``), or ``auto`` (this config's
-            record under ``results_dir`` if there is one; a finished one is skipped).
-        resume_finished: allow resuming a FINISHED run (its final evaluation runs again).
-        resume_changed_code: allow resuming a run made with other code (``design``,
-            ``sim``, ``optim``), whose evaluations may then score differently.
-        results_dir: where run records go (``<results_dir>/<experiment>/<id>/``, meant to
-            be committed); null writes none.
-        deadline: Unix time (s) after which the run stops at the next batch boundary
-            (null: none); a run not started by then is not started.
-        keep_going: in a sweep, a job refused by a configuration or infrastructure error
-            prints its one line and the sweep goes on with the next job (false: the
-            sweep stops there); ``python -m codesign.campaign`` sets it.
-    """
+    """One optimization run: every key's default (the groups' are ``conf/config.yaml``'s
+    list); docs/usage.md ("Configuration reference") explains each key."""
 
     world: str = "v3"
     method: Any = MISSING  # typed by the method's schema (see ``method_schema``)
@@ -212,13 +168,13 @@ class Config:
     tracking: TrackingConfig = field(default_factory=TrackingConfig)
     fingers: int | None = None
     seed: int = 0
-    budget: int = 200
+    budget: int = 40
     batch: int = 2
     best_by: str = PAPER_SELECTION
     resume: str | None = None
     resume_finished: bool = False
     resume_changed_code: bool = False
-    results_dir: str | None = None
+    results_dir: str | None = "${oc.env:CODESIGN_RESULTS,${repo_root:}/results}"
     deadline: float | None = None
     keep_going: bool = False
 
@@ -228,8 +184,8 @@ def register() -> None:
     (idempotent); ``${initial_design:${budget},${batch}}`` is the GP methods' ``n_init``."""
     store = ConfigStore.instance()
     store.store(name=SCHEMA_NAME, node=Config)
-    for method in METHODS:
-        store.store(group=SCHEMA_GROUP, name=method, node=method_schema(method))
+    for preset in PRESETS:
+        store.store(group=SCHEMA_GROUP, name=preset, node=method_schema(preset))
     OmegaConf.register_new_resolver("repo_root", lambda: str(REPO_ROOT), replace=True)
     OmegaConf.register_new_resolver("initial_design", initial_design_size, replace=True)
     OmegaConf.register_new_resolver("in_world", experiment_in_world, replace=True)
