@@ -16,13 +16,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from codesign.app.config import REPO_ROOT
+from codesign.app.config import project_root
 from codesign.optim.presets import PRESETS
 from codesign.optim.registry import config_class
 
 __all__ = ["PAGE", "attribute_docs", "options_table", "presets_table", "render"]
 
-PAGE = REPO_ROOT / "docs" / "optimizers.md"
+PAGE = project_root() / "docs" / "optimizers.md"
 BLOCK = re.compile(r"(<!-- options: (\w+) -->\n).*?(<!-- end options -->)", re.S)
 ATTRIBUTE = re.compile(r"^ {8}(\w+): (.*)$")
 
