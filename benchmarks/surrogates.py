@@ -35,6 +35,7 @@ Example::
 from __future__ import annotations
 
 import argparse
+import csv
 import shlex
 import sys
 import time
@@ -222,9 +223,15 @@ def metrics(y: np.ndarray, mean: np.ndarray, var: np.ndarray) -> tuple[float, fl
 
 
 def measure(runs: Sequence[Run], ks: Sequence[int], models: Sequence[str], seed: int = 0,
-            log: Callable[[str], None] = lambda _: None) -> list[dict]:
+            log: Callable[[str], None] = lambda _: None,
+            done: Sequence[dict] = (), keep: Callable[[dict], None] = lambda _: None
+            ) -> list[dict]:
     """One row per (run, k, model) where the run has ``k + HORIZON`` usable designs:
-    ``run``, ``k``, ``model``, ``spearman``, ``loglik``, ``seconds``."""
+    ``run``, ``k``, ``model``, ``spearman``, ``loglik``, ``seconds``.
+
+    Rows in ``done`` are reused, not measured again; ``keep`` gets each new row as it is
+    measured (to store it, so that a stopped measurement goes on where it stopped)."""
+    known = {(r["run"], int(r["k"]), r["model"]): r for r in done}
     rows = []
     for run in runs:
         for k in ks:
@@ -232,13 +239,40 @@ def measure(runs: Sequence[Run], ks: Sequence[int], models: Sequence[str], seed:
                 continue
             train, test = np.arange(k), np.arange(k, k + HORIZON)
             for name in models:
+                if (run.name, k, name) in known:
+                    rows.append(known[(run.name, k, name)])
+                    continue
                 start = time.process_time()
                 mean, var = FITS[name](run, train, test, seed)
                 rho, loglik = metrics(run.scores[test], mean, var)
                 rows.append({"run": run.name, "k": k, "model": name, "spearman": rho,
                              "loglik": loglik, "seconds": time.process_time() - start})
+                keep(rows[-1])
                 log(f"{run.name} k={k} {name}: rho {rho:+.2f}, loglik {loglik:.2f}")
     return rows
+
+
+ROW_FIELDS = ("run", "k", "model", "spearman", "loglik", "seconds")
+
+
+def read_rows(path: Path) -> list[dict]:
+    """The rows of a ``--rows`` CSV (none if it does not exist yet)."""
+    if not path.exists():
+        return []
+    with path.open(newline="") as f:
+        return [{"run": r["run"], "k": int(r["k"]), "model": r["model"],
+                 **{key: float(r[key]) for key in ("spearman", "loglik", "seconds")}}
+                for r in csv.DictReader(f)]
+
+
+def append_row(path: Path, row: dict) -> None:
+    """Append one measured row to a ``--rows`` CSV, with the header if it is new."""
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=ROW_FIELDS)
+        if new:
+            writer.writeheader()
+        writer.writerow(row)
 
 
 def _cell(values: np.ndarray, base: np.ndarray | None) -> str:
@@ -292,10 +326,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--ks", type=int, nargs="+", default=list(KS))
     parser.add_argument("--models", nargs="+", choices=MODELS, default=list(MODELS))
     parser.add_argument("--out", type=Path, help="markdown file (default: print only)")
+    parser.add_argument("--rows", type=Path, help="CSV of measured rows: read to skip what "
+                        "is in it, appended to as rows are measured (a stopped run goes on)")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     runs = load([args.results / e for e in args.experiments], args.runs)
-    rows = measure(runs, args.ks, args.models, log=lambda s: print(s, file=sys.stderr))
+    done = read_rows(args.rows) if args.rows else []
+    keep = (lambda row: append_row(args.rows, row)) if args.rows else (lambda _: None)
+    rows = measure(runs, args.ks, args.models, log=lambda s: print(s, file=sys.stderr),
+                   done=done, keep=keep)
     subset = (f"results/{{{','.join(args.experiments)}}}"
               + (f", the first {args.runs} eligible runs by seed and name" if args.runs else ""))
     command = shlex.join(["python", "benchmarks/surrogates.py", *(argv or sys.argv[1:])])

@@ -62,6 +62,19 @@ def test_the_page_compares_every_model_on_a_tiny_ledger(tmp_path, monkeypatch) -
     assert "[" in table[1] and "[" not in table[0]  # the paired interval against raw
 
 
+def test_a_stopped_measurement_goes_on_from_its_rows_file(tmp_path, monkeypatch) -> None:
+    _record(tmp_path / "runs" / "r0", 20, 0)
+    monkeypatch.setattr(surrogates, "KS", (8,))
+    runs = surrogates.load([tmp_path / "runs"], None)
+    path = tmp_path / "rows.csv"
+    first = surrogates.measure(runs, [8], ["raw"], keep=lambda r: surrogates.append_row(path, r))
+    done = surrogates.read_rows(path)
+    assert len(first) == 1 and done == first  # what was stored reads back as measured
+    measured: list[dict] = []
+    rows = surrogates.measure(runs, [8], ["raw", "canonical"], done=done, keep=measured.append)
+    assert rows[0] == first[0] and [r["model"] for r in measured] == ["canonical"]
+
+
 def test_the_canonical_inputs_hold_no_inert_coordinate(tmp_path) -> None:
     _record(tmp_path / "r", 20, 0)
     run = surrogates.read_run(read(tmp_path / "r"))
