@@ -157,6 +157,20 @@ def test_turbo_from_the_reference_design_runs_and_is_tracked(store: Store) -> No
         reference_theta().tolist())
 
 
+@pytest.mark.slow
+def test_structured_is_told_each_design_s_per_task_rewards_and_resumes_them(
+        store: Store) -> None:
+    assert store.app(*SMOKE, "method=structured", "method.options.n_init=2",
+                     "method.options.n_candidates=50", "method.options.restart_candidates=50",
+                     "budget=4", out="structured") == 0
+    (record,) = find(store.results / "codesign")
+    told, state = record.optimizer_state()
+    assert told == 4
+    np.testing.assert_allclose(state["history"]["rewards"].numpy(),
+                               [r.rewards for r in record.records])
+    assert all(decode(np.array(r.theta)).rejection is None for r in record.records)
+
+
 def test_a_mistyped_method_option_fails_with_one_line(store: Store,
                                                       capsys: pytest.CaptureFixture) -> None:
     fresh = Store(store.root / "bad-option")

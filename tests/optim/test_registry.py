@@ -28,6 +28,8 @@ CHEAP = {
     },
     "tpe": {"n_init": 4},
     "ngopt": {},
+    "structured": {"n_init": 4, "n_candidates": 64, "restart_candidates": 64,
+                   "failure_tolerance": 1},
 }
 PROBLEM = make_problem("hartmann6", dim=DIM)
 
@@ -49,7 +51,8 @@ def _drive(opt, rounds: int, n: int = 3, rng_seed: int = 0) -> list[np.ndarray]:
 
 
 def test_registry_names_the_methods() -> None:
-    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "turbo", "labo", "tpe", "ngopt")
+    assert OPTIMIZERS == ("uniform", "cmaes", "bo", "turbo", "labo", "tpe", "ngopt",
+                          "structured")
     assert set(CHEAP) == set(OPTIMIZERS)
 
 

@@ -27,11 +27,12 @@ from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from codesign.app.ledger import PAPER_SELECTION, SELECTIONS
 from codesign.optim.configs import initial_design_size
-from codesign.optim.registry import OPTIMIZERS, config_class
+from codesign.optim.registry import OPTIMIZERS, config_class, optimizer_class
 
 if TYPE_CHECKING:
     from codesign.optim import Optimizer
     from codesign.optim.start import StartFrom
+    from codesign.optim.structured import HandStructure
     from codesign.sim import Protocol, TaskSet
 
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -472,9 +473,20 @@ def start_designs(entries: list[str] | ListConfig, dim: int) -> np.ndarray:
     return np.stack(rows)
 
 
+def hand_structure(cfg: DictConfig) -> HandStructure:
+    """What a structure-aware method (``structured``) knows of the run's problem: the
+    grasp type of each training task, the fixed finger count and the cost's weight."""
+    from codesign.optim.structured import HandStructure
+    from codesign.sim.evaluator import COST_WEIGHT
+
+    task_types = [task.grasp_type for task in build_taskset(cfg).train]
+    return HandStructure(task_types, cfg.fingers, COST_WEIGHT)
+
+
 def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
     """The optimizer ``cfg.method`` describes, seeded with ``cfg.seed``, started from
-    ``cfg.method.start`` if that names designs.
+    ``cfg.method.start`` if that names designs; a structure-aware method also gets the
+    run's ``hand_structure``.
 
     Raises:
         ConfigError: an unknown option, a value the method refuses or a bad start design.
@@ -484,6 +496,8 @@ def build_optimizer(cfg: DictConfig, dim: int) -> Optimizer | StartFrom:
 
     options = OmegaConf.to_container(cfg.method.options, resolve=True)
     try:
+        if optimizer_class(cfg.method.name).uses_structure:
+            options["structure"] = hand_structure(cfg)
         optimizer = make_optimizer(cfg.method.name, dim, cfg.seed, **options)
     except (TypeError, ValueError) as err:
         raise ConfigError("method.options", str(err)) from err

@@ -146,6 +146,8 @@ class Optimizer(Protocol):
     """What the loop needs of a ``codesign.optim`` optimizer."""
 
     def ask(self, n: int) -> np.ndarray: ...
+    wants_rewards: bool
+
     def tell(self, X: np.ndarray, scores: Sequence[float | None],
              labels: np.ndarray | None = None) -> None: ...
     def state_dict(self) -> dict[str, Any]: ...
@@ -244,10 +246,18 @@ def _screen_at(retries: InfraRetries, run: Run, step: int, evals: Sequence[Evalu
 
 
 def _tell(optimizer: Optimizer, batch: Sequence[Record]) -> None:
-    """Tell the batch's scores and successes, a re-scored design's re-score."""
+    """Tell the batch's scores and successes, and its per-task rewards (NaN for a
+    rejected design) to an optimizer that ``wants_rewards``; a re-scored design's
+    re-score."""
     batch = [r.as_rescored() for r in batch]
     X = np.array([r.theta for r in batch])
-    optimizer.tell(X, [r.score for r in batch], np.array([r.successes for r in batch]))
+    successes = np.array([r.successes for r in batch])
+    if not optimizer.wants_rewards:
+        optimizer.tell(X, [r.score for r in batch], successes)
+        return
+    rewards = np.array([r.rewards if len(r.rewards) == successes.shape[1]
+                        else (np.nan,) * successes.shape[1] for r in batch], dtype=float)
+    optimizer.tell(X, [r.score for r in batch], successes, rewards=rewards)  # type: ignore
 
 
 def metric_rows(batch: Sequence[Record], before: Sequence[Record]) -> list[tuple[str, float, int]]:

@@ -1,9 +1,11 @@
 """The optimizer interface shared by all methods, its input checks and its told-data record.
 
 An optimizer works on the unit cube ``[0, 1]^dim`` and maximizes a score. It is driven by
-``ask(n)`` (propose ``n`` designs) and ``tell(X, scores, labels)`` (report what the designs
-scored). A design rejected without simulation is told with the score ``None``; a method
-documents what it does with it. Labels are per-task 0/1 successes; only LABO uses them.
+``ask(n)`` (propose ``n`` designs) and ``tell(X, scores, labels, rewards)`` (report what the
+designs scored). A design rejected without simulation is told with the score ``None``; a
+method documents what it does with it. Labels are per-task 0/1 successes (LABO uses them);
+an optimizer whose ``wants_rewards`` is True is also told the per-task rewards the score
+is made of (``structured``).
 
 State dicts hold only plain data: dicts, lists, strings, numbers, booleans, ``None`` and
 torch tensors, so they survive ``torch.save`` / ``torch.load(weights_only=True)``.
@@ -42,11 +44,14 @@ class Told:
         X: Designs, shape (n, dim), float64 in [0, 1].
         scores: Scores, shape (n,), float64; NaN marks a rejected design (told as None).
         labels: 0/1 successes, shape (n, n_tasks), float64, or None when none were told.
+        rewards: Per-task rewards, shape (n, n_tasks), float64, NaN rows for rejected
+            designs, or None when none were told.
     """
 
     X: np.ndarray
     scores: np.ndarray
     labels: np.ndarray | None
+    rewards: np.ndarray | None = None
 
     @property
     def feasible(self) -> np.ndarray:
@@ -60,6 +65,7 @@ def check_tell(
     scores: Sequence[float | None] | np.ndarray,
     labels: np.ndarray | None,
     n_tasks: int | None = None,
+    rewards: np.ndarray | None = None,
 ) -> Told:
     """Check and convert the arguments of ``tell``.
 
@@ -69,13 +75,16 @@ def check_tell(
         scores: n scores; ``None`` for a design rejected without simulation.
         labels: 0/1 successes, shape (n, n_tasks), or None.
         n_tasks: Number of tasks told before, if any; later labels must match it.
+        rewards: Per-task rewards, shape (n, n_tasks), finite where the score is not None
+            (NaN or anything in a rejected design's row), or None.
 
     Returns:
         The checked data.
 
     Raises:
         ValueError: For wrong shapes, points outside [0, 1], NaN or infinite scores,
-            labels other than 0/1 or a changed number of tasks.
+            labels other than 0/1, non-finite rewards of a simulated design or a changed
+            number of tasks.
     """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2 or X.shape[1] != dim:
@@ -107,7 +116,26 @@ def check_tell(
             raise ValueError(f"labels must have {n_tasks} tasks as before, got {labels.shape[1]}")
         if not np.isin(labels, (0.0, 1.0)).all():
             raise ValueError("labels must be 0 or 1")
-    return Told(X, values, labels)
+    return Told(X, values, labels, _check_rewards(rewards, values, n_tasks))
+
+
+def _check_rewards(rewards: np.ndarray | None, scores: np.ndarray,
+                   n_tasks: int | None) -> np.ndarray | None:
+    """``rewards`` (n, n_tasks) as float64 with rejected rows NaN, checked (see
+    ``check_tell``)."""
+    if rewards is None:
+        return None
+    rewards = np.array(rewards, dtype=np.float64)
+    n = len(scores)
+    if rewards.ndim != 2 or rewards.shape[0] != n or rewards.shape[1] < 1:
+        raise ValueError(f"rewards must have shape ({n}, n_tasks), got {rewards.shape}")
+    if n_tasks is not None and rewards.shape[1] != n_tasks:
+        raise ValueError(f"rewards must have {n_tasks} tasks as before, got {rewards.shape[1]}")
+    feasible = ~np.isnan(scores)
+    if not np.isfinite(rewards[feasible]).all():
+        raise ValueError("rewards must be finite for every design with a score")
+    rewards[~feasible] = np.nan
+    return rewards
 
 
 class History:
@@ -118,20 +146,24 @@ class History:
         scores: Scores, shape (N,); NaN marks rejected designs.
         labels: Labels, shape (N, n_tasks), NaN rows where none were told; None until the
             first labels arrive.
+        rewards: Per-task rewards, shape (N, n_tasks), NaN rows where none were told
+            (and for rejected designs); None until the first rewards arrive.
     """
 
     def __init__(self, dim: int) -> None:
         self.X = np.zeros((0, dim))
         self.scores = np.zeros(0)
         self.labels: np.ndarray | None = None
+        self.rewards: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.X)
 
     @property
     def n_tasks(self) -> int | None:
-        """Number of tasks in the labels, or None before any labels."""
-        return None if self.labels is None else self.labels.shape[1]
+        """Number of tasks in the labels or rewards, or None before any."""
+        told = self.labels if self.labels is not None else self.rewards
+        return None if told is None else told.shape[1]
 
     @property
     def n_feasible(self) -> int:
@@ -139,17 +171,12 @@ class History:
         return int((~np.isnan(self.scores)).sum())
 
     def add(self, told: Told) -> None:
-        """Append a checked ``tell``; rows without labels get NaN labels."""
+        """Append a checked ``tell``; rows without labels (rewards) get NaN ones."""
         n_old = len(self)
         self.X = np.concatenate([self.X, told.X])
         self.scores = np.concatenate([self.scores, told.scores])
-        if told.labels is not None and self.labels is None:
-            self.labels = np.full((n_old, told.labels.shape[1]), np.nan)
-        if self.labels is not None:
-            new = told.labels if told.labels is not None else np.nan
-            self.labels = np.concatenate(
-                [self.labels, np.broadcast_to(new, (len(told.X), self.labels.shape[1]))]
-            )
+        self.labels = _appended(self.labels, told.labels, n_old, len(told.X))
+        self.rewards = _appended(self.rewards, told.rewards, n_old, len(told.X))
 
     def state_dict(self) -> dict[str, Any]:
         """The record as tensors (labels None before any)."""
@@ -157,13 +184,29 @@ class History:
             "X": torch.from_numpy(self.X.copy()),
             "scores": torch.from_numpy(self.scores.copy()),
             "labels": None if self.labels is None else torch.from_numpy(self.labels.copy()),
+            "rewards": None if self.rewards is None else torch.from_numpy(self.rewards.copy()),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore the record from ``state_dict()``."""
+        """Restore the record from ``state_dict()`` (one written before rewards were
+        recorded restores none)."""
         self.X = state["X"].numpy().copy()
         self.scores = state["scores"].numpy().copy()
         self.labels = None if state["labels"] is None else state["labels"].numpy().copy()
+        rewards = state.get("rewards")
+        self.rewards = None if rewards is None else rewards.numpy().copy()
+
+
+def _appended(old: np.ndarray | None, new: np.ndarray | None, n_old: int,
+              n_new: int) -> np.ndarray | None:
+    """Per-task rows ``old`` (n_old, tasks) with ``new`` (n_new, tasks) appended, NaN rows
+    standing in for whichever is None; None while both are."""
+    if old is None and new is None:
+        return None
+    tasks = (new if new is not None else old).shape[1]
+    old = np.full((n_old, tasks), np.nan) if old is None else old
+    new = np.full((n_new, tasks), np.nan) if new is None else new
+    return np.concatenate([old, new])
 
 
 def rng_state(rng: np.random.Generator) -> dict[str, Any]:
@@ -204,6 +247,10 @@ class Optimizer(ABC):
     config_class: ClassVar[type[Config]]
     #: Config fields that do not change what the optimizer proposes (not checked on load).
     runtime_fields: ClassVar[tuple[str, ...]] = ()
+    #: Whether ``from_options`` takes the problem's ``structure`` (``optim.structured``).
+    uses_structure: ClassVar[bool] = False
+    #: Whether ``tell`` takes the per-task ``rewards`` (the loop passes them only then).
+    wants_rewards: ClassVar[bool] = False
 
     def __init__(self, dim: int, seed: int, config: Config) -> None:
         if isinstance(dim, bool) or not isinstance(dim, int | np.integer) or dim < 1:
@@ -232,7 +279,9 @@ class Optimizer(ABC):
         scores: Sequence[float | None] | np.ndarray,
         labels: np.ndarray | None = None,
     ) -> None:
-        """Report the scores of designs.
+        """Report the scores of designs. An optimizer whose ``wants_rewards`` is True
+        also takes ``rewards``: rewards per training task, shape (n, n_tasks) (a rejected
+        design's row is ignored), or None.
 
         Args:
             X: Designs, shape (n, dim), in [0, 1].

@@ -33,6 +33,7 @@ __all__ = [
     "REJECTED_RULES",
     "TPEConfig",
     "SURROGATES",
+    "StructuredConfig",
     "TuRBOConfig",
     "UniformConfig",
     "initial_design_size",
@@ -429,3 +430,42 @@ class NGOptConfig(Config):
             raise ValueError("NGOptConfig.sigma must be > 0 or None")
         if not self.optimizer:
             raise ValueError("NGOptConfig.optimizer must name a Nevergrad optimizer")
+
+
+@dataclass(frozen=True)
+class StructuredConfig(Config):
+    """Settings of ``structured`` (``codesign.optim.structured``).
+
+    Attributes:
+        n_init: Random feasible designs before the first fit (the app sets it as ``bo``'s).
+        kernel: The blocks' GP kernel, one of ``KERNELS``.
+        n_candidates: Designs around the region's centre per proposal.
+        perturbed: Expected number of live coordinates a candidate moves.
+        restart_candidates: Random feasible designs a restart chooses its centre among.
+        length_init, length_min, length_max, success_tolerance, failure_tolerance: the
+            trust region's, as ``turbo``'s.
+        warm_start: Start each block's GP fit from its previous fit's hyperparameters.
+    """
+
+    n_init: int = initial_design_size(budget=200, batch=2)
+    kernel: str = "default"
+    n_candidates: int = 1000
+    perturbed: int = 20
+    restart_candidates: int = 2000
+    length_init: float = 0.8
+    length_min: float = 0.5**5
+    length_max: float = 1.6
+    success_tolerance: int = 3
+    failure_tolerance: int = 3
+    warm_start: bool = True
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        require_choice(self, "kernel", KERNELS)
+        require_positive(self, "n_init", "n_candidates", "perturbed", "restart_candidates",
+                         "success_tolerance", "failure_tolerance")
+        if not 0.0 < self.length_min < self.length_init <= self.length_max:
+            raise ValueError(
+                "StructuredConfig needs 0 < length_min < length_init <= length_max, got "
+                f"{self.length_min}, {self.length_init}, {self.length_max}"
+            )

@@ -13,6 +13,7 @@ from codesign.optim.configs import (
     Config,
     LABOConfig,
     NGOptConfig,
+    StructuredConfig,
     TPEConfig,
     TuRBOConfig,
     UniformConfig,
@@ -33,6 +34,7 @@ _CLASSES = {
     "labo": ("codesign.optim.labo", "LABOOptimizer"),
     "tpe": ("codesign.optim.tpe", "TPEOptimizer"),
     "ngopt": ("codesign.optim.ngopt", "NGOptOptimizer"),
+    "structured": ("codesign.optim.structured", "StructuredOptimizer"),
 }
 _CONFIGS: dict[str, type[Config]] = {
     "uniform": UniformConfig,
@@ -42,6 +44,7 @@ _CONFIGS: dict[str, type[Config]] = {
     "labo": LABOConfig,
     "tpe": TPEConfig,
     "ngopt": NGOptConfig,
+    "structured": StructuredConfig,
 }
 
 
@@ -76,7 +79,7 @@ def _discover() -> None:
 _discover()
 
 #: The methods: the paper's baselines, TuRBO, LABO, then the peers from other libraries
-#: (Optuna's TPE, Nevergrad's NGOpt), then any found by ``_discover``.
+#: (Optuna's TPE, Nevergrad's NGOpt), ``structured``, then any found by ``_discover``.
 OPTIMIZERS: tuple[str, ...] = tuple(_CLASSES)
 
 

@@ -48,6 +48,10 @@ class StartFrom:
     def dim(self) -> int:
         return self.optimizer.dim
 
+    @property
+    def wants_rewards(self) -> bool:
+        return self.optimizer.wants_rewards
+
     def __getattr__(self, name: str) -> Any:
         # what the wrapped optimizer shows (last_losses, last_timings, history, ...)
         if name == "optimizer":
@@ -68,9 +72,14 @@ class StartFrom:
         X: np.ndarray,
         scores: Sequence[float | None] | np.ndarray,
         labels: np.ndarray | None = None,
+        rewards: np.ndarray | None = None,
     ) -> None:
-        """Tell the wrapped optimizer (see ``Optimizer.tell``)."""
-        self.optimizer.tell(X, scores, labels)
+        """Tell the wrapped optimizer (see ``Optimizer.tell``; ``rewards`` only to one
+        that ``wants_rewards``)."""
+        if rewards is None:
+            self.optimizer.tell(X, scores, labels)
+        else:
+            self.optimizer.tell(X, scores, labels, rewards=rewards)  # type: ignore[call-arg]
 
     def state_dict(self) -> dict[str, Any]:
         """The wrapped optimizer's state, the given designs and how many were asked."""
