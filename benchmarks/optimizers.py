@@ -53,9 +53,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from codesign.optim import make_optimizer
+from codesign.optim import make_optimizer, optimizer_class
 from codesign.optim.base import Optimizer
-from codesign.optim.synthetic import make_problem
+from codesign.optim.synthetic import make_problem, tell_rewards
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results" / "optimizers"
@@ -64,7 +64,7 @@ BATCH = 2
 BUDGET = 200
 BUDGETS = (50, 100, 200)
 #: The benchmark's problems (names of ``codesign.optim.synthetic``), in report order.
-BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley")
+BENCH_PROBLEMS = ("hartmann6", "hartmann6_rotated", "branin", "ackley", "conditional")
 #: Optimizer names (named configurations resolved) that are not model-based: the baselines.
 BASELINES = ("uniform", "cmaes")
 #: Optimizer names of the peers from other libraries (Optuna, Nevergrad), listed last.
@@ -272,7 +272,9 @@ def run_one(
     name, options = resolve_method(method)
     problem = make_problem(problem_name, dim, seed=seed)
     if optimizer is None:
-        optimizer = make_optimizer(name, dim, seed, **options)
+        known = {"structure": problem.structure} if hasattr(problem, "structure") and \
+            optimizer_class(name).uses_structure else {}
+        optimizer = make_optimizer(name, dim, seed, **options, **known)
     code = code_fingerprint(optimizer)
     config = optimizer.config.to_dict()
     n_given = min(initial_design_size(optimizer), budget)
@@ -290,7 +292,7 @@ def run_one(
     def tell(X: np.ndarray) -> float:
         y = problem(X)
         start = time.perf_counter()
-        optimizer.tell(X, y, problem.labels(X))
+        tell_rewards(optimizer, problem, X, y)
         seconds = time.perf_counter() - start
         scores.extend(float(v) for v in y)
         best.append(max(scores))

@@ -51,7 +51,8 @@ def test_slice_writes_one_file_per_run_and_skips_existing(tmp_path: Path) -> Non
     records = bench.load_records(tmp_path)
     report, targets = bench.aggregate(records, "python benchmarks/optimizers.py aggregate")
     assert "| branin (-0.398) | cmaes | 2 |" in report
-    assert "core-hours left" in report and targets == ["- Only 1 of the 4 problems have runs."]
+    assert "core-hours left" in report and targets == [
+        f"- Only 1 of the {len(bench.BENCH_PROBLEMS)} problems have runs."]
 
 
 def _record(method: str, seed: int, best: float, problem: str = "p") -> dict:
@@ -71,7 +72,8 @@ def test_targets_need_medians_and_eight_wins_of_ten_on_every_problem() -> None:
     uniform = [0.5] * 10
     good = {"uniform": uniform, "cmaes": [0.6] * 10, "bo": [1.0] * 8 + [0.0] * 2}
     lines = bench.check_targets(_cells(good, problems))
-    assert "- **bo at 200 evaluations** (needs 4 of 4 problems): **MET**" in lines
+    n = len(problems)
+    assert f"- **bo at 200 evaluations** (needs {n} of {n} problems): **MET**" in lines
     assert "  - overall for bo: MET" in lines
     seven = {**good, "bo": [1.0] * 7 + [0.0] * 3}
     assert "  - overall for bo: NOT MET" in bench.check_targets(_cells(seven, problems))

@@ -14,6 +14,9 @@ are the standard test problems of high-dimensional Bayesian optimization, placed
 - ``ackley``: a dense problem: Ackley on the box [-5, 10]^dim (the TuRBO paper's box)
   with a random half of the coordinates mirrored (``u -> 1 - u``), so its maximizer lies
   at ``u_i`` = 1/3 or 2/3 on every coordinate, far from the cube's centre.
+- ``conditional`` (``codesign.optim.conditional``): the hand problem's structure, a
+  finger-count switch, per-finger blocks and per-task-type control blocks, with per-task
+  rewards.
 
 Scores are to be maximized: each test function is negated. Each problem also emits
 per-task 0/1 success labels, standing in for the simulator's grasp successes so that
@@ -41,6 +44,7 @@ __all__ = [
     "SyntheticProblem",
     "make_problem",
     "run",
+    "tell_rewards",
 ]
 
 
@@ -272,8 +276,13 @@ def make_problem(name: str, dim: int = 185, seed: int = DEFAULT_SEED) -> Synthet
     Raises:
         ValueError: For an unknown name, a too small ``dim`` or a negative seed.
     """
+    if name == "conditional":
+        from codesign.optim.conditional import make_conditional
+
+        return make_conditional(dim, seed)  # type: ignore[return-value]
     if name not in _SPECS:
-        raise ValueError(f"unknown problem {name!r}; known: {', '.join(PROBLEMS)}")
+        raise ValueError(f"unknown problem {name!r}; known: {', '.join(PROBLEMS)}, "
+                         "conditional")
     spec = _SPECS[name]
     k = spec.k or 1
     if isinstance(dim, bool) or not isinstance(dim, int) or dim < k:
@@ -314,6 +323,17 @@ def run(optimizer: Optimizer, problem: SyntheticProblem, budget: int, batch: int
     while len(scores) < budget:
         X = optimizer.ask(min(batch, budget - len(scores)))
         y = problem(X)
-        optimizer.tell(X, y, problem.labels(X))
+        tell_rewards(optimizer, problem, X, y)
         scores.extend(y.tolist())
     return np.asarray(scores)
+
+
+def tell_rewards(optimizer: Optimizer, problem: SyntheticProblem, X: np.ndarray,
+                 y: np.ndarray) -> None:
+    """Tell ``optimizer`` the scores ``y`` (n,) of designs X (n, dim) and their labels,
+    and their per-task rewards where it ``wants_rewards`` and the problem has them
+    (``conditional``)."""
+    if optimizer.wants_rewards and hasattr(problem, "rewards"):
+        optimizer.tell(X, y, problem.labels(X), rewards=problem.rewards(X))  # type: ignore
+    else:
+        optimizer.tell(X, y, problem.labels(X))
