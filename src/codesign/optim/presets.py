@@ -28,6 +28,7 @@ PRESETS: dict[str, tuple[str, dict[str, Any]]] = {
     "labo_paper": ("labo", dict(LABO_PAPER)),
     "tpe": ("tpe", {}),
     "ngopt": ("ngopt", {}),
+    "structured": ("structured", {}),
 }
 #: A method without a named configuration (one the registry found) runs its defaults.
 PRESETS |= {name: (name, {}) for name in OPTIMIZERS if name not in PRESETS}
