@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 from codesign.app import artifacts
-from codesign.app.config import project_root
 from codesign.app.ledger import class_summary, success_summary
 from codesign.app.tracking import ROLE_TAG, Run, default_uri, git_commit
 from codesign.design import GRASP_TYPES
@@ -33,6 +32,7 @@ from codesign.design.source import (
     parse_fingers,
     read_source,
 )
+from codesign.project import project_root
 from codesign.sim import (
     PROTOCOLS,
     Evaluation,

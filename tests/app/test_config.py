@@ -13,7 +13,6 @@ from hydra import compose, initialize_config_dir
 from omegaconf import MISSING, DictConfig, ListConfig, OmegaConf
 
 from codesign.app.config import (
-    CHECKOUT,
     CONF_DIR,
     Config,
     ConfigError,
@@ -23,11 +22,9 @@ from codesign.app.config import (
     build_optimizer,
     build_protocol,
     build_taskset,
-    checkout_root,
     merge_resumed,
     method_schema,
     names,
-    project_root,
     protocol_label,
     register,
     validate,
@@ -35,6 +32,7 @@ from codesign.app.config import (
 from codesign.app.preflight import sweep_overrides
 from codesign.design import reference_theta
 from codesign.optim import OPTIMIZERS, PRESETS, config_class
+from codesign.project import CHECKOUT, checkout_root, project_root
 from codesign.run.job import run_tags
 from codesign.sim.executors import EXECUTORS
 from codesign.sim.protocol import PROTOCOLS

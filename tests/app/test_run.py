@@ -168,7 +168,8 @@ def test_structured_is_told_each_design_s_per_task_rewards_and_resumes_them(
     assert store.app(*SMOKE, "method=structured", "method.options.n_init=2",
                      "method.options.n_candidates=50", "method.options.restart_candidates=50",
                      "budget=4", out="structured") == 0
-    (record,) = find(store.results / "codesign")
+    (record,) = [r for r in find(store.results / "codesign")
+                 if r.meta["params"]["method"]["name"] == "structured"]
     told, state = record.optimizer_state()
     assert told == 4
     np.testing.assert_allclose(state["history"]["rewards"].numpy(),

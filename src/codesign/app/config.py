@@ -30,6 +30,7 @@ from codesign.app.ledger import PAPER_SELECTION, SELECTIONS
 from codesign.optim.configs import initial_design_size
 from codesign.optim.presets import PRESETS
 from codesign.optim.registry import OPTIMIZERS, config_class, optimizer_class
+from codesign.project import CHECKOUT, PACKAGE_DIR, project_root
 
 if TYPE_CHECKING:
     from codesign.optim import Optimizer
@@ -37,27 +38,8 @@ if TYPE_CHECKING:
     from codesign.optim.structured import HandStructure
     from codesign.sim import Protocol, TaskSet
 
-PACKAGE_DIR = Path(__file__).resolve().parents[1]  # the codesign package
-
-
-def checkout_root(package: Path = PACKAGE_DIR) -> Path | None:
-    """The repository root when ``package`` is a checkout's ``src/codesign`` with ``conf/``
-    beside ``src/`` (an editable install too); None for an installed package."""
-    root = package.parents[1]
-    in_checkout = package.parent.name == "src" and (root / "conf" / "config.yaml").is_file()
-    return root if in_checkout else None
-
-
-#: The checkout this code runs from; None when it runs as an installed package.
-CHECKOUT = checkout_root()
 #: The configs: the checkout's ``conf/``, else the copy the wheel carries (``codesign/conf``).
 CONF_DIR = (CHECKOUT or PACKAGE_DIR) / "conf"
-
-
-def project_root() -> Path:
-    """Where runs write their MLflow store, ``results/``, ``outputs/`` and ``multirun/``:
-    the checkout's root, else (an installed package) the working directory."""
-    return CHECKOUT or Path.cwd()
 
 SCHEMA_NAME = "codesign_schema"
 #: The ConfigStore group of the method schemas (``conf/method/*.yaml`` extend them).

@@ -23,7 +23,7 @@ from mlflow.entities import Metric, Param, RunStatus, RunTag
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import CHECKOUT, project_root
+from codesign.project import CHECKOUT, project_root
 
 DEFAULT_PORT = 5000
 ROLE_TAG = "codesign.role"  # "optimization" for runs of the app, "report" for report runs

@@ -32,6 +32,7 @@ import numpy as np
 
 from codesign.design.hand import Design, check_fingers, check_theta, decode
 from codesign.design.layout import DIM, MAX_FINGERS
+from codesign.project import project_root
 
 LAYOUT_VERSION = 1  # bump with any change of ``layout.BLOCKS`` or of what decode makes of them
 RECORD_FILE = "record.json"
@@ -80,7 +81,7 @@ def design_fields(theta: np.ndarray, fixed_fingers: int | None) -> dict[str, Any
 
 def default_results_dir() -> Path:
     """``$CODESIGN_RESULTS``, else the repository's ``results/`` (the app's default)."""
-    return Path(os.environ.get(RESULTS_ENV) or Path(__file__).resolve().parents[3] / "results")
+    return Path(os.environ.get(RESULTS_ENV) or project_root() / "results")
 
 
 def parse_fingers(text: str | None) -> int | str | None:

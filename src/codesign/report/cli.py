@@ -30,8 +30,8 @@ from pathlib import Path
 
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import project_root
 from codesign.app.tracking import ROLE_TAG, default_uri
+from codesign.project import project_root
 from codesign.report import gallery, pace, stats, summary
 from codesign.report.collect import (
     Collection,

@@ -16,11 +16,11 @@ from mlflow.entities import Run as MlflowRun
 from mlflow.exceptions import MlflowException
 from mlflow.tracking import MlflowClient
 
-from codesign.app.config import project_root
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.loop import CPU_METRIC, SECONDS_METRIC
 from codesign.app.tracking import ROLE_TAG
 from codesign.design import GRASP_TYPES
+from codesign.project import project_root
 from codesign.results.record import RecordError, RunRecord, find, without_later_keys
 from codesign.results.retest import RETESTS_FILE, RETESTS_TAG, retests
 from codesign.sim.grasps import LEGACY_WORLD

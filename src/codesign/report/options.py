@@ -16,9 +16,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from codesign.app.config import project_root
 from codesign.optim.presets import PRESETS
 from codesign.optim.registry import config_class
+from codesign.project import project_root
 
 __all__ = ["PAGE", "attribute_docs", "options_table", "presets_table", "render"]
 

@@ -17,9 +17,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from codesign.app.config import project_root
 from codesign.app.ledger import SELECTIONS
 from codesign.app.tracking import default_uri
+from codesign.project import project_root
 from codesign.results.record import RecordError, RunRecord, find
 from codesign.results.retest import own_rule, retest, retests
 

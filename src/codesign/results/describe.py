@@ -8,9 +8,10 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from codesign.app.config import project_root, protocol_label
+from codesign.app.config import protocol_label
 from codesign.app.ledger import PAPER_SELECTION
 from codesign.app.machine import same_machine
+from codesign.project import project_root
 from codesign.results.record import RunRecord
 from codesign.results.retest import retests
 

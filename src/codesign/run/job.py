@@ -20,7 +20,6 @@ from omegaconf import DictConfig, OmegaConf
 from codesign.app import artifacts, inputs, machine
 from codesign.app import state as state_file
 from codesign.app.config import (
-    CHECKOUT,
     ConfigError,
     build_optimizer,
     build_protocol,
@@ -55,6 +54,7 @@ from codesign.app.tracking import Run, flatten, git_commit, resolve_uri, ui_link
 from codesign.cache import write_atomic
 from codesign.design import DIM, Design, decode
 from codesign.design.source import LAYOUT_VERSION, design_fields
+from codesign.project import CHECKOUT
 from codesign.results.describe import NOTE_TAG, description, of_record
 from codesign.results.record import (
     DIGEST_TAG,

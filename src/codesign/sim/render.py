@@ -65,7 +65,9 @@ class GraspFilm:
     held: np.ndarray | None
 
 
-def _grasp_view(client: int, scene: Scene, size: tuple[int, int]) -> np.ndarray:
+def grasp_view(client: int, scene: Scene, size: tuple[int, int]) -> np.ndarray:
+    """The camera of the grasp clips: hand and object in view; (height, width, 3) uint8
+    for ``size`` (width, height)."""
     middle = (scene.start_position + scene.hand_position) / 2  # hand and object in view
     return _snapshot(client, tuple(middle), GRASP_VIEW_DISTANCE, size=size)
 
@@ -80,10 +82,10 @@ def film_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",
     held: list[np.ndarray] = []
 
     def observe(client: int, scene: Scene) -> None:
-        frames.append(_grasp_view(client, scene, (WIDTH, HEIGHT)))
+        frames.append(grasp_view(client, scene, (WIDTH, HEIGHT)))
 
     def picture(client: int, scene: Scene) -> None:
-        held.append(_grasp_view(client, scene, PICTURE_SIZE))
+        held.append(grasp_view(client, scene, PICTURE_SIZE))
 
     with Simulator() as sim:
         sim.run(design, task, proto, seed, observe, every, visual=True, on_held=picture)
@@ -102,7 +104,7 @@ def held_picture(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast
             Rollout(sim.client, scene, task.grasp, proto).grasp_schedule()
         except Blowup:
             return None
-        return _grasp_view(sim.client, scene, PICTURE_SIZE)
+        return grasp_view(sim.client, scene, PICTURE_SIZE)
 
 
 def record_grasp(theta: np.ndarray, task: Task, protocol: Protocol | str = "fast",

@@ -10,7 +10,7 @@ import numpy as np
 from codesign.design import Design
 from codesign.sim import GraspFilm, Protocol, Simulator, Task, TrialRecord
 from codesign.sim.bodies import Scene
-from codesign.sim.render import HEIGHT, PICTURE_SIZE, WIDTH, _grasp_view
+from codesign.sim.render import HEIGHT, PICTURE_SIZE, WIDTH, grasp_view
 from codesign.view.capture import Part, Recorder, Track, hand_parts
 
 EVERY = 40  # simulation steps between frames, as film_grasp's
@@ -47,12 +47,12 @@ def film_and_track(design: Design, task: Task, protocol: Protocol, seed: int = 0
 
     def observe(client: int, scene: Scene) -> None:
         if pictures:
-            frames.append(_grasp_view(client, scene, (WIDTH, HEIGHT)))
+            frames.append(grasp_view(client, scene, (WIDTH, HEIGHT)))
         recorder(client, scene)
 
     def picture(client: int, scene: Scene) -> None:
         if pictures:
-            held.append(_grasp_view(client, scene, PICTURE_SIZE))
+            held.append(grasp_view(client, scene, PICTURE_SIZE))
         recorder.held(client, scene)
 
     with Simulator() as sim:
