@@ -112,3 +112,6 @@ def test_the_installed_console_script_runs_in_the_working_directory(
     sources = OmegaConf.load(hydra).hydra.runtime.config_sources
     (main,) = [s for s in sources if s["provider"] == "main"]
     assert main["path"] == str(package / "conf")
+    exported = _run([str(installed / "bin" / "python"), "-m", "codesign.design", meta["id"],
+                     "-o", "hand.urdf"], cwd=project, env=env)
+    assert (project / "hand.urdf").is_file(), exported  # the run id found in ./results
