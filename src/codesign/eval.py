@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -24,53 +23,32 @@ from typing import Any
 from codesign.app import artifacts
 from codesign.app.ledger import class_summary, success_summary
 from codesign.app.tracking import ROLE_TAG, Run, default_uri, git_commit
-from codesign.design import GRASP_TYPES
-from codesign.design.source import (
-    RESULTS_ENV,
-    DesignSource,
-    SourceError,
-    parse_fingers,
-    read_source,
+from codesign.app.trials import (
+    InputError,
+    add_trial_arguments,
+    read_design,
+    read_tasks,
+    split_tasks,
 )
-from codesign.project import project_root
+from codesign.design import GRASP_TYPES
+from codesign.design.source import DesignSource
 from codesign.sim import (
-    PROTOCOLS,
     Evaluation,
     Evaluator,
     Task,
-    TaskSet,
     film_grasp,
     get_protocol,
-    load_taskset,
 )
-from codesign.sim.grasps import DEFAULT_WORLD, LEGACY_WORLD, WORLDS
 
-SPLITS = ("test", "train", "all")
 REPORT_FILE = "eval.json"
 EXPERIMENT = "eval"
 SOURCE_TAG = "evaluates"  # the record id or MLflow run id of the run whose design is tested
 
 
-class EvalError(ValueError):
-    """Input that cannot be evaluated; one line."""
-
-
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m codesign.eval", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("design", help="record folder, record.json, run id or design JSON")
-    parser.add_argument("--taskset", default="quick",
-                        help="smoke, quick, paper or a folder of .obj/.stl/.urdf meshes")
-    parser.add_argument("--split", choices=SPLITS, default="test")
-    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="fast")
-    parser.add_argument("--seed", type=int, default=None,
-                        help="trial seed (default: the record's run seed, else 0)")
-    parser.add_argument("--taskset-seed", type=int, default=None,
-                        help="seed of the task set (default: the record's, else 0)")
-    parser.add_argument("--world", choices=list(WORLDS), default=None,
-                        help=f"the grasp world (default: the record's, else {DEFAULT_WORLD})")
-    parser.add_argument("--fingers", help="finger count (2..6) or free, for a bare theta")
-    parser.add_argument("--results", type=Path, default=None, help="where run ids are found")
+    add_trial_arguments(parser)
     parser.add_argument("--workers", type=int, default=1, help="parallel trial processes")
     parser.add_argument("--out", type=Path, help=f"write {REPORT_FILE} (and GIFs) here")
     parser.add_argument("--gifs", action="store_true", help="film one trial per grasp type")
@@ -83,43 +61,17 @@ def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, tuple[Task, ...
     """The design and the tasks the arguments name.
 
     Raises:
-        EvalError: one line naming the bad argument and what is allowed.
+        InputError: one line naming the bad argument and what is allowed.
     """
     if args.gifs and args.out is None and args.mlflow is None:
-        raise EvalError("--gifs needs --out DIR or --mlflow")
+        raise InputError("--gifs needs --out DIR or --mlflow")
     if args.workers < 1:
-        raise EvalError(f"--workers must be at least 1, got {args.workers}")
-    try:
-        results = args.results or Path(os.environ.get(RESULTS_ENV) or project_root() / "results")
-        source = read_source(args.design, parse_fingers(args.fingers), results)
-    except SourceError as err:
-        raise EvalError(str(err)) from err
-    params = (source.record or {}).get("params", {})
-    if args.seed is None:
-        args.seed = int(params.get("seed", 0))
-    if args.taskset_seed is None:
-        args.taskset_seed = int(params.get("taskset", {}).get("seed", 0))
-    if args.world is None:  # a record made before worlds had names is world v2's
-        args.world = params.get("world", LEGACY_WORLD) if source.record else DEFAULT_WORLD
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    source = read_design(args)
     if source.design.rejection:
-        raise EvalError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
-                        f"it is never simulated")
-    named = args.taskset in ("smoke", "quick", "paper")
-    if not named and not Path(args.taskset).expanduser().is_dir():
-        raise EvalError(f"--taskset {args.taskset}: no such task set or folder; use smoke, "
-                        f"quick, paper or a folder of meshes")
-    try:
-        taskset = load_taskset(args.taskset if named else str(Path(args.taskset).resolve()),
-                               seed=args.taskset_seed, world=args.world)
-    except (OSError, ValueError) as err:
-        raise EvalError(f"--taskset {args.taskset}: {str(err).splitlines()[0]}") from err
-    return source, _split(taskset, args.split)
-
-
-def _split(taskset: TaskSet, split: str) -> tuple[Task, ...]:
-    if split == "all" and taskset.test != taskset.train:
-        return taskset.train + taskset.test
-    return taskset.train if split == "train" else taskset.test
+        raise InputError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
+                         f"it is never simulated")
+    return source, split_tasks(read_tasks(args, source), args.split)
 
 
 def report(evaluation: Evaluation, tasks: Sequence[Task]) -> dict[str, Any]:
@@ -197,7 +149,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         source, tasks = load_inputs(args)
-    except EvalError as err:
+    except InputError as err:
         print(f"codesign.eval: error: {err}", file=sys.stderr)
         return 2
     executor = "process" if args.workers > 1 else "serial"

@@ -189,7 +189,7 @@ def test_a_mistyped_method_option_fails_with_one_line(store: Store,
     assert fresh.app("method=foo") == 2
     assert capsys.readouterr().err.strip() == (
         "codesign: error: method=foo: no such option; use one of bo, bo_paper, cmaes, "
-        "cmaes_paper, labo, labo_paper, ngopt, tpe, turbo, uniform")
+        "cmaes_paper, labo, labo_paper, ngopt, structured, tpe, turbo, uniform")
 
 
 @pytest.mark.slow

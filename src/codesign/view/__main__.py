@@ -15,37 +15,24 @@ import time
 import webbrowser
 from pathlib import Path
 
+from codesign.app.trials import (
+    InputError,
+    add_trial_arguments,
+    read_design,
+    read_tasks,
+    split_tasks,
+)
 from codesign.design import GRASP_TYPES
-from codesign.design.source import DesignSource, SourceError, parse_fingers, read_source
-from codesign.sim import PROTOCOLS, Task, get_protocol, load_taskset
-from codesign.sim.grasps import DEFAULT_WORLD, LEGACY_WORLD, WORLDS
+from codesign.design.source import DesignSource
+from codesign.sim import Task, get_protocol
 from codesign.view.page import write_view
 from codesign.view.trial import ViewTrial, film_and_track
-
-SPLITS = ("test", "train", "all")
-NAMED_TASKSETS = ("smoke", "quick", "paper")
-
-
-class ViewError(ValueError):
-    """Input the view cannot be made from; one line."""
 
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m codesign.view", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("design", help="record folder, record.json, run id or design JSON")
-    parser.add_argument("--taskset", default="quick",
-                        help="smoke, quick, paper or a folder of .obj/.stl/.urdf meshes")
-    parser.add_argument("--split", choices=SPLITS, default="test")
-    parser.add_argument("--protocol", choices=sorted(PROTOCOLS), default="fast")
-    parser.add_argument("--seed", type=int, default=None,
-                        help="trial seed (default: the record's run seed, else 0)")
-    parser.add_argument("--taskset-seed", type=int, default=None,
-                        help="seed of the task set (default: the record's, else 0)")
-    parser.add_argument("--world", choices=list(WORLDS), default=None,
-                        help=f"the grasp world (default: the record's, else {DEFAULT_WORLD})")
-    parser.add_argument("--fingers", help="finger count (2..6) or free, for a bare theta")
-    parser.add_argument("--results", type=Path, default=None, help="where run ids are found")
+    add_trial_arguments(parser)
     parser.add_argument("--hand-only", action="store_true", help="the hand, no trials")
     parser.add_argument("--out", type=Path, default=Path("hand.html"),
                         help="the HTML file to write (default: hand.html)")
@@ -55,54 +42,30 @@ def _parser() -> argparse.ArgumentParser:
 
 def _check_out(out: Path) -> None:
     if out.suffix.lower() not in (".html", ".htm"):
-        raise ViewError(f"--out {out}: give a file name ending in .html")
+        raise InputError(f"--out {out}: give a file name ending in .html")
     if not out.parent.expanduser().is_dir():
-        raise ViewError(f"--out {out}: no such folder {out.parent}; create it first")
+        raise InputError(f"--out {out}: no such folder {out.parent}; create it first")
     if out.expanduser().is_dir():
-        raise ViewError(f"--out {out}: is a folder; give a file name ending in .html")
-
-
-def _tasks(args: argparse.Namespace, source: DesignSource) -> list[Task]:
-    """The first task of each grasp type in the split the arguments name."""
-    params = (source.record or {}).get("params", {})
-    if args.taskset_seed is None:
-        args.taskset_seed = int(params.get("taskset", {}).get("seed", 0))
-    if args.world is None:  # a record made before worlds had names is world v2's
-        args.world = params.get("world", LEGACY_WORLD) if source.record else DEFAULT_WORLD
-    named = args.taskset in NAMED_TASKSETS
-    if not named and not Path(args.taskset).expanduser().is_dir():
-        raise ViewError(f"--taskset {args.taskset}: no such task set or folder; use smoke, "
-                        f"quick, paper or a folder of meshes")
-    try:
-        taskset = load_taskset(args.taskset if named else str(Path(args.taskset).resolve()),
-                               seed=args.taskset_seed, world=args.world)
-    except (OSError, ValueError) as err:
-        raise ViewError(f"--taskset {args.taskset}: {str(err).splitlines()[0]}") from err
-    tasks = {"test": taskset.test, "train": taskset.train,
-             "all": taskset.train + taskset.test}[args.split]
-    first = {t.grasp_type: t for t in reversed(tasks)}
-    return [first[g] for g in GRASP_TYPES if g in first]
+        raise InputError(f"--out {out}: is a folder; give a file name ending in .html")
 
 
 def load_inputs(args: argparse.Namespace) -> tuple[DesignSource, list[Task]]:
-    """The design and the tasks to film (none with ``--hand-only``).
+    """The design and the tasks to film: the first of each grasp type in the split (none
+    with ``--hand-only``).
 
     Raises:
-        ViewError: one line naming the bad argument and what is allowed.
+        InputError: one line naming the bad argument and what is allowed.
     """
     _check_out(args.out)
-    try:
-        source = read_source(args.design, parse_fingers(args.fingers), args.results)
-    except SourceError as err:
-        raise ViewError(str(err)) from err
-    if args.seed is None:
-        args.seed = int((source.record or {}).get("params", {}).get("seed", 0))
+    source = read_design(args)
     if args.hand_only:
         return source, []
     if source.design.rejection:
-        raise ViewError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
-                        f"it is never simulated: add --hand-only to see its hand")
-    return source, _tasks(args, source)
+        raise InputError(f"{source.origin}: the design is rejected ({source.design.rejection}); "
+                         f"it is never simulated: add --hand-only to see its hand")
+    tasks = split_tasks(read_tasks(args, source), args.split)
+    first = {t.grasp_type: t for t in reversed(tasks)}
+    return source, [first[g] for g in GRASP_TYPES if g in first]
 
 
 def describe(source: DesignSource, args: argparse.Namespace, trials: list[ViewTrial]) -> list[str]:
@@ -118,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         source, tasks = load_inputs(args)
-    except ViewError as err:
+    except InputError as err:
         print(f"codesign.view: error: {err}", file=sys.stderr)
         return 2
     start = time.perf_counter()
