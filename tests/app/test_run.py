@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from codesign.app.config import REPO_ROOT
 from codesign.app.ledger import select
 from codesign.design import GRASP_TYPES, decode, reference_theta
 from codesign.design.source import LAYOUT_VERSION, read_source
@@ -27,9 +26,12 @@ from codesign.sim.evaluator import COST_WEIGHT
 
 from .conftest import SMOKE, Store
 
+REPO_ROOT = Path(__file__).resolve().parents[2]  # the checkout
+
 ARTIFACTS = {"config.yaml", "summary.txt", "convergence.png", "evaluations.csv",
              "ledger/batch-000001.json", "ledger/batch-000002.json", "optimizer/state.json",
-             "inputs.json", "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif"}
+             "inputs.json", "best/theta.json", "best/hand.urdf", "best/hand.png", "best/grasps.gif",
+             "best/view.html"}
 
 
 def _artifacts(store: Store, run_id: str, path: str | None = None) -> set[str]:
@@ -77,6 +79,9 @@ def test_end_to_end_run_logs_metrics_and_artifacts(store: Store, labo_run: str,
     assert Image.open(local / "best/hand.png").size[0] > 0
     gif = Image.open(local / "best/grasps.gif")
     assert gif.n_frames > 1
+    view = (local / "best/view.html").read_text()  # the films' trials, in 3-D
+    assert [f'"grasp":"{g}"' in view for g in GRASP_TYPES] == [True] * 3
+    assert view.count('"frames":') == 3 and "https://" not in view
     summary = (local / "summary.txt").read_text()
     assert summary == (store.run_folder("labo") / "summary.txt").read_text()
     for text in ("best score", "novel objects", "by complexity   low", "cost", labo_run, "make ui",
@@ -157,6 +162,21 @@ def test_turbo_from_the_reference_design_runs_and_is_tracked(store: Store) -> No
         reference_theta().tolist())
 
 
+@pytest.mark.slow
+def test_structured_is_told_each_design_s_per_task_rewards_and_resumes_them(
+        store: Store) -> None:
+    assert store.app(*SMOKE, "method=structured", "method.options.n_init=2",
+                     "method.options.n_candidates=50", "method.options.restart_candidates=50",
+                     "budget=4", out="structured") == 0
+    (record,) = [r for r in find(store.results / "codesign")
+                 if r.meta["params"]["method"]["name"] == "structured"]
+    told, state = record.optimizer_state()
+    assert told == 4
+    np.testing.assert_allclose(state["history"]["rewards"].numpy(),
+                               [r.rewards for r in record.records])
+    assert all(decode(np.array(r.theta)).rejection is None for r in record.records)
+
+
 def test_a_mistyped_method_option_fails_with_one_line(store: Store,
                                                       capsys: pytest.CaptureFixture) -> None:
     fresh = Store(store.root / "bad-option")
@@ -169,7 +189,7 @@ def test_a_mistyped_method_option_fails_with_one_line(store: Store,
     assert fresh.app("method=foo") == 2
     assert capsys.readouterr().err.strip() == (
         "codesign: error: method=foo: no such option; use one of bo, bo_paper, cmaes, "
-        "cmaes_paper, labo, labo_paper, ngopt, tpe, turbo, uniform")
+        "cmaes_paper, labo, labo_paper, ngopt, structured, tpe, turbo, uniform")
 
 
 @pytest.mark.slow
