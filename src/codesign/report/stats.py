@@ -1,34 +1,17 @@
 """A statistical statement for each ordering the paper claims: a Welch t confidence
-interval of the difference between two groups of runs, and a paired t interval of their
-difference seed by seed.
+interval of the difference between two groups of runs, a paired t interval of their
+difference seed by seed, the paired test's p and Holm's step-down adjustment of those p
+over the claims of one table.
 
 The claims (Pan et al. 2021): on novel objects LABO > BO > CMA-ES > uniform sampling
 (Table 1, read for the paper's settings and for ours), LABO's hands are the cheapest
 (its text), and 3 or 4 fingers do best (Table 2). Each side of a comparison is the runs
-of one row (one run: one value, its best design's), a sample of its own variance.
-
-Why Welch's t and not a percentile bootstrap: a side is 2 to 5 seeds, and at such sizes
-the bootstrap's interval is too narrow. Between two samples of one normal distribution
-(no difference), its 95% interval excluded 0 in 34% of 2,000 trials with 2 runs a side,
-20% with 3, 13% with 5 and 9% with 10; Welch's in 2.4%, 3.2%, 4.9% and 4.7%
-(``benchmarks/intervals.py`` at commit b243c86). Colas et al. 2018 ("How many
-random seeds?") found the bootstrap's excess for RL seeds too.
-
-Why pair by seed: a seed fixes every trial's perturbations (``(seed, task name)`` alone,
-``codesign.sim.evaluator``) and the uniform initial designs, so the runs of one seed, in
-any row, face the same draws; at budget 100 the seed carried 53% (Table 1) and 64%
-(Table 2) of the variance of the runs' novel success that is not between rows (two-way
-ANOVA, ``seed_blocks``; the report prints it). The difference within a seed removes that
-share. The paired interval is the primary test from budget 200 on, fixed before any
-budget-200 run finished; at budget 100 the Welch interval was, and the paired one there
-came after.
-
-Why Holm beside it: a report tests up to 18 claims, so about one in twenty true nulls
-reads ``holds`` or ``reversed`` by chance. Each paired test also gets a two-sided p, and
-Holm's step-down adjustment of those p over the claims of its table (one setup's claims
-with 2 or more paired seeds: the family) keeps the chance of any false verdict in the
-family at ``1 - LEVEL``. It is added on 2026-12-21 as a check on the primary verdict,
-which stays the uncorrected paired interval.
+of one row (one run: one value, its best design's), a sample of its own variance. A
+seed fixes every trial's perturbations and the uniform initial designs, so the runs of
+one seed face the same draws and the paired interval removes what they share
+(``seed_blocks`` measures that share). The paired verdict is the primary one from budget
+200 on, the Welch one at budget 100; Holm's adjustment is a check beside it. Why these
+tests and not a bootstrap, with the measurements behind the choice: docs/records.md.
 """
 
 from __future__ import annotations
