@@ -51,7 +51,7 @@ def test_candidates_move_only_the_live_coordinates_of_the_centre() -> None:
     opt = make_optimizer("structured", DIM, 1, structure=structure, **FAST)
     _drive(opt, structure, 4)
     centre = opt._centre()
-    moved = opt._candidates() != centre
+    moved = opt._candidates()[0] != centre
     assert moved.any(axis=1).all()  # each moves something
     assert not moved[:, ~live_mask(centre, 3)].any()  # and nothing inert
     assert moved.sum(axis=1).mean() < live_mask(centre, 3).sum() / 2  # a subset

@@ -194,20 +194,20 @@ class StructuredOptimizer(Optimizer):
     def in_initial_design(self) -> bool:
         """Whether the next ``ask`` is random."""
         config: StructuredConfig = self.config  # type: ignore[assignment]
-        return len(self.history) < config.n_init or self._modelled().sum() < 2
+        return len(self.history) < config.n_init or self._training()[0].sum() < 2
 
     def ask(self, n: int) -> np.ndarray:
         """Propose ``n`` feasible canonical designs, shape (n, dim)."""
         n = self._check_n(n)
         if self.in_initial_design:
-            return self._feasible_sample(n)
+            return self._feasible_sample(n)[0]
         seed = int(self._rng.integers(2**31))
         start = time.perf_counter()
         models = self._fit(seed)
         fitted = time.perf_counter()
         chosen = [] if self._anchor is None else [self._anchor]
         X = np.concatenate([np.array(chosen).reshape(-1, self.dim),
-                            self._thompson(models, self._candidates(), n - len(chosen),
+                            self._thompson(models, *self._candidates(), n - len(chosen),
                                            seed)])
         self._anchor = None
         self.last_timings = {"fit": fitted - start, "acquisition": time.perf_counter() - fitted}
@@ -231,27 +231,36 @@ class StructuredOptimizer(Optimizer):
             if self.region.collapsed:
                 self._restart()
 
-    def _modelled(self) -> np.ndarray:
-        """Rows of the record the model learns from: every block's target known, (N,)."""
+    def _training(self) -> tuple[np.ndarray, np.ndarray]:
+        """The rows of the record the model learns from (every block's target known and a
+        score), (N,) booleans, and every row's targets, (N, blocks)."""
         targets = self.structure.targets(self.history.scores, self.history.rewards)
-        return np.isfinite(targets).all(axis=1) & ~np.isnan(self.history.scores)
+        return np.isfinite(targets).all(axis=1) & ~np.isnan(self.history.scores), targets
 
-    def _feasible_sample(self, n: int) -> np.ndarray:
-        """``n`` uniform random designs, canonical, none rejected, shape (n, dim)."""
-        found = np.zeros((0, self.dim))
+    def _feasible(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The canonical designs of X (m, dim) the structure does not reject, (k, dim),
+        and their penalties, (k,)."""
+        penalty, rejected = self.structure.assess(X)
+        return X[~rejected], penalty[~rejected]
+
+    def _feasible_sample(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` uniform random designs, canonical, none rejected, shape (n, dim), and
+        their penalties, (n,)."""
+        found, penalties = np.zeros((0, self.dim)), np.zeros(0)
         for _ in range(_MAX_DRAWS):
-            X = self.structure.canonical(self._rng.random((max(n, 8), self.dim)))
-            found = np.concatenate([found, X[~self.structure.assess(X)[1]]])
+            X, penalty = self._feasible(
+                self.structure.canonical(self._rng.random((max(n, 8), self.dim))))
+            found, penalties = np.concatenate([found, X]), np.concatenate([penalties, penalty])
             if len(found) >= n:
-                return found[:n]
+                return found[:n], penalties[:n]
         raise RuntimeError(f"no feasible design in {_MAX_DRAWS} rounds of random draws")
 
     def _fit(self, seed: int) -> list[Any]:
         """One GP per block on the modelled records' canonical inputs."""
         config: StructuredConfig = self.config  # type: ignore[assignment]
-        rows = self._modelled()
+        rows, targets = self._training()
         Z = self.structure.canonical(self.history.X[rows])
-        targets = self.structure.targets(self.history.scores, self.history.rewards)[rows]
+        targets = targets[rows]
         models = []
         for b, block in enumerate(self.structure.blocks):
             warm = self._warm.get(block.name) if config.warm_start else None
@@ -270,8 +279,9 @@ class StructuredOptimizer(Optimizer):
             return self.history.X[self._since + int(np.nanargmax(since))]
         return self.history.X[int(np.nanargmax(self.history.scores))]
 
-    def _candidates(self) -> np.ndarray:
-        """Feasible canonical designs around the centre (see the module docstring)."""
+    def _candidates(self) -> tuple[np.ndarray, np.ndarray]:
+        """Feasible canonical designs around the centre (see the module docstring), (m,
+        dim), and their penalties, (m,)."""
         config: StructuredConfig = self.config  # type: ignore[assignment]
         centre = self.structure.canonical(self._centre()[None])[0]
         live = np.flatnonzero(self.structure.live(centre[None])[0])
@@ -284,25 +294,28 @@ class StructuredOptimizer(Optimizer):
         X = np.repeat(centre[None], m, axis=0)
         X[:, live] = np.where(moved, low + (high - low) * self._rng.random((m, len(live))),
                               centre[live])
-        X = self.structure.canonical(X)
-        return X[~self.structure.assess(X)[1]]
+        return self._feasible(self.structure.canonical(X))
 
-    def _thompson(self, models: list[Any], X: np.ndarray, q: int, seed: int) -> np.ndarray:
-        """``q`` distinct designs of X (m, dim), each the best of one joint draw."""
+    def _thompson(self, models: list[Any], X: np.ndarray, penalty: np.ndarray, q: int,
+                  seed: int) -> np.ndarray:
+        """``q`` distinct designs of X (m, dim) with penalties (m,), each the best of one
+        joint draw."""
         if q <= 0:
             return np.zeros((0, self.dim))
         if len(X) < q:
-            X = np.concatenate([X, self._feasible_sample(q - len(X))])
-        draws = self._draws(models, X, q, seed)  # (q, m)
+            more, extra = self._feasible_sample(q - len(X))
+            X, penalty = np.concatenate([X, more]), np.concatenate([penalty, extra])
+        draws = self._draws(models, X, penalty, q, seed)  # (q, m)
         picked: list[int] = []
         for draw in draws:
             order = np.argsort(-draw, kind="stable")
             picked.append(int(next(i for i in order if i not in picked)))
         return X[picked]
 
-    def _draws(self, models: list[Any], X: np.ndarray, q: int, seed: int) -> np.ndarray:
-        """``q`` joint posterior draws of the predicted score over X (m, dim): (q, m)."""
-        penalty = self.structure.assess(X)[0]
+    def _draws(self, models: list[Any], X: np.ndarray, penalty: np.ndarray, q: int,
+               seed: int) -> np.ndarray:
+        """``q`` joint posterior draws of the predicted score over X (m, dim) with
+        penalties (m,): (q, m)."""
         total = np.tile(-penalty, (q, 1))
         with seeded_torch(seed), torch.no_grad():
             for block, model in zip(self.structure.blocks, models, strict=True):
@@ -315,8 +328,8 @@ class StructuredOptimizer(Optimizer):
         """A new region centred on the best of one draw over random feasible designs."""
         config: StructuredConfig = self.config  # type: ignore[assignment]
         seed = int(self._rng.integers(2**31))
-        X = self._feasible_sample(config.restart_candidates)
-        draw = self._draws(self._fit(seed), X, 1, seed)[0]
+        X, penalty = self._feasible_sample(config.restart_candidates)
+        draw = self._draws(self._fit(seed), X, penalty, 1, seed)[0]
         self._anchor = X[int(np.argmax(draw))]
         self._since = len(self.history)
         self.region.reset()
